@@ -1,0 +1,1 @@
+"""Ground-station autopilot: mocap poses in, SET_ATTITUDE_TARGET out."""

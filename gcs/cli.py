@@ -1,0 +1,112 @@
+"""``gcs``: the ground-station command line."""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+from gcs.mission import MissionError, load_mission
+
+EXIT_SAFE, EXIT_UNSAFE, EXIT_BAD_INPUT = 0, 1, 2
+
+
+def _start_sitl(args, mission_path: str, mav_port: int, mocap_port: int, truth_json: str, event_log: str):
+    cmd = [sys.executable, "-m", "sitl.main", "run",
+           "--mavlink", f"udpout:127.0.0.1:{mav_port}", "--mocap-out", f"127.0.0.1:{mocap_port}",
+           "--world", mission_path, "--seed", str(args.seed), "--truth-json", truth_json,
+           "--event-log", event_log]
+    if args.lockstep:
+        cmd.append("--lockstep")
+    else:
+        cmd += ["--speedup", str(args.speedup)]
+    return subprocess.Popen(cmd, stdin=subprocess.DEVNULL, start_new_session=True)
+
+
+def _stop(child) -> None:
+    if child is None or child.poll() is not None:
+        return
+    child.send_signal(signal.SIGTERM)
+    try:
+        child.wait(timeout=5.0)
+    except subprocess.TimeoutExpired:
+        child.kill()
+        child.wait()
+
+
+def cmd_run(args) -> int:
+    from gcs.clock import SimClock, WallClock
+    from gcs.link import VehicleLink
+    from gcs.mocap import open_mocap
+    from gcs.runner import EXIT_SAFE as SAFE_OUTCOMES, Runner, write_json
+
+    try:
+        mission = load_mission(args.mission)
+    except MissionError as e:
+        print(f"gcs: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if args.lockstep and args.connect:
+        print("gcs: --lockstep needs the embedded SITL (no --connect)", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    clock = SimClock() if args.lockstep else WallClock()
+    embedded = args.connect is None
+    try:
+        link = VehicleLink(args.connect or "udpin:127.0.0.1:0")
+        mocap = open_mocap(args.mocap or ("mavlink-udp://127.0.0.1:0" if embedded else "mavlink-udp://127.0.0.1:14570"),
+                           clock)
+    except (OSError, ValueError) as e:
+        print(f"gcs: cannot open link/mocap: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    child = None
+    tmpdir = tempfile.mkdtemp(prefix="gcs-")
+    truth_json = os.path.join(tmpdir, "sitl_truth.json")
+    if embedded:
+        child = _start_sitl(args, args.mission, link.local_port, mocap.port, truth_json,
+                            os.path.join(tmpdir, "sitl_events.jsonl"))
+    out = (lambda s: None) if args.quiet else (lambda s: print(s, flush=True))
+    runner = Runner(mission, link, mocap, clock, args.lockstep, out=out, child=child)
+    try:
+        runner.run(max_wall_s=args.max_wall_time)
+    except KeyboardInterrupt:
+        out("gcs: interrupted")
+    finally:
+        _stop(child)
+        link.close()
+        mocap.close()
+    truth = None
+    if embedded and os.path.exists(truth_json):
+        truth = json.loads(Path(truth_json).read_text())
+    summary = runner.summary(truth)
+    if args.summary_json:
+        write_json(args.summary_json, summary)
+    out(f"outcome: {summary['outcome']} (reason {summary['abort_reason']}), sim {summary['sim_time_s']:.1f} s, "
+        f"wall {summary['wall_time_s']:.1f} s")
+    return EXIT_SAFE if summary["outcome"] in SAFE_OUTCOMES else EXIT_UNSAFE
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="gcs", description="Ground-station autopilot for helicopter landings on inclined pads")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("run", help="fly a mission")
+    r.add_argument("--mission", required=True, help="mission YAML file")
+    r.add_argument("--connect", help="vehicle MAVLink URI (udpin:, udpout:, serial device); default: start the SITL")
+    r.add_argument("--mocap", help="mocap URI (mavlink-udp://HOST:PORT, vicon://HOST, ...)")
+    r.add_argument("--lockstep", action="store_true", help="embedded SITL in lockstep (fast, repeatable)")
+    r.add_argument("--speedup", type=float, default=1.0, help="embedded SITL real-time factor")
+    r.add_argument("--seed", type=int, default=0, help="seed for every noise source")
+    r.add_argument("--no-dashboard", action="store_true", help="plain line output")
+    r.add_argument("--summary-json", help="write the outcome summary here")
+    r.add_argument("--quiet", action="store_true", help="no progress output")
+    r.add_argument("--max-wall-time", type=float, default=900.0, help="give up after this many wall seconds")
+    args = ap.parse_args(argv)
+    if args.cmd == "run":
+        return cmd_run(args)
+    return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

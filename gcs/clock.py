@@ -1,0 +1,41 @@
+"""The ground station's one clock. Nothing else in gcs/ reads the wall clock or sleeps.
+
+* ``WallClock``: seconds since start, monotonic (real links, real-time SITL).
+* ``SimClock``: lockstep simulation time, advanced by the timestamps the SITL sends
+  (mocap capture times and telemetry ``time_boot_ms``), so a lockstep flight is a pure
+  function of its seed however fast the machine is.
+"""
+from __future__ import annotations
+
+import time
+
+
+class WallClock:
+    def __init__(self):
+        self._t0 = time.monotonic()
+
+    def now(self) -> float:
+        return time.monotonic() - self._t0
+
+    def observe(self, t_s: float) -> None:
+        pass
+
+    @staticmethod
+    def wall() -> float:
+        return time.monotonic()
+
+
+class SimClock:
+    def __init__(self):
+        self._t = 0.0
+
+    def now(self) -> float:
+        return self._t
+
+    def observe(self, t_s: float) -> None:
+        if t_s > self._t:
+            self._t = t_s
+
+    @staticmethod
+    def wall() -> float:
+        return time.monotonic()

@@ -1,0 +1,125 @@
+"""Closed-loop flare: plan the pitch-up and collective from where the vehicle and pad actually are.
+
+The paper flew the flare open loop (fixed x_switch, fixed pitch step) and blames the aborts
+on it. Here, every control tick, a small shooting planner predicts the flare in the pad's
+vertical plane from the current estimate and the *measured* pad pose:
+
+* the pitch command follows the paper's first-order filter towards the pad pitch, and the
+  vehicle's pitch follows the command with the onboard loop's first-order response
+  (``attitude_tau_s``) and rate limit;
+* the rotor thrust acts along the body -z axis; gravity and a linear drag act on the CG;
+* a constant thrust is chosen, from a grid, for the rest of the flare.
+
+Each candidate is integrated until the CG crosses the *touchdown plane* (the pad surface
+lifted by the skid depth along its normal). The chosen thrust minimises a cost on the
+contact point's offset from the pad centre and on the contact speeds. During the approach
+the same prediction decides the switch: FLARE starts at the first tick at which a flare
+started *now* reaches the plane aligned (pitch error under ``align_tol_rad``) with a normal
+speed of at least ``min_normal_speed_m_s``. That is the softest touchdown still reached.
+Derivation and figures: docs/control.md, "Closed-loop flare".
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from gcs.frames import GRAVITY_M_S2
+
+
+@dataclass(frozen=True, slots=True)
+class FlareModel:
+    mass_kg: float
+    thrust_max_n: float
+    pitch_filter_tau_s: float          # the paper's theta_d low-pass
+    attitude_tau_s: float = 0.12       # onboard attitude loop response (docs/control.md)
+    pitch_rate_max_rad_s: float = 4.2  # rotor + bar rate authority (docs/model.md)
+    drag_per_s: float = 0.1
+    dt_s: float = 0.01
+    horizon_s: float = 1.6
+    n_thrust: int = 33
+    align_tol_rad: float = math.radians(4.0)
+    min_normal_speed_m_s: float = 0.25
+    max_normal_speed_m_s: float = 1.2
+
+
+@dataclass(frozen=True, slots=True)
+class FlarePlan:
+    feasible: bool           # reaches the plane aligned and inside the plate
+    thrust_n: float
+    t_contact_s: float       # inf if the plane is not reached within the horizon
+    offset_m: float          # upslope offset of the contact point from the pad centre
+    normal_speed_m_s: float
+    tangential_speed_m_s: float
+    pitch_error_rad: float
+
+
+def touchdown_plane(pad_center_ned_m: np.ndarray, pad_normal_ned: np.ndarray, skid_depth_m: float) -> np.ndarray:
+    """Point on the plane the CG lies in when the skids rest on the pad."""
+    return np.asarray(pad_center_ned_m) + skid_depth_m * np.asarray(pad_normal_ned)
+
+
+def plan_flare(pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, pitch_rad: float, pitch_cmd_rad: float,
+               pad_center_ned_m: np.ndarray, pad_pitch_rad: float, skid_depth_m: float,
+               m: FlareModel) -> FlarePlan:
+    """Predict the flare for a grid of constant thrusts and return the best one (vectorised)."""
+    a = pad_pitch_rad
+    n = np.array([-math.sin(a), -math.cos(a)])      # (x, z) outward normal
+    t_up = np.array([math.cos(a), -math.sin(a)])    # (x, z) upslope
+    p0 = touchdown_plane(pad_center_ned_m, [n[0], 0.0, n[1]], skid_depth_m)
+    rel = np.array([pos_ned_m[0] - p0[0], pos_ned_m[2] - p0[2]])
+    # Candidate thrust laws: constant thrusts, and "tangential-null" laws that scale the
+    # thrust cancelling gravity's downslope pull, T = kappa m g sin(a) / sin(a - theta).
+    const = np.linspace(0.0, m.thrust_max_n, m.n_thrust)
+    kappa = np.linspace(0.6, 1.6, m.n_thrust)
+    k = 2 * m.n_thrust
+    is_null = np.r_[np.zeros(m.n_thrust, bool), np.ones(m.n_thrust, bool)]
+    level = np.r_[const, kappa]
+    w_null = m.mass_kg * GRAVITY_M_S2 * math.sin(a)
+
+    def thrust_of(theta):
+        null = level * w_null / np.maximum(np.sin(a - theta), 0.05)
+        return np.clip(np.where(is_null, null, level), 0.0, m.thrust_max_n)
+    x = np.tile(rel, (k, 1))
+    v = np.tile([vel_ned_m_s[0], vel_ned_m_s[2]], (k, 1)).astype(float)
+    th = np.full(k, float(pitch_rad))
+    thc = float(pitch_cmd_rad)
+    done = np.zeros(k, bool)
+    t_c = np.full(k, np.inf)
+    x_c = np.zeros((k, 2))
+    v_c = np.zeros((k, 2))
+    th_c = np.zeros(k)
+    af = math.exp(-m.dt_s / m.pitch_filter_tau_s)
+    aa = 1.0 - math.exp(-m.dt_s / m.attitude_tau_s)
+    dq = m.pitch_rate_max_rad_s * m.dt_s
+    steps = int(m.horizon_s / m.dt_s)
+    h_prev = x @ n
+    for i in range(steps):
+        thc = a + (thc - a) * af
+        th = th + np.clip(aa * (thc - th), -dq, dq)
+        thrust = thrust_of(th)
+        acc = np.stack([-thrust / m.mass_kg * np.sin(th), GRAVITY_M_S2 - thrust / m.mass_kg * np.cos(th)], 1)
+        acc -= m.drag_per_s * v
+        v = v + acc * m.dt_s
+        x = x + v * m.dt_s
+        h = x @ n
+        hit = (~done) & (h <= 0.0) & (h_prev > 0.0)
+        if hit.any():
+            t_c[hit] = (i + 1) * m.dt_s
+            x_c[hit], v_c[hit], th_c[hit] = x[hit], v[hit], th[hit]
+            done |= hit
+        h_prev = h
+        if done.all():
+            break
+    s = x_c @ t_up
+    vn = -(v_c @ n)
+    vt = np.abs(v_c @ t_up)
+    err = np.abs(th_c - a)
+    cost = np.where(done, (s / 0.1) ** 2 + (vt / 0.3) ** 2 + (np.maximum(vn - m.max_normal_speed_m_s, 0) / 0.1) ** 2
+                    + (err / m.align_tol_rad) ** 2, 1e6 + np.abs(h_prev))
+    j = int(np.argmin(cost))
+    thrust_now = float(thrust_of(np.array([float(pitch_rad)]).repeat(k))[j])
+    feasible = bool(done[j] and err[j] <= m.align_tol_rad and abs(s[j]) <= 0.35
+                    and m.min_normal_speed_m_s <= vn[j] <= m.max_normal_speed_m_s)
+    return FlarePlan(feasible, thrust_now, float(t_c[j]), float(s[j]), float(vn[j]), float(vt[j]), float(err[j]))

@@ -1,0 +1,73 @@
+"""Frames, rotations and quaternion order: written once, here.
+
+Conventions (used by both the ground station and the SITL):
+
+* World frame: local NED (x north, y east, z down), metres.
+* Body frame: FRD (x forward, y right, z down).
+* Attitude: ``R_ned_from_frd`` maps body vectors into NED, i.e. ``v_ned = R @ v_frd``.
+* Quaternions on the wire and in this project's types are **(w, x, y, z)**, the
+  MAVLink order, rotating NED into FRD in MAVLink's wording, which is the same
+  rotation as ``R_ned_from_frd`` above. SciPy stores (x, y, z, w); every
+  conversion goes through :func:`rotation_from_q_wxyz` / :func:`q_wxyz_from_rotation`.
+* Euler angles are ZYX (yaw psi, pitch theta, roll phi), radians.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+GRAVITY_M_S2 = 9.80665
+
+
+def rotation_from_q_wxyz(q_wxyz) -> Rotation:
+    """SciPy rotation from a (w, x, y, z) quaternion (normalised by SciPy)."""
+    return Rotation.from_quat(np.asarray(q_wxyz, dtype=float), scalar_first=True)
+
+
+def q_wxyz_from_rotation(rot: Rotation) -> np.ndarray:
+    """(w, x, y, z) quaternion with w >= 0 (canonical hemisphere)."""
+    q = rot.as_quat(canonical=True, scalar_first=True)
+    return np.asarray(q, dtype=float)
+
+
+def rotation_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> Rotation:
+    """R_ned_from_frd from ZYX Euler angles (yaw, then pitch, then roll)."""
+    return Rotation.from_euler("ZYX", [yaw_rad, pitch_rad, roll_rad])
+
+
+def euler_from_rotation(rot: Rotation) -> tuple[float, float, float]:
+    """(roll, pitch, yaw) in radians, ZYX convention."""
+    yaw, pitch, roll = rot.as_euler("ZYX")
+    return float(roll), float(pitch), float(yaw)
+
+
+def so3_log(rot: Rotation) -> np.ndarray:
+    """Vee of the matrix logarithm, ``vee(log R)``: rotation vector (axis * angle), rad.
+
+    For ``R_err = R_cmd^T R`` this is the paper's ``[eps_x, eps_y, eps_z]``, expressed
+    in the body frame of ``R``'s commanded attitude; it has norm in ``[0, pi]``.
+    """
+    return np.asarray(rot.as_rotvec(), dtype=float)
+
+
+def attitude_error_frd(rot_cmd: Rotation, rot: Rotation) -> np.ndarray:
+    """``vee(log(R_cmd^T R))``: how far the body is rotated *past* the command, rad, FRD."""
+    return so3_log(rot_cmd.inv() * rot)
+
+
+def heading_from_ned(vec_ne, yaw_rad: float) -> np.ndarray:
+    """Rotate a horizontal NED vector (north, east) into the heading frame (forward, right).
+
+    ``[u, v] = [[cos psi, sin psi], [-sin psi, cos psi]] [v_x, v_y]`` — the paper's
+    inertial-to-heading rotation, which is correct as printed.
+    """
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    n, e = float(vec_ne[0]), float(vec_ne[1])
+    return np.array([c * n + s * e, -s * n + c * e])
+
+
+def wrap_pi(angle_rad: float) -> float:
+    """Wrap an angle into [-pi, pi)."""
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi

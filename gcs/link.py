@@ -1,0 +1,181 @@
+"""The ground station's MAVLink link to the vehicle (pymavlink): heartbeats, commands with
+ACK and retries, mode/arming/spool tracking, SET_ATTITUDE_TARGET out. No wall clock: time
+is passed in by the runner."""
+from __future__ import annotations
+
+import os
+import socket
+from collections import deque
+from dataclasses import dataclass, field
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402
+from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402
+
+GCS_SYSID = 255
+GCS_COMPID = mavlink.MAV_COMP_ID_MISSIONPLANNER
+GUIDED_NOGPS, LAND, STABILIZE = 20, 9, 0
+MODE_NAMES = {0: "STABILIZE", 9: "LAND", 20: "GUIDED_NOGPS"}
+RATE_IGNORE_MASK = 0b111
+
+
+@dataclass
+class PendingCommand:
+    command: int
+    params: tuple
+    t_sent_s: float
+    tries: int = 1
+
+
+@dataclass
+class VehicleStatus:
+    sysid: int | None = None
+    heartbeat_t_s: float | None = None
+    mode: int | None = None
+    armed: bool = False
+    landed_state: int = 0
+    rpm: float = 0.0
+    battery_v: float | None = None
+    battery_pct: int | None = None
+    statustext: deque = field(default_factory=lambda: deque(maxlen=12))
+    acks: dict = field(default_factory=dict)
+    attitude_target: tuple | None = None
+
+    @property
+    def mode_name(self) -> str:
+        return MODE_NAMES.get(self.mode, str(self.mode))
+
+
+class VehicleLink:
+    RETRY_S = 1.0
+    MAX_TRIES = 5
+
+    def __init__(self, uri: str, target_system: int = 1, on_message=None):
+        self.conn = mavutil.mavlink_connection(uri, source_system=GCS_SYSID, source_component=GCS_COMPID,
+                                               dialect="ardupilotmega")
+        self.conn.mav.robust_parsing = True
+        self.mav: mavlink.MAVLink = self.conn.mav
+        self.target = target_system
+        self.status = VehicleStatus()
+        self.pending: dict[int, PendingCommand] = {}
+        self.failed_commands: list[int] = []
+        self.bad_packets = 0
+        self.foreign = 0
+        self.rx_count = 0
+        self.tx_count = 0
+        self._last_hb_sent = -1e9
+        self.on_message = on_message
+        self.rtt_s: float | None = None
+
+    @property
+    def local_port(self) -> int:
+        return self.conn.port.getsockname()[1]
+
+    def fileno(self) -> int:
+        return self.conn.port.fileno() if hasattr(self.conn, "port") else self.conn.fd
+
+    # ---------------------------------------------------------------- receive
+    def poll(self, now_s: float) -> list:
+        msgs_out = []
+        while True:
+            try:
+                data = self.conn.recv(4096)
+            except (OSError, socket.error):
+                break
+            if not data:
+                break
+            try:
+                msgs = self.mav.parse_buffer(data) or []
+            except Exception:
+                self.bad_packets += 1
+                continue
+            for m in msgs:
+                if m.get_type() == "BAD_DATA":
+                    self.bad_packets += 1
+                    continue
+                if m.get_srcSystem() != self.target:
+                    self.foreign += 1
+                    continue
+                self.rx_count += 1
+                self._handle(m, now_s)
+                msgs_out.append(m)
+                if self.on_message:
+                    self.on_message(m)
+        return msgs_out
+
+    def _handle(self, m, now_s: float) -> None:
+        s = self.status
+        kind = m.get_type()
+        if kind == "HEARTBEAT" and m.get_srcComponent() == 1:
+            if s.sysid is None:
+                self._last_hb_sent = -1e9   # answer a new vehicle at once
+            s.sysid = m.get_srcSystem()
+            s.heartbeat_t_s = now_s
+            s.mode = m.custom_mode
+            s.armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+        elif kind == "COMMAND_ACK":
+            pend = self.pending.pop(m.command, None)
+            if pend is not None:
+                self.rtt_s = max(0.0, now_s - pend.t_sent_s)
+            s.acks[m.command] = m.result
+        elif kind == "STATUSTEXT":
+            text = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
+            s.statustext.append((now_s, text.rstrip("\x00")))
+        elif kind == "EXTENDED_SYS_STATE":
+            s.landed_state = m.landed_state
+        elif kind == "RPM":
+            s.rpm = float(m.rpm1)
+        elif kind == "SYS_STATUS":
+            s.battery_v = m.voltage_battery / 1000.0
+            s.battery_pct = m.battery_remaining
+        elif kind == "ATTITUDE_TARGET":
+            s.attitude_target = (tuple(m.q), m.thrust)
+
+    # ---------------------------------------------------------------- send
+    def _send(self, msg) -> None:
+        try:
+            self.mav.send(msg)
+            self.tx_count += 1
+        except OSError:
+            pass
+
+    def service(self, now_s: float) -> None:
+        """Heartbeat at 1 Hz and command retries; call once per tick."""
+        if now_s - self._last_hb_sent >= 1.0:
+            self._last_hb_sent = now_s
+            self._send(self.mav.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                                 mavlink.MAV_STATE_ACTIVE))
+        for cmd, p in list(self.pending.items()):
+            if now_s - p.t_sent_s >= self.RETRY_S:
+                if p.tries >= self.MAX_TRIES:
+                    del self.pending[cmd]
+                    self.failed_commands.append(cmd)
+                    continue
+                p.tries += 1
+                p.t_sent_s = now_s
+                self._send(self.mav.command_long_encode(self.target, 1, cmd, p.tries - 1, *p.params))
+
+    def command(self, cmd: int, params: tuple, now_s: float) -> None:
+        """COMMAND_LONG with retries until COMMAND_ACK (``status.acks[cmd]`` holds the result)."""
+        params = tuple(params) + (0.0,) * (7 - len(params))
+        self.status.acks.pop(cmd, None)
+        self.pending[cmd] = PendingCommand(cmd, params, now_s)
+        self._send(self.mav.command_long_encode(self.target, 1, cmd, 0, *params))
+
+    def set_mode(self, mode: int, now_s: float) -> None:
+        self.command(mavlink.MAV_CMD_DO_SET_MODE, (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode), now_s)
+
+    def arm(self, arm: bool, now_s: float, force: bool = False) -> None:
+        self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0 if arm else 0.0, 21196.0 if force else 0.0), now_s)
+
+    def motor_interlock(self, high: bool, now_s: float) -> None:
+        """ArduPilot heli motor interlock, aux function 32 (same as RC8 high/low)."""
+        self.command(mavlink.MAV_CMD_DO_AUX_FUNCTION, (32.0, 2.0 if high else 0.0), now_s)
+
+    def attitude_target(self, time_boot_ms: int, q_wxyz, thrust: float) -> None:
+        self._send(self.mav.set_attitude_target_encode(
+            time_boot_ms & 0xFFFFFFFF, self.target, 1, RATE_IGNORE_MASK, [float(v) for v in q_wxyz],
+            0.0, 0.0, 0.0, float(thrust)))
+
+    def close(self) -> None:
+        self.conn.close()

@@ -1,0 +1,297 @@
+"""The ground station's scheduling loop: the only place that waits on sockets.
+
+Once per control tick (each new helicopter pose, or 50 Hz without mocap):
+mocap -> estimator -> sequencer -> guidance/cascade -> SET_ATTITUDE_TARGET, then a
+snapshot for the progress output. Everything it calls is a pure function or a small I/O
+adapter; time comes from the injected clock.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gcs.control import ControlState, Gains, VehicleModel
+from gcs.corridor import Corridor
+from gcs.estimator import Estimate, EstimatorConfig, PadEstimate, estimate_step, pad_step
+from gcs.flare import FlareModel
+from gcs.frames import GRAVITY_M_S2, q_wxyz_from_rotation
+from gcs.guidance import guide
+from gcs.link import GUIDED_NOGPS, VehicleLink
+from gcs.mission import Mission, vec
+from gcs.mocap import wait_readable
+from gcs.sequencer import Inputs, Phase, Request, SeqState, SequencerConfig, step, touchdown_point
+
+SKID_DEPTH_M = 0.16           # CG to skid plane, docs/model.md
+GOVERNED_RPM = 2600.0
+
+
+def build_config(mission: Mission) -> tuple[SequencerConfig, VehicleModel, Gains]:
+    v, g, lim = mission.section("vehicle"), mission.section("gains"), mission.section("limits")
+    model = VehicleModel(v["mass_kg"], v["collective_zero_thrust"], v["thrust_per_collective_n"],
+                         v["drag_u_n_s2_m2"], v["drag_v_n_s2_m2"], v["heave_damping_n_s_m"])
+    gains = Gains(g["lambda_p"], g["lambda_z"], g["v_max_m_s"], g["vz_max_m_s"], g["lambda_u"], g["lambda_v"],
+                  g["ki_u"], g["ki_v"], g["lambda_vz"], g["ki_vz"], math.radians(lim["tilt_max_deg"]),
+                  lim["integrator_max_m_s"])
+    hv, c, ap, fl, ab = (mission.section(k) for k in ("hover", "corridor", "approach", "flare", "abort"))
+    pad = mission.section("pad")
+    hover = vec(hv["position_ned_m"])
+    thrust_max = v["thrust_per_collective_n"] * (1.0 - v["collective_zero_thrust"])
+    cfg = SequencerConfig(
+        hover_pos_ned_m=hover, hover_yaw_rad=math.radians(hv["yaw_deg"]), hold_s=hv["hold_s"],
+        tolerance_m=hv["tolerance_m"],
+        recover_pos_ned_m=vec(ab["recover_position_ned_m"]) if ab["recover_position_ned_m"] is not None else hover,
+        corridor=Corridor(c["x_min_m"], c["x_max_m"], c["half_width_start_m"], c["half_width_end_m"], c["ceiling_m"]),
+        pad_nominal_center_ned_m=None if pad is None else vec(pad["center_ned_m"]),
+        pad_nominal_pitch_rad=None if pad is None else math.radians(pad["pitch_deg"]),
+        approach_speed_m_s=ap["speed_m_s"], x_switch_m=ap["x_switch_m"],
+        closed_loop_flare=fl["mode"] == "closed_loop", flare_tau_s=fl["pitch_time_constant_s"],
+        flare_max_s=fl["max_duration_s"],
+        flare_model=FlareModel(v["mass_kg"], thrust_max, fl["pitch_time_constant_s"]),
+        skid_depth_m=SKID_DEPTH_M, zero_thrust_collective=v["collective_zero_thrust"],
+        takeoff_timeout_s=lim["takeoff_timeout_s"],
+    )
+    return cfg, model, gains
+
+
+@dataclass
+class FlightRecord:
+    """What the summary needs, accumulated tick by tick."""
+    hover_errors: list = field(default_factory=list)
+    touchdown: dict | None = None
+    prev_est: Estimate | None = None
+    ticks: int = 0
+
+
+@dataclass
+class Snapshot:
+    t_s: float
+    phase: str
+    est: Estimate | None
+    target: object
+    seq: SeqState
+    corridor_margin_m: float | None
+    link: VehicleLink
+
+
+class Runner:
+    def __init__(self, mission: Mission, link: VehicleLink, mocap, clock, lockstep: bool, out=print,
+                 child=None, operator=None):
+        self.mission = mission
+        self.cfg, self.model, self.gains = build_config(mission)
+        self.link = link
+        self.mocap = mocap
+        self.clock = clock
+        self.lockstep = lockstep
+        self.out = out
+        self.child = child
+        self.operator = operator
+        self.est: Estimate | None = None
+        self.pad: PadEstimate | None = None
+        self.seq = SeqState()
+        self.cs = ControlState()
+        self.rec = FlightRecord()
+        self.crash_reported = False
+        self.child_died = False
+        self.mocap_timeout_s = mission.get("limits", "mocap_timeout_s")
+        self.est_cfg = EstimatorConfig()
+        self._last_tick_s = None
+        self._last_progress_s = -1e9
+        self._seen_text = 0
+        self.wall_start = clock.wall()
+        self.target = None
+
+    # --------------------------------------------------------------- inputs
+    def _on_link_messages(self, msgs) -> None:
+        for m in msgs:
+            if self.lockstep and hasattr(m, "time_boot_ms") and m.get_type() in ("ATTITUDE", "SYSTEM_TIME"):
+                self.clock.observe(m.time_boot_ms / 1000.0)
+            if m.get_type() == "STATUSTEXT":
+                text = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
+                self.out(f"[vehicle] {text}")
+                if text.startswith("SITL: ") and ("strike" in text or "impact" in text):
+                    self.crash_reported = True
+
+    def _inputs(self, now: float, dt: float, operator_abort: bool) -> Inputs:
+        s = self.link.status
+        fresh = self.est is not None and self.est.age_s(now) <= self.mocap_timeout_s
+        link_ok = s.heartbeat_t_s is not None and now - s.heartbeat_t_s <= self.cfg.link_timeout_s and not self.child_died
+        return Inputs(t_s=now, est=self.est, est_fresh=fresh, pad=self.pad, link_ok=link_ok, armed=s.armed,
+                      guided=s.mode == GUIDED_NOGPS, spool_ok=s.rpm >= 0.97 * GOVERNED_RPM,
+                      landed=s.landed_state == 1, operator_abort=operator_abort,
+                      crash_reported=self.crash_reported,
+                      battery_low=s.battery_v is not None and s.battery_v < 10.8, dt_s=dt)
+
+    def _requests(self, reqs, now: float) -> None:
+        for r in reqs:
+            if r is Request.MODE_GUIDED:
+                self.link.set_mode(GUIDED_NOGPS, now)
+            elif r is Request.MODE_LAND:
+                self.link.set_mode(9, now)
+            elif r is Request.ARM:
+                self.link.arm(True, now)
+            elif r is Request.DISARM:
+                self.link.arm(False, now)
+            elif r is Request.FORCE_DISARM:
+                self.link.arm(False, now, force=True)
+            elif r is Request.INTERLOCK_HIGH:
+                self.link.motor_interlock(True, now)
+            elif r is Request.INTERLOCK_LOW:
+                self.link.motor_interlock(False, now)
+
+    # --------------------------------------------------------------- one tick
+    def tick(self, now: float, dt: float) -> None:
+        abort = self.operator.abort_requested() if self.operator else False
+        inp = self._inputs(now, dt, abort)
+        prev_phase = self.seq.phase
+        self.seq, out = step(self.seq, inp, self.cfg)
+        for e in out.events:
+            self.out(f"[{now:8.2f}] {e}")
+        if self.seq.phase is not prev_phase:
+            self.out(f"[{now:8.2f}] phase {prev_phase.value} -> {self.seq.phase.value}")
+        self._requests(out.requests, now)
+        target, self.cs = guide(out.guidance, self.est, self.cs, self.model, self.gains, dt)
+        if target is None and self.lockstep and self.est is not None:
+            # keep lockstep turning; the vehicle ignores setpoints outside GUIDED_NOGPS
+            target, _ = guide(self._idle(), self.est, ControlState(), self.model, self.gains, dt)
+        if target is not None:
+            self.link.attitude_target(int(now * 1000), q_wxyz_from_rotation(target.rot_cmd), target.collective)
+        self.target = target
+        self.link.service(now)
+        self._record(now)
+        self.rec.ticks += 1
+
+    def _idle(self):
+        from gcs.sequencer import Idle
+        return Idle(self.cfg.zero_thrust_collective)
+
+    def _record(self, now: float) -> None:
+        st, est = self.seq, self.est
+        if est is None:
+            return
+        if st.phase is Phase.HOVER and not st.after_abort:
+            self.rec.hover_errors.append(float(np.linalg.norm(est.pos_ned_m - self.cfg.hover_pos_ned_m)))
+        if self.cfg.has_pad and st.phase in (Phase.FLARE, Phase.ABORT) and self.rec.touchdown is None and self.pad is not None:
+            center, pitch = self.pad.center_ned_m, self.pad.pitch_rad
+            p_td, n = touchdown_point(center, pitch, self.cfg)
+            h = float((est.pos_ned_m - p_td) @ n)
+            if h < 0.02:
+                ref = self.rec.prev_est or est
+                v = ref.vel_ned_m_s
+                vn = float(-(v @ n))
+                vt = float(np.linalg.norm(v + vn * n))
+                d = est.pos_ned_m - p_td
+                self.rec.touchdown = {"t_s": round(now, 3), "pos_err_m": float(np.linalg.norm(d - (d @ n) * n)),
+                                      "normal_speed_m_s": vn, "tangential_speed_m_s": vt,
+                                      "att_err_deg": self._align_deg(est, n)}
+        if st.phase in (Phase.BONDED,) and self.rec.touchdown is not None:
+            n = self.pad.normal_ned if self.pad is not None else None
+            if n is not None:
+                p_td, n = touchdown_point(self.pad.center_ned_m, self.pad.pitch_rad, self.cfg)
+                self.rec.touchdown["att_err_deg"] = self._align_deg(est, n)
+        self.rec.prev_est = est
+
+    @staticmethod
+    def _align_deg(est: Estimate, n: np.ndarray) -> float:
+        z_body = est.rot.apply([0.0, 0.0, 1.0])
+        return math.degrees(math.acos(max(-1.0, min(1.0, float(-n @ z_body)))))
+
+    # --------------------------------------------------------------- loop
+    def run(self, max_wall_s: float = 600.0) -> SeqState:
+        fds = [self.mocap.fileno(), self.link.fileno()]
+        while True:
+            wall = self.clock.wall()
+            if wall - self.wall_start > max_wall_s:
+                self.out("ground station: wall-time limit reached, stopping")
+                break
+            wait_readable(fds, 0.5 if self.lockstep else 0.01)
+            now = self.clock.now()
+            self._on_link_messages(self.link.poll(now))
+            self.link.service(now)
+            heli_new = False
+            for s in self.mocap.poll(now):
+                if self.lockstep:
+                    self.clock.observe(s.t_s)
+                    now = self.clock.now()
+                    s = type(s)(s.body, s.t_s, s.pos_ned_m, s.q_wxyz, now)
+                if s.body == "heli":
+                    self.est = estimate_step(self.est, s, self.est_cfg)
+                    heli_new = True
+                elif s.body == "pad":
+                    self.pad = pad_step(self.pad, s)
+            now = self.clock.now()
+            if self.child is not None and self.child.poll() is not None and not self.child_died:
+                self.child_died = True
+                self.out(f"[{now:8.2f}] SITL process exited (status {self.child.returncode})")
+            due = heli_new or (not self.lockstep and (self._last_tick_s is None or now - self._last_tick_s >= 0.02))
+            if self.child_died and self.lockstep:
+                due = True
+            if due:
+                dt = 0.01 if self._last_tick_s is None else min(0.05, max(1e-3, now - self._last_tick_s))
+                self._last_tick_s = now
+                self.tick(now, dt)
+                self._progress(now)
+            if self.seq.phase is Phase.DONE:
+                break
+            if self.child_died and self.seq.phase is not Phase.DONE and self.lockstep:
+                # nothing more will arrive; one tick has recorded the failsafe
+                self.tick(now + 1.0, 0.01)
+                if self.seq.phase is Phase.DONE:
+                    break
+                self.out("ground station: SITL gone, stopping")
+                break
+        return self.seq
+
+    def _progress(self, now: float) -> None:
+        if now - self._last_progress_s < 1.0 or self.est is None:
+            return
+        self._last_progress_s = now
+        r, p, y = (math.degrees(a) for a in self.est.euler)
+        pos = self.est.pos_ned_m
+        self.out(f"[{now:8.2f}] {self.seq.phase.value:<10} pos N {pos[0]:+6.2f} E {pos[1]:+6.2f} alt {-pos[2]:5.2f} m  "
+                 f"att {r:+6.1f} {p:+6.1f} {y:+6.1f} deg  coll {getattr(self.target, 'collective', 0):.2f}")
+
+    # --------------------------------------------------------------- summary
+    def summary(self, sitl_truth: dict | None) -> dict:
+        st = self.seq
+        hov = self.rec.hover_errors
+        margin = st.corridor_min_margin_m
+        out = {
+            "mission": self.mission.name,
+            "outcome": st.outcome or ("failsafe" if st.phase is not Phase.DONE else "aborted"),
+            "abort_reason": st.abort_reason.value,
+            "sim_time_s": round(self.clock.now(), 3),
+            "wall_time_s": round(self.clock.wall() - self.wall_start, 3),
+            "hover_error_m": {"rms": float(np.sqrt(np.mean(np.square(hov)))) if hov else None,
+                              "max": float(np.max(hov)) if hov else None},
+            "touchdown": self.rec.touchdown,
+            "pad_pitch_deg": None if self.cfg.pad_nominal_pitch_rad is None else
+            round(math.degrees(self.cfg.pad_nominal_pitch_rad), 3),
+            "corridor": {"max_excursion_m": max(0.0, -margin) if math.isfinite(margin) else 0.0,
+                         "min_margin_m": margin if math.isfinite(margin) else None,
+                         "violated": bool(math.isfinite(margin) and margin < 0.0)},
+            "phases": [{"name": n, "t_start_s": t} for n, t in st.phases],
+            "flare": None if st.flare_switch_x_m is None else {
+                "switch_x_m": st.flare_switch_x_m, "predicted_contact_s": st.flare_t_contact_s},
+            "link": {"rx": self.link.rx_count, "tx": self.link.tx_count, "bad_packets": self.link.bad_packets,
+                     "foreign": self.link.foreign},
+            "mocap": {"received": getattr(self.mocap, "received", None), "bad": getattr(self.mocap, "bad", None),
+                      "rejected": None if self.est is None else self.est.rejected},
+            "preflight_failure": st.preflight_failure,
+            "sitl_truth": sitl_truth,
+        }
+        return out
+
+
+def write_json(path: str, data: dict) -> None:
+    import os
+    tmp = f"{path}.tmp"
+    with open(tmp, "w") as f:
+        json.dump(data, f, indent=2)
+    os.replace(tmp, path)
+
+
+EXIT_SAFE = {"landed", "bonded", "aborted"}
+_ = GRAVITY_M_S2

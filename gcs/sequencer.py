@@ -1,0 +1,429 @@
+"""The mission sequencer: an explicit state machine, one pure transition function.
+
+    PREFLIGHT -> ARM -> SPOOL_UP -> TAKEOFF -> HOVER -> APPROACH -> FLARE -> ABORT
+        ABORT -> BONDED -> DISARM -> DONE                     (the Velcro caught)
+        ABORT -> RECOVER -> HOVER -> LAND -> DISARM -> DONE    (missed: recover in the corridor)
+    hover-only missions: HOVER -> LAND -> DISARM -> DONE
+
+``step(state, inputs, cfg) -> (state, output)``: the output holds the guidance for the
+control cascade this tick, the link requests to issue, and the events to log. The abort
+runs after every flare, whether or not the vehicle touched down, as in the paper. DONE is
+absorbing.
+"""
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from gcs.corridor import Corridor
+from gcs.estimator import Estimate, PadEstimate
+from gcs.flare import FlareModel, FlarePlan, plan_flare, touchdown_plane
+from gcs.control import first_order
+
+
+class Phase(str, enum.Enum):
+    PREFLIGHT = "PREFLIGHT"
+    ARM = "ARM"
+    SPOOL_UP = "SPOOL_UP"
+    TAKEOFF = "TAKEOFF"
+    HOVER = "HOVER"
+    APPROACH = "APPROACH"
+    FLARE = "FLARE"
+    ABORT = "ABORT"
+    BONDED = "BONDED"
+    RECOVER = "RECOVER"
+    LAND = "LAND"
+    FAILSAFE_LAND = "FAILSAFE_LAND"
+    DISARM = "DISARM"
+    DONE = "DONE"
+
+
+class AbortReason(str, enum.Enum):
+    NONE = "none"
+    LANDING_SEQUENCE = "landing_sequence"   # the abort that always follows the flare (paper)
+    OPERATOR = "operator"
+    CORRIDOR = "corridor"
+    MOCAP_LOST = "mocap_lost"
+    LINK_LOST = "link_lost"
+    LOW_BATTERY = "low_battery"
+    TAKEOFF_TIMEOUT = "takeoff_timeout"
+    PREFLIGHT = "preflight"
+    NO_FLARE_SOLUTION = "no_flare_solution"
+    CRASH = "crash"
+
+
+class Request(str, enum.Enum):
+    MODE_GUIDED = "mode_guided"
+    MODE_LAND = "mode_land"
+    ARM = "arm"
+    DISARM = "disarm"
+    FORCE_DISARM = "force_disarm"
+    INTERLOCK_HIGH = "interlock_high"
+    INTERLOCK_LOW = "interlock_low"
+
+
+# ------------------------------------------------------------------ guidance values
+@dataclass(frozen=True, slots=True)
+class Idle:
+    collective: float
+
+
+@dataclass(frozen=True, slots=True)
+class Hover:
+    pos_ned_m: np.ndarray
+    yaw_rad: float
+    vz_limit_m_s: float | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Approach:
+    """Paper's approach: y, z, forward speed and yaw; z follows the glide line to the pad."""
+    y_m: float
+    z_m: float
+    vx_m_s: float
+    vz_ff_m_s: float
+    yaw_rad: float
+
+
+@dataclass(frozen=True, slots=True)
+class Flare:
+    pitch_cmd_rad: float
+    yaw_rad: float
+    y_m: float
+    z_m: float
+    thrust_n: float | None     # None: the vertical loop holds z (open loop, as the paper)
+
+
+@dataclass(frozen=True, slots=True)
+class Land:
+    pos_ned_m: np.ndarray
+    yaw_rad: float
+    descent_m_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class Silent:
+    """Send nothing (the vehicle flies its own failsafe)."""
+
+
+Guidance = Idle | Hover | Approach | Flare | Land | Silent
+
+
+# ------------------------------------------------------------------ config, inputs, state
+@dataclass(frozen=True, slots=True)
+class SequencerConfig:
+    hover_pos_ned_m: np.ndarray
+    hover_yaw_rad: float
+    hold_s: float
+    tolerance_m: float
+    recover_pos_ned_m: np.ndarray
+    corridor: Corridor
+    pad_nominal_center_ned_m: np.ndarray | None
+    pad_nominal_pitch_rad: float | None
+    approach_speed_m_s: float
+    x_switch_m: float | None
+    closed_loop_flare: bool
+    flare_tau_s: float
+    flare_max_s: float
+    flare_model: FlareModel
+    skid_depth_m: float
+    zero_thrust_collective: float
+    takeoff_timeout_s: float
+    preflight_timeout_s: float = 30.0
+    spool_timeout_s: float = 15.0
+    approach_accel_m_s2: float = 2.5
+    recover_hold_s: float = 2.0
+    landing_descent_m_s: float = 0.4
+    link_timeout_s: float = 3.0
+    request_retry_s: float = 2.0
+
+    @property
+    def has_pad(self) -> bool:
+        return self.pad_nominal_center_ned_m is not None
+
+
+@dataclass(frozen=True, slots=True)
+class Inputs:
+    t_s: float
+    est: Estimate | None
+    est_fresh: bool
+    pad: PadEstimate | None
+    link_ok: bool
+    armed: bool
+    guided: bool
+    spool_ok: bool
+    landed: bool
+    operator_abort: bool = False
+    crash_reported: bool = False
+    battery_low: bool = False
+    dt_s: float = 0.01
+
+
+@dataclass(frozen=True, slots=True)
+class SeqState:
+    phase: Phase = Phase.PREFLIGHT
+    t_phase_s: float = 0.0
+    phases: tuple = ()                 # ((name, t_start_s), ...)
+    abort_reason: AbortReason = AbortReason.NONE
+    outcome: str | None = None         # set on DONE: landed | bonded | aborted | crashed | failsafe
+    after_abort: bool = False
+    arrived_s: float | None = None
+    still_since_s: float | None = None
+    t_request_s: float = -1e9
+    pitch_cmd_rad: float = 0.0
+    approach_vx_m_s: float = 0.0
+    flare_plan: FlarePlan | None = None
+    flare_switch_x_m: float | None = None
+    flare_t_contact_s: float | None = None
+    corridor_min_margin_m: float = math.inf
+    preflight_failure: str | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Output:
+    guidance: Guidance
+    requests: tuple = ()
+    events: tuple = ()
+
+
+FLIGHT_PHASES = {Phase.TAKEOFF, Phase.HOVER, Phase.APPROACH, Phase.FLARE, Phase.ABORT, Phase.RECOVER, Phase.LAND}
+
+
+def _go(st: SeqState, phase: Phase, t: float, **kw) -> SeqState:
+    return replace(st, phase=phase, t_phase_s=t, phases=st.phases + ((phase.value, round(t, 3)),),
+                   arrived_s=None, still_since_s=None, t_request_s=-1e9, **kw)
+
+
+def _retry(st: SeqState, t: float, cfg: SequencerConfig) -> bool:
+    return t - st.t_request_s >= cfg.request_retry_s
+
+
+def pad_target(inp: Inputs, cfg: SequencerConfig) -> tuple[np.ndarray, float]:
+    """Pad centre and pitch: measured by mocap in closed loop, the mission's numbers in open loop."""
+    if cfg.closed_loop_flare and inp.pad is not None:
+        return inp.pad.center_ned_m, inp.pad.pitch_rad
+    return np.asarray(cfg.pad_nominal_center_ned_m), float(cfg.pad_nominal_pitch_rad)
+
+
+def touchdown_point(center: np.ndarray, pitch: float, cfg: SequencerConfig) -> tuple[np.ndarray, np.ndarray]:
+    n = np.array([-math.sin(pitch), 0.0, -math.cos(pitch)])
+    return touchdown_plane(center, n, cfg.skid_depth_m), n
+
+
+def glide_z(x_m: float, p_td: np.ndarray, pitch: float) -> float:
+    """Altitude (NED z) of the line through the touchdown point along the pad normal."""
+    if pitch < math.radians(1.0):
+        return float(p_td[2]) - 10.0
+    return float(p_td[2]) - (float(p_td[0]) - x_m) / math.tan(pitch)
+
+
+def looks_bonded(est: Estimate, pad_center: np.ndarray, pitch: float, cfg: SequencerConfig) -> bool:
+    """The sequencer's own bond test, from mocap only: still, on the pad surface, aligned."""
+    p_td, n = touchdown_point(pad_center, pitch, cfg)
+    h = float((est.pos_ned_m - p_td) @ n)
+    z_body = est.rot.apply([0.0, 0.0, 1.0])
+    align = math.acos(max(-1.0, min(1.0, float(-n @ z_body))))
+    return (abs(h) < 0.08 and align < math.radians(15.0)
+            and float(np.linalg.norm(est.vel_ned_m_s)) < 0.1 and float(np.linalg.norm(est.omega_frd_rad_s)) < 0.3)
+
+
+def step(st: SeqState, inp: Inputs, cfg: SequencerConfig) -> tuple[SeqState, Output]:
+    t = inp.t_s
+    if not st.phases:
+        st = replace(st, phases=((Phase.PREFLIGHT.value, round(t, 3)),), t_phase_s=t)
+    ph = st.phase
+    idle = Idle(cfg.zero_thrust_collective)
+    events: list[str] = []
+
+    if ph is Phase.DONE:
+        return st, Output(Silent() if inp.armed is False else idle)
+
+    if inp.est is not None:
+        st = replace(st, corridor_min_margin_m=min(st.corridor_min_margin_m, cfg.corridor.margin_m(inp.est.pos_ned_m))
+                     if ph in FLIGHT_PHASES else st.corridor_min_margin_m)
+
+    # ---- global transitions: crash, link loss, mocap loss
+    if inp.crash_reported and st.outcome is None and ph not in (Phase.BONDED,):
+        st = _go(st, Phase.DONE, t, outcome="crashed", abort_reason=AbortReason.CRASH)
+        return st, Output(idle, (Request.INTERLOCK_LOW, Request.FORCE_DISARM), ("crash reported by the vehicle",))
+    if ph in FLIGHT_PHASES and not inp.link_ok:
+        st = _go(st, Phase.DONE, t, outcome="failsafe", abort_reason=AbortReason.LINK_LOST)
+        return st, Output(Silent(), (), ("vehicle heartbeat lost: stop commanding, vehicle GUID_TIMEOUT failsafe",))
+    if ph in FLIGHT_PHASES and not inp.est_fresh:
+        st = _go(st, Phase.FAILSAFE_LAND, t, abort_reason=AbortReason.MOCAP_LOST)
+        return st, Output(Silent(), (Request.MODE_LAND,), ("mocap lost in flight: vehicle LAND mode",))
+
+    est = inp.est
+    if ph is Phase.PREFLIGHT:
+        missing = [name for name, ok in (("link", inp.link_ok), ("mocap", inp.est_fresh),
+                                         ("pad", inp.pad is not None or not cfg.has_pad)) if not ok]
+        if missing and t - st.t_phase_s > cfg.preflight_timeout_s:
+            st = _go(st, Phase.DONE, t, outcome="aborted", abort_reason=AbortReason.PREFLIGHT,
+                     preflight_failure=",".join(missing))
+            return st, Output(Silent(), (), (f"preflight failed: {', '.join(missing)}",))
+        if missing:
+            return st, Output(idle)
+        if inp.guided:
+            return _go(st, Phase.ARM, t), Output(idle, (Request.ARM,), ("preflight ok",))
+        if _retry(st, t, cfg):
+            return replace(st, t_request_s=t), Output(idle, (Request.MODE_GUIDED,))
+        return st, Output(idle)
+
+    if ph is Phase.ARM:
+        if inp.armed:
+            return _go(st, Phase.SPOOL_UP, t), Output(idle, (Request.INTERLOCK_HIGH,), ("armed",))
+        if _retry(st, t, cfg) and t - st.t_phase_s > 0.5:
+            return replace(st, t_request_s=t), Output(idle, (Request.INTERLOCK_LOW, Request.ARM))
+        return st, Output(idle)
+
+    if ph is Phase.SPOOL_UP:
+        if inp.spool_ok:
+            return _go(st, Phase.TAKEOFF, t), Output(idle, (), ("rotor at governed speed",))
+        if t - st.t_phase_s > cfg.spool_timeout_s:
+            st = _go(st, Phase.DISARM, t, abort_reason=AbortReason.TAKEOFF_TIMEOUT)
+            return st, Output(idle, (Request.INTERLOCK_LOW, Request.DISARM), ("rotor did not spool up",))
+        if _retry(st, t, cfg) and t - st.t_phase_s > 1.0:
+            return replace(st, t_request_s=t), Output(idle, (Request.INTERLOCK_HIGH,))
+        return st, Output(idle)
+
+    if ph is Phase.TAKEOFF:
+        hv = Hover(cfg.hover_pos_ned_m, cfg.hover_yaw_rad)
+        if np.linalg.norm(est.pos_ned_m - cfg.hover_pos_ned_m) < cfg.tolerance_m:
+            return _go(st, Phase.HOVER, t), Output(hv, (), ("hover point reached",))
+        if t - st.t_phase_s > cfg.takeoff_timeout_s:
+            st = _go(st, Phase.LAND, t, abort_reason=AbortReason.TAKEOFF_TIMEOUT, after_abort=True)
+            return st, Output(hv, (), ("takeoff timeout: landing",))
+        return st, Output(hv)
+
+    if ph is Phase.HOVER:
+        target = cfg.recover_pos_ned_m if st.after_abort else cfg.hover_pos_ned_m
+        hv = Hover(target, cfg.hover_yaw_rad)
+        hold = cfg.recover_hold_s if st.after_abort else cfg.hold_s
+        if inp.operator_abort:
+            return _go(st, Phase.LAND, t, abort_reason=AbortReason.OPERATOR, after_abort=True), Output(hv, (), ("operator abort: landing",))
+        if t - st.t_phase_s >= hold:
+            if cfg.has_pad and not st.after_abort:
+                if inp.battery_low:
+                    st = _go(st, Phase.LAND, t, abort_reason=AbortReason.LOW_BATTERY, after_abort=True)
+                    return st, Output(hv, (), ("battery below reserve: no landing attempt",))
+                return _go(st, Phase.APPROACH, t, approach_vx_m_s=0.0), Output(hv, (), ("approach",))
+            return _go(st, Phase.LAND, t), Output(hv, (), ("landing",))
+        return st, Output(hv)
+
+    if ph is Phase.APPROACH:
+        center, pitch = pad_target(inp, cfg)
+        p_td, n = touchdown_point(center, pitch, cfg)
+        v_line = cfg.approach_speed_m_s
+        vx_target = v_line * math.sin(max(pitch, math.radians(5.0)))
+        vx = min(vx_target, st.approach_vx_m_s + cfg.approach_accel_m_s2 * inp.dt_s)
+        vz_ff = vx / math.tan(max(pitch, math.radians(5.0)))
+        z_cmd = max(glide_z(float(est.pos_ned_m[0]), p_td, pitch), -(cfg.corridor.ceiling_m - 0.15))
+        g = Approach(float(center[1]), z_cmd, vx, vz_ff, 0.0)
+        st = replace(st, approach_vx_m_s=vx)
+        if inp.operator_abort or inp.battery_low:
+            reason = AbortReason.OPERATOR if inp.operator_abort else AbortReason.LOW_BATTERY
+            return _go(st, Phase.ABORT, t, abort_reason=reason), Output(g, (), (f"abort: {reason.value}",))
+        if cfg.corridor.margin_m(est.pos_ned_m) < 0.0:
+            return _go(st, Phase.ABORT, t, abort_reason=AbortReason.CORRIDOR), Output(g, (), ("abort: corridor",))
+        if cfg.closed_loop_flare:
+            plan = plan_flare(est.pos_ned_m, est.vel_ned_m_s, est.euler[1], est.euler[1], center, pitch,
+                              cfg.skid_depth_m, cfg.flare_model)
+            if plan.feasible and vx >= 0.95 * vx_target:
+                st = _go(st, Phase.FLARE, t, pitch_cmd_rad=est.euler[1], flare_plan=plan,
+                         flare_switch_x_m=float(est.pos_ned_m[0]), flare_t_contact_s=plan.t_contact_s)
+                return st, Output(g, (), (f"flare: online switch at x = {est.pos_ned_m[0]:.2f} m, "
+                                          f"contact predicted in {plan.t_contact_s:.2f} s",))
+            if float((est.pos_ned_m - p_td) @ n) < 0.05:
+                return _go(st, Phase.ABORT, t, abort_reason=AbortReason.NO_FLARE_SOLUTION), Output(g, (), ("abort: no flare solution",))
+        else:
+            x_sw = cfg.x_switch_m if cfg.x_switch_m is not None else float(p_td[0]) - 0.5
+            if est.pos_ned_m[0] >= x_sw:
+                st = _go(st, Phase.FLARE, t, pitch_cmd_rad=est.euler[1], flare_switch_x_m=float(est.pos_ned_m[0]))
+                return st, Output(g, (), (f"flare: x_switch {x_sw:.2f} m crossed",))
+        return st, Output(g)
+
+    if ph is Phase.FLARE:
+        center, pitch = pad_target(inp, cfg)
+        theta_cmd = first_order(st.pitch_cmd_rad, pitch, cfg.flare_tau_s, inp.dt_s)
+        thrust = None
+        plan = st.flare_plan
+        elapsed = t - st.t_phase_s
+        if cfg.closed_loop_flare:
+            p_td, n = touchdown_point(center, pitch, cfg)
+            h = float((est.pos_ned_m - p_td) @ n)
+            if h > 0.03:
+                plan = plan_flare(est.pos_ned_m, est.vel_ned_m_s, est.euler[1], theta_cmd, center, pitch,
+                                  cfg.skid_depth_m, cfg.flare_model)
+            thrust = plan.thrust_n
+        p_td, _ = touchdown_point(center, pitch, cfg)
+        g = Flare(theta_cmd, 0.0, float(center[1]), float(p_td[2]), thrust)
+        st = replace(st, pitch_cmd_rad=theta_cmd, flare_plan=plan)
+        t_contact = st.flare_t_contact_s if st.flare_t_contact_s is not None else 0.6
+        if elapsed >= min(cfg.flare_max_s, t_contact + 0.35) or inp.operator_abort:
+            reason = AbortReason.OPERATOR if inp.operator_abort else AbortReason.LANDING_SEQUENCE
+            return _go(st, Phase.ABORT, t, abort_reason=reason), Output(g, (), ("abort sequence (runs after every flare)",))
+        return st, Output(g)
+
+    if ph is Phase.ABORT:
+        g = Hover(cfg.recover_pos_ned_m, cfg.hover_yaw_rad)
+        center, pitch = pad_target(inp, cfg) if cfg.has_pad else (None, None)
+        if center is not None and looks_bonded(est, center, pitch, cfg):
+            since = st.still_since_s if st.still_since_s is not None else t
+            st = replace(st, still_since_s=since)
+            if t - since >= 0.3:
+                st = _go(st, Phase.BONDED, t, abort_reason=st.abort_reason)
+                return st, Output(g, (Request.INTERLOCK_LOW, Request.DISARM), ("bonded to the pad: disarming",))
+        else:
+            st = replace(st, still_since_s=None)
+        if t - st.t_phase_s >= 0.6:
+            return _go(st, Phase.RECOVER, t, after_abort=True), Output(g, (), ("missed: recovering",))
+        return st, Output(g)
+
+    if ph is Phase.BONDED:
+        if not inp.armed:
+            st = _go(st, Phase.DONE, t, outcome="bonded")
+            return st, Output(Silent(), (), ("disarmed on the pad",))
+        if _retry(st, t, cfg):
+            return replace(st, t_request_s=t), Output(idle, (Request.INTERLOCK_LOW, Request.DISARM))
+        return st, Output(idle)
+
+    if ph is Phase.RECOVER:
+        g = Hover(cfg.recover_pos_ned_m, cfg.hover_yaw_rad)
+        if np.linalg.norm(est.pos_ned_m - cfg.recover_pos_ned_m) < cfg.tolerance_m * 2:
+            return _go(st, Phase.HOVER, t), Output(g, (), ("recovered",))
+        return st, Output(g)
+
+    if ph is Phase.LAND:
+        here = np.array([cfg.recover_pos_ned_m[0], cfg.recover_pos_ned_m[1], 0.0]) if st.after_abort and cfg.has_pad \
+            else np.array([cfg.hover_pos_ned_m[0], cfg.hover_pos_ned_m[1], 0.0])
+        g = Land(here, cfg.hover_yaw_rad, cfg.landing_descent_m_s)
+        low = float(-est.pos_ned_m[2]) < cfg.skid_depth_m + 0.05 and abs(float(est.vel_ned_m_s[2])) < 0.15
+        if low or inp.landed:
+            since = st.still_since_s if st.still_since_s is not None else t
+            st = replace(st, still_since_s=since)
+            if t - since > 0.5:
+                st = _go(st, Phase.DISARM, t)
+                return st, Output(idle, (Request.INTERLOCK_LOW, Request.DISARM), ("touchdown: disarming",))
+        else:
+            st = replace(st, still_since_s=None)
+        return st, Output(g)
+
+    if ph is Phase.DISARM:
+        if not inp.armed:
+            outcome = "aborted" if st.after_abort else "landed"
+            return _go(st, Phase.DONE, t, outcome=outcome), Output(Silent(), (), ("disarmed",))
+        if _retry(st, t, cfg):
+            return replace(st, t_request_s=t), Output(idle, (Request.INTERLOCK_LOW, Request.DISARM))
+        return st, Output(idle)
+
+    if ph is Phase.FAILSAFE_LAND:
+        if not inp.armed:
+            return _go(st, Phase.DONE, t, outcome="failsafe"), Output(Silent(), (), ("vehicle landed and disarmed itself",))
+        if _retry(st, t, cfg):
+            return replace(st, t_request_s=t), Output(Silent(), (Request.MODE_LAND,))
+        return st, Output(Silent())
+
+    raise AssertionError(f"unhandled phase {ph}")  # pragma: no cover

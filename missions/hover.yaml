@@ -1,0 +1,7 @@
+# Take off, hover 1.5 m above the start point for 10 s, land.
+name: hover
+start_ned_m: [0.0, 0.0, 0.0]
+hover:
+  position_ned_m: [0.0, 0.0, -1.5]
+  yaw_deg: 0
+  hold_s: 10

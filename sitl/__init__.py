@@ -1,0 +1,1 @@
+"""Software-in-the-loop helicopter: JSBSim 6-DOF, emulated ArduPilot heli autopilot, mocap emulator."""

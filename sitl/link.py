@@ -1,0 +1,88 @@
+"""The SITL's MAVLink endpoints (pymavlink): the vehicle link and the mocap publisher."""
+from __future__ import annotations
+
+import os
+import select
+import socket
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402
+from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402
+
+from sitl.mocap_emu import MOCAP_SYSID, PoseSample, encode  # noqa: E402
+
+
+class VehicleLink:
+    """MAVLink 2 link of the vehicle (system 1, component 1). Garbage is dropped and counted."""
+
+    def __init__(self, uri: str, sysid: int = 1):
+        self.conn = mavutil.mavlink_connection(uri, source_system=sysid, source_component=1,
+                                               dialect="ardupilotmega")
+        self.conn.mav.robust_parsing = True
+        self.mav: mavlink.MAVLink = self.conn.mav
+        self.bad_packets = 0
+        self.received = 0
+        self.sent = 0
+
+    def fileno(self) -> int:
+        return self.conn.fd if self.conn.fd is not None else self.conn.port.fileno()
+
+    def poll(self, timeout_s: float = 0.0) -> list:
+        """All complete messages available now (waiting up to ``timeout_s`` for the first)."""
+        out = []
+        if timeout_s > 0:
+            try:
+                ready, _, _ = select.select([self.fileno()], [], [], timeout_s)
+            except (OSError, ValueError):
+                return out
+            if not ready:
+                return out
+        while True:
+            try:
+                data = self.conn.recv(4096)
+            except (OSError, socket.error):
+                break
+            if not data:
+                break
+            try:
+                msgs = self.mav.parse_buffer(data) or []
+            except Exception:  # pymavlink raises on some malformed input even in robust mode
+                self.bad_packets += 1
+                continue
+            for m in msgs:
+                if m.get_type() == "BAD_DATA":
+                    self.bad_packets += 1
+                else:
+                    self.received += 1
+                    out.append(m)
+        return out
+
+    def send(self, msg) -> None:
+        try:
+            self.conn.mav.send(msg)
+            self.sent += 1
+        except OSError:
+            pass
+
+    def close(self) -> None:
+        self.conn.close()
+
+
+class MocapPublisher:
+    """Sends ATT_POS_MOCAP datagrams to the ground station's mocap port."""
+
+    def __init__(self, host: str, port: int):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.addr = (host, port)
+        self.mav = mavlink.MAVLink(None, srcSystem=MOCAP_SYSID, srcComponent=1)
+
+    def send(self, sample: PoseSample) -> None:
+        msg = encode(self.mav, sample)
+        try:
+            self.sock.sendto(msg.pack(self.mav), self.addr)
+        except OSError:
+            pass
+        self.mav.seq = (self.mav.seq + 1) % 256
+
+    def close(self) -> None:
+        self.sock.close()

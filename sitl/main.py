@@ -1,0 +1,208 @@
+"""``sitl run``: the vehicle process. Owns the SITL's scheduling loop and its one clock.
+
+Per 1 ms physics step: onboard attitude loop -> rotor model -> JSBSim -> contact models;
+mocap frames are captured at the mocap rate and delivered after their latency; telemetry
+goes out at its rates. In lockstep the loop stops after delivering each helicopter pose
+and waits for the ground station's SET_ATTITUDE_TARGET answering it, so simulated time
+advances only as fast as the ground station thinks and a seed fixes the whole flight.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import signal
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from gcs.mission import MissionError, load_mission, vec
+from sitl.autopilot import Autopilot
+from sitl.link import MocapPublisher, VehicleLink
+from sitl.mocap_emu import BODY_HELI, BODY_PAD, MocapEmulator, MocapNoise
+from sitl.pad import PadGeometry
+from sitl.vehicle import HeliParams
+from sitl.world import Verdict, World
+
+LOCKSTEP_WAIT_S = 10.0     # wall time the vehicle waits for an answer before running on
+
+
+class _Stop(Exception):
+    pass
+
+
+def _build_world(mission, p: HeliParams) -> World:
+    pad = None
+    if mission is not None and mission.has_pad:
+        pd = mission.section("pad")
+        center = vec(pd["center_ned_m"]) + vec(mission.get("sim", "pad_offset_m"))
+        pad = PadGeometry(center, math.radians(pd["pitch_deg"]), pd["size_m"])
+    start = vec(mission.data["start_ned_m"]) if mission is not None else np.zeros(3)
+    yaw = math.radians(mission.get("hover", "yaw_deg")) if mission is not None else 0.0
+    return World(p, pad, start_ned_m=start, yaw_rad=yaw)
+
+
+def _noise(mission) -> MocapNoise:
+    if mission is None:
+        return MocapNoise()
+    s = mission.section("sim")
+    return MocapNoise(rate_hz=s["mocap_rate_hz"], pos_sigma_m=s["mocap_pos_sigma_m"],
+                      att_sigma_rad=math.radians(s["mocap_att_sigma_deg"]), latency_s=s["mocap_latency_s"],
+                      dropout_prob=s["mocap_dropout_prob"])
+
+
+def run(args) -> int:
+    mission = load_mission(args.world) if args.world else None
+    params = HeliParams()
+    world = _build_world(mission, params)
+    rng = np.random.default_rng(args.seed)
+    mocap = MocapEmulator(_noise(mission), rng)
+    link = VehicleLink(args.mavlink)
+    host, _, port = args.mocap_out.rpartition(":")
+    mocap_pub = MocapPublisher(host or "127.0.0.1", int(port))
+    event_log = open(args.event_log, "a", buffering=1) if args.event_log else None
+
+    def log(text: str, kind: str = "log") -> None:
+        rec = {"t_s": round(world.truth.t_s, 4), "kind": kind, "text": text}
+        if event_log:
+            event_log.write(json.dumps(rec) + "\n")
+        if args.verbose:
+            print(f"[sitl {rec['t_s']:8.3f}] {text}", flush=True)
+
+    ap = Autopilot(link.mav, params.hover_collective, params.runup_time_s, log=lambda t: log(t, "statustext"))
+
+    def stop(*_):
+        raise _Stop()
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+
+    dt = world.dt_s
+    steps_per_frame = max(1, int(round(mocap.period_s / dt)))
+    step = 0
+    n_events = 0
+    wall0 = time.monotonic()
+    log(f"sitl start: lockstep={args.lockstep} speedup={args.speedup} seed={args.seed} "
+        f"pad={'none' if world.pad is None else f'{math.degrees(world.pad.pitch_rad):.0f} deg'}")
+    try:
+        if args.lockstep:
+            # Do not start the clock before someone is listening.
+            deadline = time.monotonic() + 60.0
+            while ap.gcs_sysid is None and time.monotonic() < deadline:
+                for m in link.poll(0.5):
+                    ap.handle(m, 0.0)
+                ap._next_due.pop("HEARTBEAT", None)   # keep announcing while we wait
+                for m in ap.telemetry(0.0, world.truth, 0.0, world.battery, False):
+                    link.send(m)
+            if ap.gcs_sysid is None:
+                log("lockstep: no ground station heartbeat within 60 s, exiting")
+                return 1
+        while True:
+            t = world.truth.t_s
+            if args.max_sim_time and t >= args.max_sim_time:
+                break
+            tr = world.truth
+            controls = ap.controls(t, tr.rot_ned_from_frd, tr.vel_ned_m_s, world.on_ground)
+            world.step(controls, ap.rotor_running)
+            step += 1
+            t = world.truth.t_s
+            while n_events < len(world.events):
+                ev = world.events[n_events]
+                n_events += 1
+                log(ev.text, ev.kind)
+                link.send(link.mav.statustext_encode(4 if ev.kind == "crash" else 6, f"SITL: {ev.text}".encode()[:50]))
+            if step % steps_per_frame == 0:
+                mocap.capture(t, BODY_HELI, world.truth.pos_ned_m, world.truth.rot_ned_from_frd)
+                if world.pad is not None:
+                    mocap.capture(t, BODY_PAD, world.pad.center_ned_m, world.pad.rotation)
+            heli_delivered = False
+            for s in mocap.due(t):
+                mocap_pub.send(s)
+                heli_delivered |= s.body == BODY_HELI
+            for m in ap.telemetry(t, world.truth, world.rotor.spool, world.battery, world.bonded):
+                link.send(m)
+            if args.lockstep and heli_delivered:
+                _lockstep_wait(link, ap, t, log)
+            else:
+                if step % 5 == 0:
+                    for m in link.poll(0.0):
+                        ap.handle(m, t)
+                if not args.lockstep and step % 10 == 0:
+                    lag = wall0 + t / args.speedup - time.monotonic()
+                    if lag > 0:
+                        time.sleep(lag)
+    except _Stop:
+        log("sitl stop requested")
+    finally:
+        verdict = world.verdict
+        td = world.touchdown
+        truth = {
+            "verdict": verdict.value,
+            "sim_time_s": round(world.truth.t_s, 3),
+            "events": [{"t_s": round(e.t_s, 4), "kind": e.kind, "text": e.text} for e in world.events],
+            "touchdown": None if td is None else {
+                "normal_speed_m_s": td.normal_speed_m_s, "tangential_speed_m_s": td.tangential_speed_m_s,
+                "alignment_deg": math.degrees(td.alignment_rad), "body_rate_rad_s": td.body_rate_rad_s,
+                "pos_pad_m": [float(v) for v in td.pos_pad_m],
+            },
+            "bad_packets": link.bad_packets,
+            "rejected_setpoints": ap.rejected_setpoints,
+            "mocap_dropped": mocap.dropped,
+            "final_pos_ned_m": [float(v) for v in world.truth.pos_ned_m],
+            "battery_v": world.battery.voltage_v,
+        }
+        log(f"sitl end: verdict {verdict.value}", "verdict")
+        if args.truth_json:
+            tmp = Path(args.truth_json + ".tmp")
+            tmp.write_text(json.dumps(truth, indent=1))
+            tmp.replace(args.truth_json)
+        link.close()
+        mocap_pub.close()
+        if event_log:
+            event_log.close()
+    return 0 if verdict is not Verdict.CRASHED else 1
+
+
+def _lockstep_wait(link: VehicleLink, ap: Autopilot, t: float, log) -> None:
+    """Block until a SET_ATTITUDE_TARGET (the answer to the pose just sent) arrives."""
+    deadline = time.monotonic() + LOCKSTEP_WAIT_S
+    while True:
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            log("lockstep: no answer from the ground station, running on")
+            return
+        answered = False
+        for m in link.poll(min(remaining, 0.5)):
+            ap.handle(m, t)
+            answered |= m.get_type() == "SET_ATTITUDE_TARGET"
+        if answered:
+            return
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="sitl", description="JSBSim helicopter SITL speaking MAVLink")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("run", help="run the vehicle")
+    r.add_argument("--mavlink", default="udpout:127.0.0.1:14550", help="MAVLink URI (pymavlink syntax)")
+    r.add_argument("--mocap-out", default="127.0.0.1:14570", help="host:port to send ATT_POS_MOCAP to")
+    r.add_argument("--world", help="mission YAML whose pad/start/sim sections describe the world")
+    r.add_argument("--lockstep", action="store_true", help="advance only when the ground station answers")
+    r.add_argument("--speedup", type=float, default=1.0, help="real-time factor when not in lockstep")
+    r.add_argument("--seed", type=int, default=0, help="seed for every noise source")
+    r.add_argument("--max-sim-time", type=float, default=0.0, help="stop after this many simulated seconds")
+    r.add_argument("--event-log", help="append JSON-lines events here")
+    r.add_argument("--truth-json", help="write the SITL's verdict here on exit")
+    r.add_argument("-v", "--verbose", action="store_true")
+    args = ap.parse_args(argv)
+    if args.speedup <= 0:
+        ap.error("--speedup must be positive")
+    try:
+        return run(args)
+    except MissionError as e:
+        print(f"sitl: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,85 @@
+"""Vehicle constants for the Robbe Eolo Pro model. Sources and reasoning: docs/model.md.
+
+Everything is SI and radians. The mass properties and contact geometry are also in the
+JSBSim aircraft file (sitl/aircraft/eolo/eolo.xml); ``tests/test_model.py`` checks that
+the two agree.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+AIR_DENSITY_KG_M3 = 1.225
+
+
+@dataclass(frozen=True, slots=True)
+class HeliParams:
+    mass_kg: float = 1.3                     # paper, all-up weight 1300 g
+    inertia_kg_m2: tuple[float, float, float] = (0.0090, 0.0170, 0.0140)  # X-Cell scaled, docs/model.md
+    rotor_radius_m: float = 0.435            # paper, 870 mm diameter
+    tail_rotor_radius_m: float = 0.089       # paper, 178 mm diameter
+    tail_arm_m: float = 0.47                 # CG to tail-rotor hub, estimate from the 725 mm length
+    hub_height_m: float = 0.096              # CG to rotor hub, estimate from the 256 mm height
+    headspeed_rad_s: float = 2600.0 * 2.0 * math.pi / 60.0  # governed, estimate (450-class electric)
+    thrust_to_weight: float = 2.2            # issue spec; Gavrilets: 2-3 for aerobatic minis
+    blade_pitch_min_rad: float = math.radians(-3.0)   # collective range, estimate
+    blade_pitch_max_rad: float = math.radians(12.0)
+    heave_damping_per_s: float = 0.6         # -Zw, Blade 360 ID (ArduPilot SIM_Helicopter): 0.591
+    flap_time_constant_s: float = 0.05       # rotor + Bell-Hillier bar equivalent, docs/model.md
+    cyclic_max_flap_rad: float = math.radians(12.0)   # TPP tilt at full cyclic, estimate
+    pitch_flap_moment_per_s2: float = 600.0  # Ma1s, ArduPilot conventional heli SITL: 617.5
+    speed_flap_rad_per_m_s: float = 0.0035   # flap-back, Blade 360 Mu/Ma1s = 2.75/796.7
+    figure_of_merit: float = 0.55            # small rotors, REFERENCES derived figure
+    profile_power_w: float = 15.0            # estimate, docs/model.md
+    tail_thrust_max_n: float = 3.0           # estimate, about 5x the hover anti-torque need
+    yaw_rate_max_rad_s: float = 4.0          # gyro full-stick rate, estimate (~230 deg/s)
+    gyro_kp_n_per_rad_s: float = 1.5         # heading-hold gyro PI, estimate
+    gyro_ki_n_per_rad: float = 6.0
+    drag_area_frd_m2: tuple[float, float, float] = (0.02, 0.06, 0.08)  # flat-plate estimates
+    runup_time_s: float = 3.0                # ArduPilot H_RSC_RUNUP_TIME-like, estimate
+    spooldown_time_s: float = 2.0
+
+    @property
+    def disk_area_m2(self) -> float:
+        return math.pi * self.rotor_radius_m ** 2
+
+    @property
+    def thrust_max_n(self) -> float:
+        return self.thrust_to_weight * self.mass_kg * 9.80665
+
+    @property
+    def roll_flap_moment_per_s2(self) -> float:
+        """Lb1s: the same hub moment per radian of flap, divided by the roll inertia."""
+        return self.pitch_flap_moment_per_s2 * self.inertia_kg_m2[1] / self.inertia_kg_m2[0]
+
+    def collective_for_thrust(self, thrust_n: float) -> float:
+        """Collective in [0, 1] that gives ``thrust_n`` in hover at full headspeed (still air)."""
+        pitch = thrust_n / self.thrust_max_n * self.blade_pitch_max_rad
+        return (pitch - self.blade_pitch_min_rad) / (self.blade_pitch_max_rad - self.blade_pitch_min_rad)
+
+    @property
+    def hover_collective(self) -> float:
+        """Trim collective in hover, the number docs/model.md predicts (about 0.564)."""
+        return self.collective_for_thrust(self.mass_kg * 9.80665)
+
+    def structure_points_frd_m(self) -> dict[str, np.ndarray]:
+        """Named body points used by the contact models (FRD, metres from the CG)."""
+        h = self.hub_height_m
+        r = self.rotor_radius_m
+        return {
+            "SKID_LF": np.array([0.15, -0.09, 0.16]),
+            "SKID_RF": np.array([0.15, 0.09, 0.16]),
+            "SKID_LA": np.array([-0.15, -0.09, 0.16]),
+            "SKID_RA": np.array([-0.15, 0.09, 0.16]),
+            "ROTOR_HEAD": np.array([0.0, 0.0, -h]),
+            "ROTOR_FWD": np.array([r, 0.0, -h]),
+            "ROTOR_AFT": np.array([-r, 0.0, -h]),
+            "ROTOR_LEFT": np.array([0.0, -r, -h]),
+            "ROTOR_RIGHT": np.array([0.0, r, -h]),
+            "TAIL": np.array([-0.55, 0.0, 0.0]),
+        }
+
+
+SKIDS = ("SKID_LF", "SKID_RF", "SKID_LA", "SKID_RA")
