@@ -39,7 +39,7 @@ class FlareModel:
     dt_s: float = 0.01
     horizon_s: float = 1.6
     n_thrust: int = 33
-    align_tol_rad: float = math.radians(4.0)
+    align_tol_rad: float = math.radians(8.0)
     min_normal_speed_m_s: float = 0.25
     max_normal_speed_m_s: float = 1.2
 

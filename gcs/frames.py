@@ -71,3 +71,31 @@ def heading_from_ned(vec_ne, yaw_rad: float) -> np.ndarray:
 def wrap_pi(angle_rad: float) -> float:
     """Wrap an angle into [-pi, pi)."""
     return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+
+
+# --------------------------------------------------------------------------------------
+# Matrix fast paths for the SITL's 1 kHz loop, where a SciPy Rotation costs ~50-100 us per
+# call. Tested against SciPy (tests/test_frames.py); use SciPy everywhere else.
+
+def dcm_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
+    """R_ned_from_frd (3x3) from ZYX Euler angles; equals rotation_from_euler(...).as_matrix()."""
+    cr, sr = math.cos(roll_rad), math.sin(roll_rad)
+    cp, sp = math.cos(pitch_rad), math.sin(pitch_rad)
+    cy, sy = math.cos(yaw_rad), math.sin(yaw_rad)
+    return np.array([
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ])
+
+
+def so3_log_matrix(r: np.ndarray) -> np.ndarray:
+    """vee(log R) for a 3x3 rotation matrix; equals Rotation.from_matrix(r).as_rotvec()."""
+    cos_angle = max(-1.0, min(1.0, 0.5 * (r[0, 0] + r[1, 1] + r[2, 2] - 1.0)))
+    angle = math.acos(cos_angle)
+    w = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+    if angle < 1e-6:
+        return 0.5 * w
+    if math.pi - angle < 1e-3:   # near pi the skew part vanishes: use the symmetric part
+        return Rotation.from_matrix(r).as_rotvec()
+    return w * (angle / (2.0 * math.sin(angle)))

@@ -134,7 +134,7 @@ class SequencerConfig:
     takeoff_timeout_s: float
     preflight_timeout_s: float = 30.0
     spool_timeout_s: float = 15.0
-    approach_accel_m_s2: float = 2.5
+    approach_accel_m_s2: float = 4.0
     recover_hold_s: float = 2.0
     landing_descent_m_s: float = 0.4
     link_timeout_s: float = 3.0
@@ -331,6 +331,9 @@ def step(st: SeqState, inp: Inputs, cfg: SequencerConfig) -> tuple[SeqState, Out
         if cfg.closed_loop_flare:
             plan = plan_flare(est.pos_ned_m, est.vel_ned_m_s, est.euler[1], est.euler[1], center, pitch,
                               cfg.skid_depth_m, cfg.flare_model)
+            import os
+            if os.environ.get("GCS_DEBUG"):
+                print("APP", round(t, 2), est.pos_ned_m.round(2), est.vel_ned_m_s.round(2), round(math.degrees(est.euler[1]), 1), plan)
             if plan.feasible and vx >= 0.95 * vx_target:
                 st = _go(st, Phase.FLARE, t, pitch_cmd_rad=est.euler[1], flare_plan=plan,
                          flare_switch_x_m=float(est.pos_ned_m[0]), flare_t_contact_s=plan.t_contact_s)

@@ -16,7 +16,7 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from scipy.spatial.transform import Rotation
 
-from gcs.frames import attitude_error_frd, q_wxyz_from_rotation, rotation_from_euler, rotation_from_q_wxyz
+from gcs.frames import dcm_from_euler, q_wxyz_from_rotation, rotation_from_q_wxyz, so3_log_matrix
 from sitl.rotor import RotorControls
 
 STABILIZE, LAND, GUIDED_NOGPS = 0, 9, 20
@@ -37,7 +37,7 @@ class AttitudeGains:
     k_yaw: float = 1.5
 
 
-def attitude_law(rot_cmd: Rotation, rot: Rotation, g: AttitudeGains) -> tuple[float, float, float]:
+def attitude_law(dcm_cmd: np.ndarray, dcm: np.ndarray, g: AttitudeGains) -> tuple[float, float, float]:
     """Paper eq. for delta_roll/pitch/rud with the sign corrected.
 
     ``eps = vee(log(R_cmd^T R))`` is how far the body is rotated past the command, in body
@@ -45,7 +45,7 @@ def attitude_law(rot_cmd: Rotation, rot: Rotation, g: AttitudeGains) -> tuple[fl
     paper prints ``+k eps``, which is positive feedback. Damping comes from the rotor
     (Bell-Hillier bar) and the yaw gyro, as in the paper.
     """
-    eps = attitude_error_frd(rot_cmd, rot)
+    eps = so3_log_matrix(dcm_cmd.T @ dcm)
     clip = lambda v: max(-1.0, min(1.0, v))  # noqa: E731
     return clip(-g.k_roll * eps[0]), clip(-g.k_pitch * eps[1]), clip(-g.k_yaw * eps[2])
 
@@ -53,7 +53,7 @@ def attitude_law(rot_cmd: Rotation, rot: Rotation, g: AttitudeGains) -> tuple[fl
 @dataclass(frozen=True, slots=True)
 class Setpoint:
     t_s: float
-    rot_cmd: Rotation
+    dcm_cmd: np.ndarray      # R_ned_from_frd commanded
     thrust: float
     q_wxyz: np.ndarray
 
@@ -238,18 +238,20 @@ class Autopilot:
         if self._timed_out:
             self._text(mavlink.MAV_SEVERITY_INFO, "Guided: setpoints resumed")
             self._timed_out = False
-        self.setpoint = Setpoint(t_s, rotation_from_q_wxyz(q), float(msg.thrust), q)
+        self.setpoint = Setpoint(t_s, rotation_from_q_wxyz(q).as_matrix(), float(msg.thrust), q)
 
     # ------------------------------------------------------------------ control
-    def controls(self, t_s: float, rot: Rotation, vel_ned_m_s: np.ndarray, on_ground: bool) -> RotorControls:
+    def controls(self, t_s: float, dcm: np.ndarray, euler_rad, vel_ned_m_s: np.ndarray,
+                 on_ground: bool) -> RotorControls:
+        """Servo demands for this 1 ms step; ``dcm`` is R_ned_from_frd, ``euler_rad`` (roll, pitch, yaw)."""
         self._update_landed(t_s, on_ground, vel_ned_m_s)
-        yaw = rot.as_euler("ZYX")[0]
-        level = rotation_from_euler(0.0, 0.0, yaw)
+        yaw = euler_rad[2]
+        level = dcm_from_euler(0.0, 0.0, yaw)
         if self.mode == GUIDED_NOGPS:
             sp = self.setpoint
             fresh = sp is not None and t_s - sp.t_s <= self.params["GUID_TIMEOUT"]
             if fresh:
-                rot_cmd, collective = sp.rot_cmd, sp.thrust
+                rot_cmd, collective = sp.dcm_cmd, sp.thrust
             else:
                 if not self._timed_out and sp is not None:
                     self._text(mavlink.MAV_SEVERITY_WARNING, "Guided: setpoint timeout, levelling and descending")
@@ -264,9 +266,9 @@ class Autopilot:
             rc = lambda ch, d=1500: self.rc_override.get(ch, d)  # noqa: E731
             roll = (rc(1) - 1500) / 500.0 * math.radians(45.0)
             pitch = -(rc(2) - 1500) / 500.0 * math.radians(45.0)
-            rot_cmd = rotation_from_euler(roll, pitch, yaw)
+            rot_cmd = dcm_from_euler(roll, pitch, yaw)
             collective = min(1.0, max(0.0, (rc(3, 1000) - 1000) / 1000.0))
-        roll_c, pitch_c, rud = attitude_law(rot_cmd, rot, self.gains)
+        roll_c, pitch_c, rud = attitude_law(rot_cmd, dcm, self.gains)
         if on_ground and collective < self.hover_collective * 0.8:
             roll_c, pitch_c, rud = 0.0, 0.0, 0.0   # no cyclic fighting the skids
         self.last_rot_cmd = rot_cmd
@@ -311,7 +313,7 @@ class Autopilot:
                                                   int(battery.current_a * 100), battery.remaining_pct,
                                                   0, 0, 0, 0, 0, 0))
         if self._due("ATTITUDE", t_s, 25.0):
-            roll, pitch, yaw = (float(v) for v in truth.rot_ned_from_frd.as_euler("ZYX")[::-1])
+            roll, pitch, yaw = (float(v) for v in truth.euler_rad)
             p, q, r = (float(v) for v in truth.omega_frd_rad_s)
             out.append(self.mav.attitude_encode(ms, roll, pitch, yaw, p, q, r))
             qw = q_wxyz_from_rotation(truth.rot_ned_from_frd)
@@ -319,7 +321,7 @@ class Autopilot:
             pos, vel = truth.pos_ned_m, truth.vel_ned_m_s
             out.append(self.mav.local_position_ned_encode(ms, *(float(v) for v in pos), *(float(v) for v in vel)))
         if self._due("ATTITUDE_TARGET", t_s, 10.0):
-            q_cmd = q_wxyz_from_rotation(getattr(self, "last_rot_cmd", truth.rot_ned_from_frd))
+            q_cmd = q_wxyz_from_rotation(Rotation.from_matrix(getattr(self, "last_rot_cmd", truth.dcm_ned_from_frd)))
             out.append(self.mav.attitude_target_encode(ms, _RATE_BITS, [float(v) for v in q_cmd], 0, 0, 0,
                                                        float(self.last_controls.collective)))
         if self._due("EXTENDED_SYS_STATE", t_s, 2.0):

@@ -6,11 +6,12 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-import jsbsim
+os.environ.setdefault("JSBSIM_DEBUG", "0")   # read when jsbsim loads: no banner on stdout
+import jsbsim  # noqa: E402
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from gcs.frames import rotation_from_euler
+from gcs.frames import dcm_from_euler
 
 FT_M = 0.3048
 LBF_N = 4.4482216152605
@@ -24,14 +25,21 @@ CONTACT_NAMES = ("SKID_LF", "SKID_RF", "SKID_LA", "SKID_RA", "ROTOR_HEAD", "ROTO
 
 @dataclass(frozen=True, slots=True)
 class Truth:
-    """Simulation truth at time ``t_s``: NED position of the CG, NED velocity, attitude, FRD rates."""
+    """Simulation truth at time ``t_s``: NED position of the CG, NED velocity, attitude
+    (``dcm_ned_from_frd``, 3x3, and ZYX Euler angles), FRD body rates."""
     t_s: float
     pos_ned_m: np.ndarray
     vel_ned_m_s: np.ndarray
-    rot_ned_from_frd: Rotation
+    dcm_ned_from_frd: np.ndarray
+    euler_rad: tuple[float, float, float]   # roll, pitch, yaw
     omega_frd_rad_s: np.ndarray
     accel_ned_m_s2: np.ndarray
     gravity_m_s2: float
+
+    @property
+    def rot_ned_from_frd(self) -> Rotation:
+        """SciPy view of the attitude, for the non-hot paths (mocap, telemetry)."""
+        return Rotation.from_matrix(self.dcm_ned_from_frd)
 
 
 class Fdm:
@@ -99,16 +107,16 @@ class Fdm:
             (f["position/long-gc-rad"] - self._lon0) * self._r_east,
             -(f["position/h-agl-ft"] * FT_M),
         ])
-        rot = rotation_from_euler(f["attitude/phi-rad"], f["attitude/theta-rad"], f["attitude/psi-rad"])
+        euler = (f["attitude/phi-rad"], f["attitude/theta-rad"], f["attitude/psi-rad"])
         omega = np.array([f["velocities/p-rad_sec"], f["velocities/q-rad_sec"], f["velocities/r-rad_sec"]])
         return Truth(t_s=float(f["simulation/sim-time-sec"]), pos_ned_m=pos, vel_ned_m_s=self._vel(),
-                     rot_ned_from_frd=rot, omega_frd_rad_s=omega, accel_ned_m_s2=self._accel.copy(),
+                     dcm_ned_from_frd=dcm_from_euler(*euler), euler_rad=euler, omega_frd_rad_s=omega, accel_ned_m_s2=self._accel.copy(),
                      gravity_m_s2=float(f["accelerations/gravity-ft_sec2"]) * FT_M)
 
     def specific_force_frd_m_s2(self, truth: Truth) -> np.ndarray:
         """What an accelerometer reads: R^T (a - g). While held down a = 0, so it reads -g (1 g up)."""
         g = np.array([0.0, 0.0, truth.gravity_m_s2])
-        return truth.rot_ned_from_frd.inv().apply(truth.accel_ned_m_s2 - g)
+        return truth.dcm_ned_from_frd.T @ (truth.accel_ned_m_s2 - g)
 
     def contact_wow(self) -> bool:
         """True when any JSBSim ground contact (skid or structure point) touches the ground."""
@@ -124,5 +132,3 @@ class Fdm:
 def jsbsim_version() -> str:
     return jsbsim.__version__
 
-
-os.environ.setdefault("JSBSIM_DEBUG", "0")

@@ -29,7 +29,7 @@ from sitl.world import Verdict, World
 LOCKSTEP_WAIT_S = 10.0     # wall time the vehicle waits for an answer before running on
 
 
-class _Stop(Exception):
+class _Stop(BaseException):
     pass
 
 
@@ -103,7 +103,7 @@ def run(args) -> int:
             if args.max_sim_time and t >= args.max_sim_time:
                 break
             tr = world.truth
-            controls = ap.controls(t, tr.rot_ned_from_frd, tr.vel_ned_m_s, world.on_ground)
+            controls = ap.controls(t, tr.dcm_ned_from_frd, tr.euler_rad, tr.vel_ned_m_s, world.on_ground)
             world.step(controls, ap.rotor_running)
             step += 1
             t = world.truth.t_s

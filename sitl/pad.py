@@ -85,49 +85,48 @@ class TouchdownState:
     pos_pad_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
-def alignment_rad(pad: PadGeometry, rot_ned_from_frd: Rotation) -> float:
+def alignment_rad(pad: PadGeometry, dcm_ned_from_frd: np.ndarray) -> float:
     """Angle between the body z axis and the pad's inward normal -n."""
-    z_body = rot_ned_from_frd.apply([0.0, 0.0, 1.0])
+    z_body = dcm_ned_from_frd[:, 2]
     return float(math.acos(max(-1.0, min(1.0, float(-pad.normal_ned @ z_body)))))
 
 
-def pad_contacts(pad: PadGeometry, pos_ned_m, vel_ned_m_s, rot: Rotation, omega_frd_rad_s,
+def pad_contacts(pad: PadGeometry, pos_ned_m, vel_ned_m_s, dcm: np.ndarray, omega_frd_rad_s,
                  points_frd_m: dict[str, np.ndarray], p: ContactParams
                  ) -> tuple[np.ndarray, np.ndarray, list[PointContact]]:
-    """Penalty contact of the named body points against the plate.
+    """Penalty contact of the named body points against the plate (vectorised over points).
 
     Returns ``(force_frd_n, moment_frd_nm, contacts)`` about the CG. A point touches when it
     is behind the surface by less than 0.1 m (the plate's thickness budget) and inside the
-    plate's square.
+    plate's square. Normal force: spring-damper, pushing only; friction: Coulomb, smoothed
+    near zero slip.
     """
-    n = pad.normal_ned
+    names = list(points_frd_m)
+    r_frd = np.array([points_frd_m[k] for k in names])            # (N, 3)
+    r_ned = r_frd @ dcm.T
+    d = np.asarray(pos_ned_m) + r_ned - pad.center_ned_m
+    n, up, lat = pad.normal_ned, pad.upslope_ned, pad.lateral_ned
+    h, s_up, s_lat = d @ n, d @ up, d @ lat
     half = 0.5 * pad.size_m
-    rinv = rot.inv()
-    omega_ned = rot.apply(omega_frd_rad_s)
-    force_ned_total = np.zeros(3)
-    moment_frd = np.zeros(3)
-    contacts: list[PointContact] = []
-    for name, r_frd in points_frd_m.items():
-        r_ned = rot.apply(r_frd)
-        pt = np.asarray(pos_ned_m) + r_ned
-        s_up, s_lat, h = pad.to_pad(pt)
-        if h >= 0.0 or h < -0.1 or abs(s_up) > half or abs(s_lat) > half:
-            continue
-        v_pt = np.asarray(vel_ned_m_s) + np.cross(omega_ned, r_ned)
-        v_n = float(v_pt @ n)
-        v_t = v_pt - v_n * n
-        fn = max(0.0, p.stiffness_n_m * (-h) - p.damping_n_s_m * v_n)
-        vt_mag = float(np.linalg.norm(v_t))
-        f_ned = fn * n
-        if vt_mag > 1e-6:
-            f_ned = f_ned - min(p.friction * fn, 50.0 * vt_mag) * v_t / vt_mag
-        force_ned_total += f_ned
-        moment_frd += np.cross(r_frd, rinv.apply(f_ned))
-        contacts.append(PointContact(name, -h, -v_n, vt_mag))
-    return rinv.apply(force_ned_total), moment_frd, contacts
+    touching = (h < 0.0) & (h > -0.1) & (np.abs(s_up) <= half) & (np.abs(s_lat) <= half)
+    if not touching.any():
+        return np.zeros(3), np.zeros(3), []
+    idx = np.nonzero(touching)[0]
+    omega_ned = dcm @ np.asarray(omega_frd_rad_s)
+    v_pt = np.asarray(vel_ned_m_s) + np.cross(omega_ned, r_ned[idx])
+    v_n = v_pt @ n
+    v_t = v_pt - v_n[:, None] * n
+    fn = np.maximum(0.0, p.stiffness_n_m * (-h[idx]) - p.damping_n_s_m * v_n)
+    vt_mag = np.linalg.norm(v_t, axis=1)
+    f_fric = np.minimum(p.friction * fn, 50.0 * vt_mag) / np.maximum(vt_mag, 1e-9)
+    f_ned = fn[:, None] * n - f_fric[:, None] * v_t
+    f_frd = f_ned @ dcm
+    moment = np.cross(r_frd[idx], f_frd).sum(axis=0)
+    contacts = [PointContact(names[i], float(-h[i]), float(-v_n[j]), float(vt_mag[j])) for j, i in enumerate(idx)]
+    return f_frd.sum(axis=0), moment, contacts
 
 
-def touchdown_state(pad: PadGeometry, pos_ned_m, vel_ned_m_s, rot: Rotation, omega_frd_rad_s,
+def touchdown_state(pad: PadGeometry, pos_ned_m, vel_ned_m_s, dcm: np.ndarray, omega_frd_rad_s,
                     contacts: list[PointContact], skid_names) -> TouchdownState:
     n = pad.normal_ned
     v = np.asarray(vel_ned_m_s)
@@ -137,7 +136,7 @@ def touchdown_state(pad: PadGeometry, pos_ned_m, vel_ned_m_s, rot: Rotation, ome
         normal_speed_m_s=v_n,
         tangential_speed_m_s=v_t,
         body_rate_rad_s=float(np.linalg.norm(omega_frd_rad_s)),
-        alignment_rad=alignment_rad(pad, rot),
+        alignment_rad=alignment_rad(pad, dcm),
         skids_in_contact=sum(1 for c in contacts if c.name in skid_names),
         pos_pad_m=pad.to_pad(pos_ned_m),
     )

@@ -95,8 +95,7 @@ class World:
 
     def step(self, controls: RotorControls, rotor_running: bool) -> Truth:
         tr = self.truth
-        rinv = tr.rot_ned_from_frd.inv()
-        vel_frd = rinv.apply(tr.vel_ned_m_s)
+        vel_frd = tr.dcm_ned_from_frd.T @ tr.vel_ned_m_s
         self.rotor, wrench = rotor_step(self.rotor, controls, tr.omega_frd_rad_s, vel_frd,
                                         rotor_running, self.p, self.dt_s)
         self.thrust_n = wrench.thrust_n
@@ -104,7 +103,7 @@ class World:
         force, moment = wrench.force_frd_n, wrench.moment_frd_nm
         if self.verdict is not Verdict.CRASHED and self.pad is not None and not self.bonded:
             f_pad, m_pad, contacts = pad_contacts(self.pad, tr.pos_ned_m, tr.vel_ned_m_s,
-                                                  tr.rot_ned_from_frd, tr.omega_frd_rad_s,
+                                                  tr.dcm_ned_from_frd, tr.omega_frd_rad_s,
                                                   self.points, self.contact_params)
             force = force + f_pad
             moment = moment + m_pad
@@ -122,7 +121,7 @@ class World:
                 self._event("bounce", "pad contact lost (bounce)")
             return
         strikes = [c.name for c in contacts if c.name not in SKIDS]
-        td = touchdown_state(self.pad, tr.pos_ned_m, tr.vel_ned_m_s, tr.rot_ned_from_frd,
+        td = touchdown_state(self.pad, tr.pos_ned_m, tr.vel_ned_m_s, tr.dcm_ned_from_frd,
                              tr.omega_frd_rad_s, contacts, SKIDS)
         if not self._in_pad_contact:
             self._in_pad_contact = True

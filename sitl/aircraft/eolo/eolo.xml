@@ -116,5 +116,9 @@
   </external_reactions>
 
   <propulsion/>
-  <aerodynamics/>
+  <!-- fuselage drag is part of the Python rotor model; the axes are declared so JSBSim knows the frame -->
+  <aerodynamics>
+    <axis name="DRAG"/><axis name="SIDE"/><axis name="LIFT"/>
+    <axis name="ROLL"/><axis name="PITCH"/><axis name="YAW"/>
+  </aerodynamics>
 </fdm_config>
