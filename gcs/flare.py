@@ -5,8 +5,8 @@ on it. Here, every control tick, a small shooting planner predicts the flare in 
 vertical plane from the current estimate and the *measured* pad pose:
 
 * the pitch command follows the paper's first-order filter towards the pad pitch, and the
-  vehicle's pitch follows the command with the onboard loop's first-order response
-  (``attitude_tau_s``) and rate limit;
+  vehicle's pitch follows the command through the onboard proportional loop (a rate demand
+  ``k (theta_c - theta)``, saturated) and the rotor's first-order rate lag;
 * the rotor thrust acts along the body -z axis; gravity and a linear drag act on the CG;
 * a constant thrust is chosen, from a grid, for the rest of the flare.
 
@@ -33,15 +33,18 @@ class FlareModel:
     mass_kg: float
     thrust_max_n: float
     pitch_filter_tau_s: float          # the paper's theta_d low-pass
-    attitude_tau_s: float = 0.12       # onboard attitude loop response (docs/control.md)
-    pitch_rate_max_rad_s: float = 4.2  # rotor + bar rate authority (docs/model.md)
+    attitude_gain_per_s: float = 12.5  # onboard P loop: k_theta * flap-per-cyclic / tau_flap (docs/control.md)
+    rate_lag_s: float = 0.05           # tip-path-plane lag between cyclic and body rate (docs/model.md)
+    pitch_rate_max_rad_s: float = 4.5  # rotor + bar rate authority, from the step response
     drag_per_s: float = 0.1
     dt_s: float = 0.01
     horizon_s: float = 1.6
     n_thrust: int = 33
     align_tol_rad: float = math.radians(8.0)
-    min_normal_speed_m_s: float = 0.25
+    min_normal_speed_m_s: float = 0.5
     max_normal_speed_m_s: float = 1.2
+    target_normal_speed_m_s: float = 0.8   # firm enough to reach the pad despite model error
+    max_tangential_speed_m_s: float = 0.8
 
 
 @dataclass(frozen=True, slots=True)
@@ -62,7 +65,7 @@ def touchdown_plane(pad_center_ned_m: np.ndarray, pad_normal_ned: np.ndarray, sk
 
 def plan_flare(pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, pitch_rad: float, pitch_cmd_rad: float,
                pad_center_ned_m: np.ndarray, pad_pitch_rad: float, skid_depth_m: float,
-               m: FlareModel) -> FlarePlan:
+               m: FlareModel, pitch_rate_rad_s: float = 0.0) -> FlarePlan:
     """Predict the flare for a grid of constant thrusts and return the best one (vectorised)."""
     a = pad_pitch_rad
     n = np.array([-math.sin(a), -math.cos(a)])      # (x, z) outward normal
@@ -84,6 +87,7 @@ def plan_flare(pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, pitch_rad: float,
     x = np.tile(rel, (k, 1))
     v = np.tile([vel_ned_m_s[0], vel_ned_m_s[2]], (k, 1)).astype(float)
     th = np.full(k, float(pitch_rad))
+    q = np.full(k, float(pitch_rate_rad_s))
     thc = float(pitch_cmd_rad)
     done = np.zeros(k, bool)
     t_c = np.full(k, np.inf)
@@ -91,13 +95,14 @@ def plan_flare(pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, pitch_rad: float,
     v_c = np.zeros((k, 2))
     th_c = np.zeros(k)
     af = math.exp(-m.dt_s / m.pitch_filter_tau_s)
-    aa = 1.0 - math.exp(-m.dt_s / m.attitude_tau_s)
-    dq = m.pitch_rate_max_rad_s * m.dt_s
+    aq = 1.0 - math.exp(-m.dt_s / m.rate_lag_s)
+    qmax = m.pitch_rate_max_rad_s
     steps = int(m.horizon_s / m.dt_s)
     h_prev = x @ n
     for i in range(steps):
         thc = a + (thc - a) * af
-        th = th + np.clip(aa * (thc - th), -dq, dq)
+        q = q + aq * (np.clip(m.attitude_gain_per_s * (thc - th), -qmax, qmax) - q)
+        th = th + q * m.dt_s
         thrust = thrust_of(th)
         acc = np.stack([-thrust / m.mass_kg * np.sin(th), GRAVITY_M_S2 - thrust / m.mass_kg * np.cos(th)], 1)
         acc -= m.drag_per_s * v
@@ -116,10 +121,10 @@ def plan_flare(pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, pitch_rad: float,
     vn = -(v_c @ n)
     vt = np.abs(v_c @ t_up)
     err = np.abs(th_c - a)
-    cost = np.where(done, (s / 0.1) ** 2 + (vt / 0.3) ** 2 + (np.maximum(vn - m.max_normal_speed_m_s, 0) / 0.1) ** 2
+    cost = np.where(done, (s / 0.1) ** 2 + (vt / 0.3) ** 2 + ((vn - m.target_normal_speed_m_s) / 0.25) ** 2
                     + (err / m.align_tol_rad) ** 2, 1e6 + np.abs(h_prev))
     j = int(np.argmin(cost))
     thrust_now = float(thrust_of(np.array([float(pitch_rad)]).repeat(k))[j])
-    feasible = bool(done[j] and err[j] <= m.align_tol_rad and abs(s[j]) <= 0.35
+    feasible = bool(done[j] and err[j] <= m.align_tol_rad and abs(s[j]) <= 0.35 and vt[j] <= m.max_tangential_speed_m_s
                     and m.min_normal_speed_m_s <= vn[j] <= m.max_normal_speed_m_s)
     return FlarePlan(feasible, thrust_now, float(t_c[j]), float(s[j]), float(vn[j]), float(vt[j]), float(err[j]))

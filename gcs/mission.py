@@ -69,6 +69,7 @@ SCHEMA: dict[str, Any] = {
     "approach": {
         "speed_m_s": F("float", 1.5, 0.1, 5.0, "m/s", "forward speed during the approach"),
         "x_switch_m": F("float", None, -100.0, 100.0, "m", "fixed flare switch (open loop); omit for the online switch"),
+        "glide_deg": F("float", None, 0.0, 80.0, "deg", "approach path angle below the horizon; default min(90 - pad pitch, 45)"),
     },
     "flare": {
         "mode": F(("closed_loop", "open_loop"), "closed_loop", doc="closed_loop uses the measured pad pose online"),

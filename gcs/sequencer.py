@@ -134,6 +134,10 @@ class SequencerConfig:
     takeoff_timeout_s: float
     preflight_timeout_s: float = 30.0
     spool_timeout_s: float = 15.0
+    glide_rad: float | None = None
+    switch_offset_tol_m: float = 0.15     # switch only when the predicted contact is this near the centre
+    go_around_contact_s: float = 0.25     # no flare solution this close to the pad: abort
+    contact_h_m: float = 0.03             # CG this close to the touchdown plane counts as contact
     approach_accel_m_s2: float = 4.0
     recover_hold_s: float = 2.0
     landing_descent_m_s: float = 0.4
@@ -213,11 +217,22 @@ def touchdown_point(center: np.ndarray, pitch: float, cfg: SequencerConfig) -> t
     return touchdown_plane(center, n, cfg.skid_depth_m), n
 
 
-def glide_z(x_m: float, p_td: np.ndarray, pitch: float) -> float:
-    """Altitude (NED z) of the line through the touchdown point along the pad normal."""
-    if pitch < math.radians(1.0):
-        return float(p_td[2]) - 10.0
-    return float(p_td[2]) - (float(p_td[0]) - x_m) / math.tan(pitch)
+def glide_angle_rad(pad_pitch_rad: float, cfg: "SequencerConfig") -> float:
+    """Approach path angle below the horizon: along the pad normal (90 deg - pitch), capped."""
+    if cfg.glide_rad is not None:
+        return cfg.glide_rad
+    return min(math.pi / 2 - pad_pitch_rad, math.radians(45.0))
+
+
+def glide_z(x_m: float, p_td: np.ndarray, glide_rad: float) -> float:
+    """Altitude (NED z) of the approach line through the touchdown point at ``x_m``."""
+    return float(p_td[2]) - (float(p_td[0]) - x_m) * math.tan(glide_rad)
+
+
+def pitch_rate(est: Estimate) -> float:
+    """Euler pitch rate from body rates: theta' = q cos(phi) - r sin(phi)."""
+    roll = est.euler[0]
+    return float(est.omega_frd_rad_s[1] * math.cos(roll) - est.omega_frd_rad_s[2] * math.sin(roll))
 
 
 def looks_bonded(est: Estimate, pad_center: np.ndarray, pitch: float, cfg: SequencerConfig) -> bool:
@@ -316,11 +331,11 @@ def step(st: SeqState, inp: Inputs, cfg: SequencerConfig) -> tuple[SeqState, Out
     if ph is Phase.APPROACH:
         center, pitch = pad_target(inp, cfg)
         p_td, n = touchdown_point(center, pitch, cfg)
-        v_line = cfg.approach_speed_m_s
-        vx_target = v_line * math.sin(max(pitch, math.radians(5.0)))
+        gamma = glide_angle_rad(pitch, cfg)
+        vx_target = cfg.approach_speed_m_s * math.cos(gamma)
         vx = min(vx_target, st.approach_vx_m_s + cfg.approach_accel_m_s2 * inp.dt_s)
-        vz_ff = vx / math.tan(max(pitch, math.radians(5.0)))
-        z_cmd = max(glide_z(float(est.pos_ned_m[0]), p_td, pitch), -(cfg.corridor.ceiling_m - 0.15))
+        vz_ff = vx * math.tan(gamma)
+        z_cmd = max(glide_z(float(est.pos_ned_m[0]), p_td, gamma), -(cfg.corridor.ceiling_m - 0.15))
         g = Approach(float(center[1]), z_cmd, vx, vz_ff, 0.0)
         st = replace(st, approach_vx_m_s=vx)
         if inp.operator_abort or inp.battery_low:
@@ -330,16 +345,13 @@ def step(st: SeqState, inp: Inputs, cfg: SequencerConfig) -> tuple[SeqState, Out
             return _go(st, Phase.ABORT, t, abort_reason=AbortReason.CORRIDOR), Output(g, (), ("abort: corridor",))
         if cfg.closed_loop_flare:
             plan = plan_flare(est.pos_ned_m, est.vel_ned_m_s, est.euler[1], est.euler[1], center, pitch,
-                              cfg.skid_depth_m, cfg.flare_model)
-            import os
-            if os.environ.get("GCS_DEBUG"):
-                print("APP", round(t, 2), est.pos_ned_m.round(2), est.vel_ned_m_s.round(2), round(math.degrees(est.euler[1]), 1), plan)
-            if plan.feasible and vx >= 0.95 * vx_target:
+                              cfg.skid_depth_m, cfg.flare_model, pitch_rate(est))
+            if plan.feasible and abs(plan.offset_m) <= cfg.switch_offset_tol_m and vx >= 0.95 * vx_target:
                 st = _go(st, Phase.FLARE, t, pitch_cmd_rad=est.euler[1], flare_plan=plan,
                          flare_switch_x_m=float(est.pos_ned_m[0]), flare_t_contact_s=plan.t_contact_s)
                 return st, Output(g, (), (f"flare: online switch at x = {est.pos_ned_m[0]:.2f} m, "
                                           f"contact predicted in {plan.t_contact_s:.2f} s",))
-            if float((est.pos_ned_m - p_td) @ n) < 0.05:
+            if plan.t_contact_s < cfg.go_around_contact_s:
                 return _go(st, Phase.ABORT, t, abort_reason=AbortReason.NO_FLARE_SOLUTION), Output(g, (), ("abort: no flare solution",))
         else:
             x_sw = cfg.x_switch_m if cfg.x_switch_m is not None else float(p_td[0]) - 0.5
@@ -357,10 +369,12 @@ def step(st: SeqState, inp: Inputs, cfg: SequencerConfig) -> tuple[SeqState, Out
         if cfg.closed_loop_flare:
             p_td, n = touchdown_point(center, pitch, cfg)
             h = float((est.pos_ned_m - p_td) @ n)
-            if h > 0.03:
+            if h > cfg.contact_h_m:
                 plan = plan_flare(est.pos_ned_m, est.vel_ned_m_s, est.euler[1], theta_cmd, center, pitch,
-                                  cfg.skid_depth_m, cfg.flare_model)
-            thrust = plan.thrust_n
+                                  cfg.skid_depth_m, cfg.flare_model, pitch_rate(est))
+                thrust = plan.thrust_n
+            else:
+                thrust = 0.0   # at the pad: stop pushing away from it, let the Velcro take it
         p_td, _ = touchdown_point(center, pitch, cfg)
         g = Flare(theta_cmd, 0.0, float(center[1]), float(p_td[2]), thrust)
         st = replace(st, pitch_cmd_rad=theta_cmd, flare_plan=plan)

@@ -56,7 +56,7 @@ class BondLimits:
     tangential_speed_m_s: float = 1.0
     body_rate_rad_s: float = 2.5
     alignment_rad: float = math.radians(12.0)
-    skids_in_contact: int = 3
+    skids_in_contact: int = 2
 
 
 @dataclass(frozen=True, slots=True)

@@ -66,7 +66,8 @@ class World:
         self.contact_params = contact
         skid_depth = params.structure_points_frd_m()["SKID_LF"][2]
         start = np.array(start_ned_m, dtype=float)
-        start[2] = min(start[2], 0.0) - skid_depth - 0.005
+        weight_compression_m = params.mass_kg * 9.80665 / (4 * 1500.0)   # eolo.xml skid springs
+        start[2] = min(start[2], 0.0) - skid_depth + weight_compression_m
         self.fdm = Fdm(dt_s=dt_s, start_ned_m=start, yaw_rad=yaw_rad)
         self.dt_s = dt_s
         self.rotor = RotorState()

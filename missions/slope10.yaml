@@ -1,0 +1,24 @@
+# Landing on a 1.2 m Velcro pad pitched 10 deg, closed-loop flare.
+name: slope10
+start_ned_m: [0.0, 0.0, 0.0]
+hover:
+  position_ned_m: [2.0, 0.0, -1.81]   # on the approach line through the touchdown point
+  yaw_deg: 0
+  hold_s: 3
+pad:
+  center_ned_m: [4.5, 0.0, -0.5]
+  pitch_deg: 10
+corridor:
+  x_min_m: -0.5
+  x_max_m: 5.5
+  half_width_start_m: 0.5
+  half_width_end_m: 1.5
+  ceiling_m: 3.0
+approach:
+  speed_m_s: 1.5
+  glide_deg: 25
+flare:
+  mode: closed_loop
+  pitch_time_constant_s: 0.05
+abort:
+  recover_position_ned_m: [2.5, 0.0, -1.5]
