@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -9,7 +10,7 @@ from gcs.control import (AttitudeTarget, ControlState, Gains, VehicleModel, hove
                          planar_velocity_law, position_law, vertical_velocity_law)
 from gcs.estimator import Estimate
 from gcs.frames import heading_from_ned, rotation_from_euler
-from gcs.sequencer import Approach, Flare, Guidance, Hover, Idle, Land
+from gcs.sequencer import Approach, Brake, Flare, Guidance, Hover, Idle, Land
 
 
 def guide(g: Guidance, est: Estimate | None, cs: ControlState, m: VehicleModel, gains: Gains,
@@ -23,6 +24,12 @@ def guide(g: Guidance, est: Estimate | None, cs: ControlState, m: VehicleModel, 
     pos, vel = est.pos_ned_m, est.vel_ned_m_s
     if isinstance(g, Hover):
         tgt, cs, _ = hover_cascade(pos, vel, roll, pitch, yaw, g.pos_ned_m, g.yaw_rad, cs, m, gains, dt_s)
+        return tgt, cs
+    if isinstance(g, Brake):
+        target = np.array([pos[0], pos[1], g.z_m])
+        tgt, cs, _ = hover_cascade(pos, vel, roll, pitch, yaw, target, g.yaw_rad, cs, m,
+                                   replace(gains, tilt_max_rad=g.tilt_rad), dt_s,
+                                   vel_cmd_override={"x": 0.0, "y": 0.0})
         return tgt, cs
     if isinstance(g, Land):
         target = np.array([g.pos_ned_m[0], g.pos_ned_m[1], pos[2]])

@@ -52,6 +52,7 @@ class AbortReason(str, enum.Enum):
     TAKEOFF_TIMEOUT = "takeoff_timeout"
     PREFLIGHT = "preflight"
     NO_FLARE_SOLUTION = "no_flare_solution"
+    MISSED = "missed"                       # moving away from the pad before any contact
     CRASH = "crash"
 
 
@@ -105,11 +106,19 @@ class Land:
 
 
 @dataclass(frozen=True, slots=True)
+class Brake:
+    """Abort first step: kill the horizontal velocity at up to ``tilt_rad``, hold altitude ``z_m``."""
+    z_m: float
+    yaw_rad: float
+    tilt_rad: float
+
+
+@dataclass(frozen=True, slots=True)
 class Silent:
     """Send nothing (the vehicle flies its own failsafe)."""
 
 
-Guidance = Idle | Hover | Approach | Flare | Land | Silent
+Guidance = Idle | Hover | Approach | Flare | Land | Brake | Silent
 
 
 # ------------------------------------------------------------------ config, inputs, state
@@ -138,6 +147,8 @@ class SequencerConfig:
     switch_offset_tol_m: float = 0.15     # switch only when the predicted contact is this near the centre
     go_around_contact_s: float = 0.25     # no flare solution this close to the pad: abort
     contact_h_m: float = 0.03             # CG this close to the touchdown plane counts as contact
+    missed_speed_m_s: float = 0.2         # receding from the pad faster than this in the flare: missed
+    brake_tilt_rad: float = math.radians(40.0)
     approach_accel_m_s2: float = 4.0
     recover_hold_s: float = 2.0
     landing_descent_m_s: float = 0.4
@@ -243,6 +254,12 @@ def looks_bonded(est: Estimate, pad_center: np.ndarray, pitch: float, cfg: Seque
     align = math.acos(max(-1.0, min(1.0, float(-n @ z_body))))
     return (abs(h) < 0.08 and align < math.radians(15.0)
             and float(np.linalg.norm(est.vel_ned_m_s)) < 0.1 and float(np.linalg.norm(est.omega_frd_rad_s)) < 0.3)
+
+
+def _brake(est: Estimate, cfg: SequencerConfig) -> Brake:
+    """Level and stop where we are, at an altitude kept inside the corridor (>= 1 m)."""
+    z = min(max(float(est.pos_ned_m[2]), -(cfg.corridor.ceiling_m - 0.3)), -1.0)
+    return Brake(z, cfg.hover_yaw_rad, cfg.brake_tilt_rad)
 
 
 def step(st: SeqState, inp: Inputs, cfg: SequencerConfig) -> tuple[SeqState, Output]:
@@ -378,14 +395,18 @@ def step(st: SeqState, inp: Inputs, cfg: SequencerConfig) -> tuple[SeqState, Out
         p_td, _ = touchdown_point(center, pitch, cfg)
         g = Flare(theta_cmd, 0.0, float(center[1]), float(p_td[2]), thrust)
         st = replace(st, pitch_cmd_rad=theta_cmd, flare_plan=plan)
-        t_contact = st.flare_t_contact_s if st.flare_t_contact_s is not None else 0.6
+        t_contact = st.flare_t_contact_s if st.flare_t_contact_s is not None else cfg.flare_max_s
+        p_td, n = touchdown_point(center, pitch, cfg)
+        receding = float(-(est.vel_ned_m_s @ n)) < -cfg.missed_speed_m_s and float((est.pos_ned_m - p_td) @ n) > 0.1
+        if receding:
+            return _go(st, Phase.ABORT, t, abort_reason=AbortReason.MISSED), Output(g, (), ("missed: moving away from the pad",))
         if elapsed >= min(cfg.flare_max_s, t_contact + 0.35) or inp.operator_abort:
             reason = AbortReason.OPERATOR if inp.operator_abort else AbortReason.LANDING_SEQUENCE
             return _go(st, Phase.ABORT, t, abort_reason=reason), Output(g, (), ("abort sequence (runs after every flare)",))
         return st, Output(g)
 
     if ph is Phase.ABORT:
-        g = Hover(cfg.recover_pos_ned_m, cfg.hover_yaw_rad)
+        g = _brake(est, cfg)
         center, pitch = pad_target(inp, cfg) if cfg.has_pad else (None, None)
         if center is not None and looks_bonded(est, center, pitch, cfg):
             since = st.still_since_s if st.still_since_s is not None else t
@@ -408,7 +429,11 @@ def step(st: SeqState, inp: Inputs, cfg: SequencerConfig) -> tuple[SeqState, Out
         return st, Output(idle)
 
     if ph is Phase.RECOVER:
-        g = Hover(cfg.recover_pos_ned_m, cfg.hover_yaw_rad)
+        slow = float(np.linalg.norm(est.vel_ned_m_s[:2])) < 0.3
+        braked = st.arrived_s is not None or slow
+        if slow and st.arrived_s is None:
+            st = replace(st, arrived_s=t)
+        g = Hover(cfg.recover_pos_ned_m, cfg.hover_yaw_rad) if braked else _brake(est, cfg)
         if np.linalg.norm(est.pos_ned_m - cfg.recover_pos_ned_m) < cfg.tolerance_m * 2:
             return _go(st, Phase.HOVER, t), Output(g, (), ("recovered",))
         return st, Output(g)

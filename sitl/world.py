@@ -112,7 +112,7 @@ class World:
         self.fdm.set_wrench(force, moment)
         self.fdm.step()
         self.truth = self.fdm.truth()
-        self._ground_logic()
+        self._ground_logic(rotor_running)
         return self.truth
 
     def _pad_contact_logic(self, tr: Truth, contacts) -> None:
@@ -150,7 +150,7 @@ class World:
             self.verdict = Verdict.CRASHED
             self._event("crash", why)
 
-    def _ground_logic(self) -> None:
+    def _ground_logic(self, rotor_running: bool) -> None:
         touching = self.fdm.contacts_on_ground()
         on = bool(touching)
         strikes = [n for n in touching if n not in SKIDS]
@@ -164,7 +164,7 @@ class World:
         if not on and self._on_ground:
             self._event("liftoff", "liftoff")
         self._on_ground = on
-        if self.verdict is Verdict.FLYING and on and self.rotor.spool < 0.05:
+        if self.verdict is Verdict.FLYING and on and not rotor_running:
             self.verdict = Verdict.LANDED
         elif self.verdict is Verdict.LANDED and not on:
             self.verdict = Verdict.FLYING
