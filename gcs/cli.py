@@ -7,7 +7,9 @@ import os
 import signal
 import subprocess
 import sys
+import shutil
 import tempfile
+import time
 from pathlib import Path
 
 from gcs.mission import MissionError, load_mission
@@ -68,7 +70,10 @@ def cmd_run(args) -> int:
         child = _start_sitl(args, args.mission, link.local_port, mocap.port, truth_json,
                             os.path.join(tmpdir, "sitl_events.jsonl"))
     out = (lambda s: None) if args.quiet else (lambda s: print(s, flush=True))
-    runner = Runner(mission, link, mocap, clock, args.lockstep, out=out, child=child)
+    from gcs.recorder import Recorder
+    log_dir = args.log_dir or os.path.join("logs", f"{time.strftime('%Y%m%d-%H%M%S')}-{mission.name}")
+    recorder = Recorder(log_dir, epoch_us=int(time.time() * 1e6))
+    runner = Runner(mission, link, mocap, clock, args.lockstep, out=out, child=child, recorder=recorder)
     try:
         runner.run(max_wall_s=args.max_wall_time)
     except KeyboardInterrupt:
@@ -81,6 +86,12 @@ def cmd_run(args) -> int:
     if embedded and os.path.exists(truth_json):
         truth = json.loads(Path(truth_json).read_text())
     summary = runner.summary(truth)
+    summary["log_dir"] = log_dir
+    recorder.close()
+    write_json(os.path.join(log_dir, "summary.json"), summary)
+    if embedded and os.path.exists(os.path.join(tmpdir, "sitl_events.jsonl")):
+        shutil.copy(os.path.join(tmpdir, "sitl_events.jsonl"), os.path.join(log_dir, "sitl_events.jsonl"))
+    shutil.rmtree(tmpdir, ignore_errors=True)
     if args.summary_json:
         write_json(args.summary_json, summary)
     out(f"outcome: {summary['outcome']} (reason {summary['abort_reason']}), sim {summary['sim_time_s']:.1f} s, "
@@ -100,11 +111,25 @@ def main(argv=None) -> int:
     r.add_argument("--seed", type=int, default=0, help="seed for every noise source")
     r.add_argument("--no-dashboard", action="store_true", help="plain line output")
     r.add_argument("--summary-json", help="write the outcome summary here")
+    r.add_argument("--log-dir", help="flight log directory (default logs/<timestamp>-<mission>/)")
     r.add_argument("--quiet", action="store_true", help="no progress output")
     r.add_argument("--max-wall-time", type=float, default=900.0, help="give up after this many wall seconds")
+    pl = sub.add_parser("plot", help="write the paper's figures for a recorded flight")
+    pl.add_argument("log_dir")
+    pl.add_argument("--out", help="output directory (default: the log directory)")
     args = ap.parse_args(argv)
     if args.cmd == "run":
         return cmd_run(args)
+    if args.cmd == "plot":
+        from gcs.plot import plot
+        try:
+            files = plot(args.log_dir, args.out)
+        except (OSError, ValueError) as e:
+            print(f"gcs plot: {e}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        for f in files:
+            print(f)
+        return 0
     return EXIT_BAD_INPUT
 
 

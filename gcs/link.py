@@ -65,6 +65,7 @@ class VehicleLink:
         self.tx_count = 0
         self._last_hb_sent = -1e9
         self.on_message = on_message
+        self.on_frame = None          # callback(msgbuf: bytes) for every frame in or out (the tlog)
         self.rtt_s: float | None = None
 
     @property
@@ -97,6 +98,8 @@ class VehicleLink:
                     self.foreign += 1
                     continue
                 self.rx_count += 1
+                if self.on_frame:
+                    self.on_frame(m.get_msgbuf())
                 self._handle(m, now_s)
                 msgs_out.append(m)
                 if self.on_message:
@@ -137,7 +140,9 @@ class VehicleLink:
             self.mav.send(msg)
             self.tx_count += 1
         except OSError:
-            pass
+            return
+        if self.on_frame:
+            self.on_frame(msg.get_msgbuf())
 
     def service(self, now_s: float) -> None:
         """Heartbeat at 1 Hz and command retries; call once per tick."""

@@ -17,7 +17,7 @@ from gcs.control import ControlState, Gains, VehicleModel
 from gcs.corridor import Corridor
 from gcs.estimator import Estimate, EstimatorConfig, PadEstimate, estimate_step, pad_step
 from gcs.flare import FlareModel
-from gcs.frames import GRAVITY_M_S2, q_wxyz_from_rotation
+from gcs.frames import q_wxyz_from_rotation
 from gcs.guidance import guide
 from gcs.link import GUIDED_NOGPS, VehicleLink
 from gcs.mission import Mission, vec
@@ -79,7 +79,7 @@ class Snapshot:
 
 class Runner:
     def __init__(self, mission: Mission, link: VehicleLink, mocap, clock, lockstep: bool, out=print,
-                 child=None, operator=None):
+                 child=None, operator=None, recorder=None):
         self.mission = mission
         self.cfg, self.model, self.gains = build_config(mission)
         self.link = link
@@ -103,6 +103,11 @@ class Runner:
         self._seen_text = 0
         self.wall_start = clock.wall()
         self.target = None
+        self.recorder = recorder
+        self._events_this_tick: list[str] = []
+        if recorder is not None:
+            recorder.write_text("mission.yaml", mission.raw_text)
+            link.on_frame = lambda buf: recorder.mavlink(buf, self.clock.now())
 
     # --------------------------------------------------------------- inputs
     def _on_link_messages(self, msgs) -> None:
@@ -150,6 +155,7 @@ class Runner:
         self.seq, out = step(self.seq, inp, self.cfg)
         for e in out.events:
             self.out(f"[{now:8.2f}] {e}")
+        self._events_this_tick = list(out.events)
         if self.seq.phase is not prev_phase:
             self.out(f"[{now:8.2f}] phase {prev_phase.value} -> {self.seq.phase.value}")
         self._requests(out.requests, now)
@@ -162,7 +168,29 @@ class Runner:
         self.target = target
         self.link.service(now)
         self._record(now)
+        self._log_tick(now)
         self.rec.ticks += 1
+
+    def _log_tick(self, now: float) -> None:
+        if self.recorder is None:
+            return
+        row = {"t_s": now, "phase": self.seq.phase.value, "event": " | ".join(self._events_this_tick)}
+        est, tgt = self.est, self.target
+        if est is not None:
+            row.update(zip(("x_m", "y_m", "z_m"), map(float, est.pos_ned_m)))
+            row.update(zip(("vx_m_s", "vy_m_s", "vz_m_s"), map(float, est.vel_ned_m_s)))
+            row.update(zip(("roll_rad", "pitch_rad", "yaw_rad"), est.euler))
+            row.update(zip(("p_rad_s", "q_rad_s", "r_rad_s"), map(float, est.omega_frd_rad_s)))
+            row["corridor_margin_m"] = self.cfg.corridor.margin_m(est.pos_ned_m)
+            row["mocap_age_s"] = est.age_s(now)
+        if tgt is not None:
+            row.update(roll_cmd_rad=tgt.roll_rad, pitch_cmd_rad=tgt.pitch_rad, yaw_cmd_rad=tgt.yaw_rad,
+                       collective=tgt.collective)
+        row.update(i_u_m_s=self.cs.i_u, i_v_m_s=self.cs.i_v, i_vz_m_s=self.cs.i_vz)
+        if self.pad is not None:
+            row.update(zip(("pad_x_m", "pad_y_m", "pad_z_m"), map(float, self.pad.center_ned_m)))
+            row["pad_pitch_rad"] = self.pad.pitch_rad
+        self.recorder.tick(row, now)
 
     def _idle(self):
         from gcs.sequencer import Idle
@@ -295,4 +323,3 @@ def write_json(path: str, data: dict) -> None:
 
 
 EXIT_SAFE = {"landed", "bonded", "aborted"}
-_ = GRAVITY_M_S2

@@ -1,0 +1,64 @@
+"""Flight logs: a MAVLink telemetry log (.tlog) of every message both ways, a per-tick CSV of the
+ground station's internals, the mission as flown and the summary.
+
+CSV, not Parquet: it needs no extra dependency and opens in one line anywhere
+(``numpy.genfromtxt(..., names=True, delimiter=",")`` or ``pandas.read_csv``). Both files are
+flushed at least once per second of flight, so a killed process loses at most the last second.
+"""
+from __future__ import annotations
+
+import csv
+import struct
+from pathlib import Path
+
+TICK_COLUMNS = (
+    "t_s", "phase", "x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s",
+    "roll_rad", "pitch_rad", "yaw_rad", "p_rad_s", "q_rad_s", "r_rad_s",
+    "roll_cmd_rad", "pitch_cmd_rad", "yaw_cmd_rad", "collective",
+    "i_u_m_s", "i_v_m_s", "i_vz_m_s", "pad_x_m", "pad_y_m", "pad_z_m", "pad_pitch_rad",
+    "corridor_margin_m", "mocap_age_s", "event",
+)
+
+
+class Recorder:
+    FLUSH_S = 0.5
+
+    def __init__(self, log_dir: str | Path, epoch_us: int):
+        self.dir = Path(log_dir)
+        self.dir.mkdir(parents=True, exist_ok=True)
+        self._tlog = open(self.dir / "telemetry.tlog", "wb")
+        self._csv_file = open(self.dir / "ticks.csv", "w", newline="")
+        self._csv = csv.writer(self._csv_file)
+        self._csv.writerow(TICK_COLUMNS)
+        self._epoch_us = epoch_us
+        self._last_flush_s = -1e9
+        self.messages_logged = 0
+
+    def mavlink(self, msgbuf: bytes, t_s: float) -> None:
+        """One MAVLink frame, tlog format: 8-byte big-endian microseconds, then the raw frame."""
+        self._tlog.write(struct.pack(">Q", self._epoch_us + int(t_s * 1e6)) + bytes(msgbuf))
+        self.messages_logged += 1
+
+    def tick(self, row: dict, t_s: float) -> None:
+        self._csv.writerow([_fmt(row.get(c, "")) for c in TICK_COLUMNS])
+        if t_s - self._last_flush_s >= self.FLUSH_S:
+            self.flush()
+            self._last_flush_s = t_s
+
+    def flush(self) -> None:
+        self._tlog.flush()
+        self._csv_file.flush()
+
+    def write_text(self, name: str, text: str) -> None:
+        (self.dir / name).write_text(text)
+
+    def close(self) -> None:
+        self.flush()
+        self._tlog.close()
+        self._csv_file.close()
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return str(v)
