@@ -33,6 +33,7 @@ class SimClock:
         return self._t
 
     def observe(self, t_s: float) -> None:
+        t_s = round(t_s * 1e6) / 1e6   # whole microseconds: ms and us stamps of one instant agree
         if t_s > self._t:
             self._t = t_s
 

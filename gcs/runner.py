@@ -236,21 +236,23 @@ class Runner:
                 self.out("ground station: wall-time limit reached, stopping")
                 break
             wait_readable(fds, 0.5 if self.lockstep else 0.01)
+            # Mocap first, then the link: the SITL sends a step's telemetry before its pose, so
+            # reading in this order means a tick has seen all telemetry up to its pose (lockstep
+            # determinism, docs/architecture.md).
             now = self.clock.now()
-            self._on_link_messages(self.link.poll(now))
-            self.link.service(now)
             heli_new = False
             for s in self.mocap.poll(now):
                 if self.lockstep:
                     self.clock.observe(s.t_s)
-                    now = self.clock.now()
-                    s = type(s)(s.body, s.t_s, s.pos_ned_m, s.q_wxyz, now)
+                    s = type(s)(s.body, s.t_s, s.pos_ned_m, s.q_wxyz, self.clock.now())
                 if s.body == "heli":
                     self.est = estimate_step(self.est, s, self.est_cfg)
                     heli_new = True
                 elif s.body == "pad":
                     self.pad = pad_step(self.pad, s)
+            self._on_link_messages(self.link.poll(self.clock.now()))
             now = self.clock.now()
+            self.link.service(now)
             if self.child is not None and self.child.poll() is not None and not self.child_died:
                 self.child_died = True
                 self.out(f"[{now:8.2f}] SITL process exited (status {self.child.returncode})")

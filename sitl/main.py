@@ -113,15 +113,20 @@ def run(args) -> int:
                 log(ev.text, ev.kind)
                 link.send(link.mav.statustext_encode(4 if ev.kind == "crash" else 6, f"SITL: {ev.text}".encode()[:50]))
             if step % steps_per_frame == 0:
-                mocap.capture(t, BODY_HELI, world.truth.pos_ned_m, world.truth.rot_ned_from_frd)
+                # the pad first: the helicopter pose is the one the ground station ticks on, so it
+                # must be the last datagram of a step (lockstep determinism)
                 if world.pad is not None:
                     mocap.capture(t, BODY_PAD, world.pad.center_ned_m, world.pad.rotation)
+                mocap.capture(t, BODY_HELI, world.truth.pos_ned_m, world.truth.rot_ned_from_frd)
+            # Telemetry first, then mocap: on loopback a datagram is in the receiver's buffer when
+            # sendto returns, so the ground station, which ticks on the mocap pose, has seen all
+            # telemetry up to this step. That ordering is what makes lockstep deterministic.
+            for m in ap.telemetry(t, world.truth, world.rotor.spool, world.battery, world.bonded):
+                link.send(m)
             heli_delivered = False
             for s in mocap.due(t):
                 mocap_pub.send(s)
                 heli_delivered |= s.body == BODY_HELI
-            for m in ap.telemetry(t, world.truth, world.rotor.spool, world.battery, world.bonded):
-                link.send(m)
             if args.lockstep and heli_delivered:
                 _lockstep_wait(link, ap, t, log)
             else:

@@ -1,0 +1,28 @@
+"""Shared helpers for the unit suite: paths and the real mission configurations."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from gcs.mission import load_mission
+from gcs.runner import build_config
+
+ROOT = Path(__file__).resolve().parents[1]
+MISSIONS = ROOT / "missions"
+BAD_MISSIONS = Path(__file__).resolve().parent / "missions_bad"
+
+
+def config_for(name: str):
+    """(SequencerConfig, VehicleModel, Gains) exactly as the ground station builds them."""
+    return build_config(load_mission(MISSIONS / f"{name}.yaml"))
+
+
+@pytest.fixture(scope="session")
+def slope60():
+    return config_for("slope60")
+
+
+@pytest.fixture(scope="session")
+def hover_mission():
+    return config_for("hover")

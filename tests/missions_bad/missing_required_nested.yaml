@@ -1,0 +1,3 @@
+name: no_hover_point
+hover:
+  hold_s: 3

@@ -1,0 +1,5 @@
+name: pad_without_pitch
+hover:
+  position_ned_m: [2.0, 0.0, -2.0]
+pad:
+  center_ned_m: [4.5, 0.0, -1.2]

@@ -1,0 +1,2 @@
+hover:
+  position_ned_m: [0.0, 0.0, -1.5]

@@ -1,0 +1,4 @@
+name: nan
+hover:
+  position_ned_m: [0.0, 0.0, -1.5]
+  hold_s: .nan

@@ -1,0 +1,1 @@
+# only a comment: YAML reads this as an empty document

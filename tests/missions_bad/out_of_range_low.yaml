@@ -1,0 +1,4 @@
+name: zero_tolerance
+hover:
+  position_ned_m: [0.0, 0.0, -1.5]
+  tolerance_m: 0.0

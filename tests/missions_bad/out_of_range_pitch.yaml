@@ -1,0 +1,6 @@
+name: overhang
+hover:
+  position_ned_m: [2.0, 0.0, -2.0]
+pad:
+  center_ned_m: [4.5, 0.0, -1.2]
+  pitch_deg: 95

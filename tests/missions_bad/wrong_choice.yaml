@@ -1,0 +1,5 @@
+name: flare_mode
+hover:
+  position_ned_m: [0.0, 0.0, -1.5]
+flare:
+  mode: half_open

@@ -1,0 +1,165 @@
+"""gcs/flare.py: the closed-loop flare planner, on the slope60 mission's own geometry.
+
+States are derived from the sequencer's approach geometry (touchdown_point, glide_angle_rad,
+glide_z): for the 60 deg pad the glide line is 30 deg below the horizon, i.e. exactly along
+the pad's inward normal, so "h metres from the touchdown plane" is ``p_td + h n``.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from gcs.estimator import PadEstimate
+from gcs.flare import FlarePlan, plan_flare, touchdown_plane
+from gcs.sequencer import glide_angle_rad, glide_z, touchdown_point
+from sitl.pad import PadGeometry
+
+from conftest import config_for
+
+CFG, _, _ = config_for("slope60")
+CENTER = np.asarray(CFG.pad_nominal_center_ned_m)
+PITCH = float(CFG.pad_nominal_pitch_rad)
+P_TD, N = touchdown_point(CENTER, PITCH, CFG)
+GAMMA = glide_angle_rad(PITCH, CFG)
+SPEED = CFG.approach_speed_m_s          # 3 m/s in slope60.yaml
+
+
+def on_glide_line(h_m: float):
+    """Position h_m from the touchdown plane on the glide line, flying down it at approach speed."""
+    pos = P_TD + h_m * N
+    vel = SPEED * np.array([math.cos(GAMMA), 0.0, math.sin(GAMMA)])
+    return pos, vel
+
+
+def plan(pos, vel, pitch=0.0, center=CENTER, pad_pitch=PITCH):
+    return plan_flare(pos, vel, pitch, pitch, center, pad_pitch, CFG.skid_depth_m, CFG.flare_model)
+
+
+def test_slope60_geometry_is_what_the_tests_assume():
+    assert math.degrees(PITCH) == pytest.approx(60.0)
+    assert math.degrees(GAMMA) == pytest.approx(30.0)
+    pos, vel = on_glide_line(0.6)
+    # the helper's point is on the sequencer's glide line, and the velocity follows it
+    assert pos[2] == pytest.approx(glide_z(pos[0], P_TD, GAMMA), abs=1e-12)
+    assert float((pos - P_TD) @ N) == pytest.approx(0.6)
+    np.testing.assert_allclose(vel / np.linalg.norm(vel), -N, atol=1e-12)
+    assert np.linalg.norm(vel) == pytest.approx(3.0)
+
+
+# ---------------------------------------------------------------- touchdown plane
+@pytest.mark.parametrize("pitch_deg", [0.0, 10.0, 45.0, 60.0, 75.0, 90.0])
+def test_touchdown_plane_is_the_pad_surface_lifted_by_the_skid_depth(pitch_deg):
+    a = math.radians(pitch_deg)
+    pad = PadGeometry(CENTER, a)
+    p_td, n = touchdown_point(CENTER, a, CFG)
+    np.testing.assert_allclose(n, pad.normal_ned, atol=1e-12)
+    np.testing.assert_allclose(p_td, touchdown_plane(CENTER, pad.normal_ned, CFG.skid_depth_m))
+    np.testing.assert_allclose(pad.to_pad(p_td), [0.0, 0.0, CFG.skid_depth_m], atol=1e-12)
+    # the mocap pad estimate (a rigid body pitched like the pad) agrees on the normal and pitch
+    pe = PadEstimate(CENTER, Rotation.from_euler("ZYX", [0.0, a, 0.0]), 1, 0.0)
+    np.testing.assert_allclose(pe.normal_ned, n, atol=1e-12)
+    if pitch_deg < 90.0:
+        assert pe.pitch_rad == pytest.approx(a)
+
+
+def test_touchdown_plane_flat_pad_is_straight_above():
+    np.testing.assert_allclose(touchdown_plane(np.array([1.0, 2.0, -0.5]), [0.0, 0.0, -1.0], 0.16),
+                               [1.0, 2.0, -0.66])
+
+
+# ---------------------------------------------------------------- plans
+def test_far_from_the_pad_there_is_no_feasible_flare():
+    hover = np.asarray(CFG.hover_pos_ned_m)
+    p = plan(hover, np.zeros(3))
+    assert not p.feasible
+    assert p.offset_m < -0.35          # falls far short of the plate
+    # flying down the line at 3 m/s, 1.5 m out: reaches the plane, but far too fast and short
+    pos, vel = on_glide_line(1.5)
+    p = plan(pos, vel)
+    assert not p.feasible
+    assert p.normal_speed_m_s > CFG.flare_model.max_normal_speed_m_s
+    assert p.offset_m < 0.0
+
+
+def test_receding_fast_never_reaches_the_plane_within_the_horizon():
+    pos, vel = on_glide_line(0.6)
+    p = plan(pos, -2.0 * vel)          # 6 m/s away from the pad: even gravity cannot bring it back in 1.6 s
+    assert not p.feasible
+    assert p.t_contact_s == math.inf
+
+
+def check_feasible_plan(p: FlarePlan):
+    m = CFG.flare_model
+    assert p.feasible
+    assert 0.0 < p.t_contact_s <= m.horizon_s
+    assert abs(p.offset_m) <= 0.35
+    assert m.min_normal_speed_m_s <= p.normal_speed_m_s <= m.max_normal_speed_m_s
+    assert p.tangential_speed_m_s <= m.max_tangential_speed_m_s
+    assert p.pitch_error_rad <= m.align_tol_rad
+    assert 0.0 <= p.thrust_n <= m.thrust_max_n
+
+
+def test_a_feasible_flare_from_the_glide_line_near_the_pad():
+    """0.65 m from the touchdown plane, at 3 m/s down the 30 deg line, level: found by a scan
+    (see the test below); the flare reaches the 60 deg plate aligned, near its centre, softly."""
+    pos, vel = on_glide_line(0.65)
+    p = plan(pos, vel)
+    check_feasible_plan(p)
+    assert abs(p.offset_m) <= CFG.switch_offset_tol_m   # the sequencer would switch to FLARE here
+
+
+def test_feasible_band_exists_about_half_a_metre_out():
+    hs = np.round(np.arange(0.45, 0.80, 0.01), 3)
+    plans = {h: plan(*on_glide_line(h)) for h in hs}
+    feasible = [h for h, p in plans.items() if p.feasible]
+    assert feasible, "no feasible flare anywhere 0.45..0.8 m from the touchdown plane"
+    for h in feasible:
+        check_feasible_plan(plans[h])
+    assert not plan(*on_glide_line(1.2)).feasible
+    assert not plan(*on_glide_line(0.2)).feasible    # too close: no time to pitch up
+
+
+def test_plan_is_deterministic():
+    pos, vel = on_glide_line(0.65)
+    first = plan(pos, vel)
+    plan(*on_glide_line(1.0))            # no hidden state carried between calls
+    again = plan(pos.copy(), vel.copy())
+    assert first == again
+
+
+def test_plan_depends_only_on_the_vehicle_relative_to_the_pad():
+    pos, vel = on_glide_line(0.65)
+    base = plan(pos, vel)
+    for d in (np.array([-1.25, 0.0, 0.5]), np.array([0.5, 3.0, -0.25])):
+        moved = plan(pos + d, vel, center=CENTER + d)
+        assert moved.feasible == base.feasible
+        assert moved.offset_m == pytest.approx(base.offset_m, abs=1e-6)
+        assert moved.t_contact_s == pytest.approx(base.t_contact_s)
+        assert moved.thrust_n == pytest.approx(base.thrust_n)
+
+
+def test_predicted_contact_offset_moves_upslope_as_the_vehicle_comes_down_the_line():
+    """Short of the plate far out, past the centre close in: the offset changes sign and,
+    tick by tick along the line, mostly grows (the planner picks from a discrete grid)."""
+    hs = np.round(np.arange(1.5, 0.44, -0.05), 3)
+    offsets = np.array([plan(*on_glide_line(h)).offset_m for h in hs])
+    assert offsets[0] < -0.3
+    assert offsets[-1] > 0.0
+    steps = np.diff(offsets)
+    assert np.mean(steps > 0.0) >= 0.8
+    assert steps.min() > -0.05
+    # one sign change from - to +
+    signs = np.sign(offsets)
+    assert np.count_nonzero(np.diff(signs) < 0) <= 1 and np.count_nonzero(np.diff(signs) > 0) >= 1
+
+
+def test_plan_uses_the_measured_pad_pitch():
+    """The same state against a wall (90 deg) or a flat pad (0 deg) is not feasible: the
+    planner filters the pitch towards the pad it is given, not a fixed one."""
+    pos, vel = on_glide_line(0.65)
+    assert plan(pos, vel).feasible
+    for other in (0.0, 90.0):
+        assert not plan(pos, vel, pad_pitch=math.radians(other)).feasible

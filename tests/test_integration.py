@@ -1,0 +1,98 @@
+"""End-to-end: gcs and the SITL as separate processes, MAVLink over loopback UDP, lockstep.
+
+Each flight asserts on the physical outcome and checks that the SITL's own verdict agrees."""
+from __future__ import annotations
+
+import math
+
+import pytest
+import yaml
+
+from procs import MISSIONS, run_gcs
+
+pytestmark = pytest.mark.integration
+
+
+@pytest.fixture
+def gcs(tmp_path):
+    def _run(mission, *extra, **kw):
+        return run_gcs(tmp_path, mission, *extra, **kw)
+    return _run
+
+
+def test_hover_mission_lands_with_small_hover_error(gcs):
+    code, s, log = gcs(MISSIONS / "hover.yaml", "--lockstep")
+    assert code == 0, log
+    assert s["outcome"] == "landed"
+    assert s["hover_error_m"]["rms"] < 0.10
+    assert s["sitl_truth"]["verdict"] == "landed"
+    names = [p["name"] for p in s["phases"]]
+    assert names == ["PREFLIGHT", "ARM", "SPOOL_UP", "TAKEOFF", "HOVER", "LAND", "DISARM", "DONE"]
+    assert s["sim_time_s"] > 10.0          # the 10 s hold really happened
+
+
+@pytest.mark.parametrize("name,pitch", [("slope10", 10), ("slope25", 25), ("slope45", 45),
+                                        ("slope60", 60), ("slope75", 75)])
+def test_slope_missions_bond(gcs, name, pitch):
+    code, s, log = gcs(MISSIONS / f"{name}.yaml", "--lockstep")
+    assert code == 0, log
+    assert s["outcome"] == "bonded", log
+    assert s["pad_pitch_deg"] == pitch
+    truth = s["sitl_truth"]
+    assert truth["verdict"] == "bonded"                       # the SITL agrees
+    td = s["touchdown"]
+    assert td["att_err_deg"] < 5.0
+    assert truth["touchdown"]["alignment_deg"] < 5.0
+    assert truth["touchdown"]["normal_speed_m_s"] < 1.5       # BondLimits.normal_speed_m_s
+    assert td["normal_speed_m_s"] < 1.5
+    assert not s["corridor"]["violated"]
+    names = [p["name"] for p in s["phases"]]
+    assert names.index("APPROACH") < names.index("FLARE") < names.index("ABORT") < names.index("BONDED")
+
+
+def test_abort_demo_misses_and_recovers_inside_corridor(gcs):
+    code, s, log = gcs(MISSIONS / "abort_demo.yaml", "--lockstep")
+    assert code == 0, log
+    assert s["outcome"] == "aborted"
+    assert s["corridor"]["violated"] is False
+    assert s["corridor"]["max_excursion_m"] == 0.0
+    assert s["sitl_truth"]["verdict"] == "landed"
+    names = [p["name"] for p in s["phases"]]
+    assert "RECOVER" in names and names[-1] == "DONE" and "BONDED" not in names
+
+
+@pytest.mark.parametrize("offset", [[0.2, 0.0, 0.0], [0.0, 0.2, 0.0], [0.0, 0.0, -0.2]])
+def test_displaced_pad_is_still_hit_at_60_degrees(gcs, tmp_path, offset):
+    """The mission says one place, mocap sees another: the closed-loop flare follows mocap."""
+    m = yaml.safe_load((MISSIONS / "slope60.yaml").read_text())
+    m["name"] = "slope60_displaced"
+    m["sim"] = {"pad_offset_m": offset}
+    path = tmp_path / "displaced.yaml"
+    path.write_text(yaml.safe_dump(m))
+    code, s, log = gcs(path, "--lockstep")
+    assert code == 0, log
+    assert s["outcome"] == "bonded", log
+    pos = s["sitl_truth"]["touchdown"]["pos_pad_m"]
+    assert math.hypot(pos[0], pos[1]) < 0.15      # near the real pad's centre, not the nominal one
+
+
+def test_lockstep_is_repeatable_for_a_seed(gcs, tmp_path):
+    runs = []
+    for _ in range(2):
+        code, s, log = gcs(MISSIONS / "slope45.yaml", "--lockstep", "--seed", "7")
+        assert code == 0, log
+        runs.append(s)
+    a, b = runs
+    assert a["phases"] == b["phases"]
+    assert a["touchdown"] == b["touchdown"]
+    assert a["sitl_truth"]["touchdown"] == b["sitl_truth"]["touchdown"]
+
+
+def test_broken_mission_exits_2_and_starts_nothing(gcs, tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\nhover:\n  position_ned_m: [0, 0, -1.5]\n  hold_s: -3\n")
+    code, s, log = gcs(bad, "--lockstep", timeout=30)
+    assert code == 2
+    assert s is None
+    assert "bad.yaml" in log and "hover.hold_s" in log and ">= 0" in log
+    assert not (tmp_path / "log").exists()

@@ -1,0 +1,607 @@
+"""gcs/sequencer.py: every phase transition and every abort reason that ``step`` can produce.
+
+The configurations are the ground station's own (gcs.runner.build_config on missions/*.yaml);
+inputs, estimates and states are built by hand so that each test pins one rule.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
+
+from gcs.estimator import Estimate, PadEstimate
+from gcs.sequencer import (FLIGHT_PHASES, AbortReason, Approach, Brake, Flare, Hover, Idle, Inputs, Land, Phase,
+                           Request, SeqState, Silent, glide_angle_rad, looks_bonded, pitch_rate, step,
+                           touchdown_point)
+
+from conftest import config_for
+
+CFG, _, _ = config_for("slope60")
+HCFG, _, _ = config_for("hover")
+OCFG, _, _ = config_for("abort_demo")      # open-loop flare, fixed x_switch
+CENTER = np.asarray(CFG.pad_nominal_center_ned_m)
+PITCH = float(CFG.pad_nominal_pitch_rad)
+P_TD, N = touchdown_point(CENTER, PITCH, CFG)
+GAMMA = glide_angle_rad(PITCH, CFG)
+VX_TARGET = CFG.approach_speed_m_s * math.cos(GAMMA)
+PAD = PadEstimate(CENTER, Rotation.from_euler("ZYX", [0.0, PITCH, 0.0]), 50, 0.0)
+ON_PAD_ROT = Rotation.from_euler("ZYX", [0.0, PITCH, 0.0])
+
+
+def est(pos, vel=(0.0, 0.0, 0.0), rot=None, omega=(0.0, 0.0, 0.0), t=0.0) -> Estimate:
+    return Estimate(t, t, np.array(pos, float), np.array(vel, float), rot if rot is not None else Rotation.identity(),
+                    np.array(omega, float))
+
+
+ON_GROUND = est([0.0, 0.0, -0.16])
+AT_HOVER = est(CFG.hover_pos_ned_m)
+AT_RECOVER = est(CFG.recover_pos_ned_m)
+ON_THE_PAD = est(P_TD, rot=ON_PAD_ROT)                 # skids on the plate, still: what a bond looks like
+
+
+def glide(h_m: float, speed=None) -> Estimate:
+    """On the approach line, h_m from the touchdown plane, flying down it."""
+    v = CFG.approach_speed_m_s if speed is None else speed
+    return est(P_TD + h_m * N, v * np.array([math.cos(GAMMA), 0.0, math.sin(GAMMA)]))
+
+
+def inp(t: float, e: Estimate | None = ON_GROUND, **kw) -> Inputs:
+    base = dict(t_s=t, est=e, est_fresh=e is not None, pad=PAD, link_ok=True, armed=True, guided=True,
+                spool_ok=True, landed=False)
+    base.update(kw)
+    return Inputs(**base)
+
+
+def state(phase: Phase, t0: float = 0.0, **kw) -> SeqState:
+    return SeqState(phase=phase, t_phase_s=t0, phases=((phase.value, t0),), **kw)
+
+
+def names(s: SeqState) -> list[str]:
+    return [p for p, _ in s.phases]
+
+
+# ================================================================= PREFLIGHT
+@pytest.mark.parametrize("missing", ["link", "mocap", "pad"])
+def test_preflight_waits_for_each_check(missing):
+    kw = {"link_ok": missing != "link", "pad": None if missing == "pad" else PAD, "guided": False}
+    e = None if missing == "mocap" else ON_GROUND
+    s, out = step(SeqState(), inp(0.0, e, **kw), CFG)
+    s, out = step(s, inp(10.0, e, **kw), CFG)
+    assert s.phase is Phase.PREFLIGHT
+    assert out.requests == ()
+    assert isinstance(out.guidance, Idle) and out.guidance.collective == CFG.zero_thrust_collective
+
+
+def test_preflight_requests_guided_and_retries():
+    s, out = step(SeqState(), inp(0.0, guided=False), CFG)
+    assert s.phase is Phase.PREFLIGHT and out.requests == (Request.MODE_GUIDED,)
+    s, out = step(s, inp(1.0, guided=False), CFG)
+    assert out.requests == ()                           # not before request_retry_s
+    s, out = step(s, inp(CFG.request_retry_s, guided=False), CFG)
+    assert out.requests == (Request.MODE_GUIDED,)
+
+
+def test_preflight_to_arm_when_guided():
+    s, out = step(SeqState(), inp(0.0), CFG)
+    assert s.phase is Phase.ARM
+    assert out.requests == (Request.ARM,)
+    assert names(s) == ["PREFLIGHT", "ARM"]
+
+
+def test_hover_mission_needs_no_pad():
+    s, out = step(SeqState(), inp(0.0, pad=None, guided=False), HCFG)
+    assert out.requests == (Request.MODE_GUIDED,)
+    s, _ = step(s, inp(0.1, pad=None), HCFG)
+    assert s.phase is Phase.ARM
+
+
+@pytest.mark.parametrize("link_ok, fresh, pad, failure", [
+    (False, True, PAD, "link"),
+    (True, False, PAD, "mocap"),
+    (True, True, None, "pad"),
+    (False, False, None, "link,mocap,pad"),
+])
+def test_preflight_timeout_names_the_missing_check(link_ok, fresh, pad, failure):
+    kw = dict(link_ok=link_ok, est_fresh=fresh, pad=pad)
+    s, _ = step(SeqState(), inp(5.0, **kw), CFG)
+    s, _ = step(s, inp(5.0 + CFG.preflight_timeout_s, **kw), CFG)
+    assert s.phase is Phase.PREFLIGHT                   # not yet: strictly longer than the timeout
+    s, out = step(s, inp(5.0 + CFG.preflight_timeout_s + 0.01, **kw), CFG)
+    assert s.phase is Phase.DONE
+    assert s.outcome == "aborted"
+    assert s.abort_reason is AbortReason.PREFLIGHT
+    assert s.preflight_failure == failure
+    assert isinstance(out.guidance, Silent)
+    assert any(failure.split(",")[0] in e for e in out.events)
+
+
+# ================================================================= ARM, SPOOL_UP
+def test_arm_to_spool_up_when_armed():
+    s, out = step(state(Phase.ARM), inp(0.2, armed=True), CFG)
+    assert s.phase is Phase.SPOOL_UP
+    assert out.requests == (Request.INTERLOCK_HIGH,)
+
+
+def test_arm_retries_with_interlock_low():
+    s, out = step(state(Phase.ARM), inp(0.3, armed=False), CFG)
+    assert s.phase is Phase.ARM and out.requests == ()
+    s, out = step(s, inp(0.6, armed=False), CFG)
+    assert out.requests == (Request.INTERLOCK_LOW, Request.ARM)
+
+
+def test_spool_up_to_takeoff_when_spool_ok():
+    s, out = step(state(Phase.SPOOL_UP), inp(4.0, spool_ok=True), CFG)
+    assert s.phase is Phase.TAKEOFF
+    assert isinstance(out.guidance, Idle)
+
+
+def test_spool_up_waits_and_reasserts_interlock():
+    s, out = step(state(Phase.SPOOL_UP), inp(0.5, spool_ok=False), CFG)
+    assert s.phase is Phase.SPOOL_UP and out.requests == ()
+    s, out = step(s, inp(1.5, spool_ok=False), CFG)
+    assert out.requests == (Request.INTERLOCK_HIGH,)
+
+
+def test_spool_up_timeout_disarms():
+    s, out = step(state(Phase.SPOOL_UP), inp(CFG.spool_timeout_s + 0.01, spool_ok=False), CFG)
+    assert s.phase is Phase.DISARM
+    assert s.abort_reason is AbortReason.TAKEOFF_TIMEOUT
+    assert out.requests == (Request.INTERLOCK_LOW, Request.DISARM)
+
+
+@pytest.mark.xfail(strict=True, reason="gcs/sequencer.py SPOOL_UP timeout goes to DISARM without "
+                   "after_abort=True, so DISARM reports outcome 'landed' for a flight that never left the ground")
+def test_spool_up_timeout_ends_aborted_not_landed():
+    s, _ = step(state(Phase.SPOOL_UP), inp(CFG.spool_timeout_s + 0.01, spool_ok=False), CFG)
+    s, _ = step(s, inp(CFG.spool_timeout_s + 0.5, spool_ok=False, armed=False), CFG)
+    assert s.phase is Phase.DONE
+    assert s.outcome == "aborted"
+
+
+# ================================================================= TAKEOFF
+def test_takeoff_to_hover_at_the_hover_point():
+    near = est(CFG.hover_pos_ned_m + np.array([0.0, 0.0, 0.9 * CFG.tolerance_m]))
+    s, out = step(state(Phase.TAKEOFF), inp(3.0, near), CFG)
+    assert s.phase is Phase.HOVER
+    assert isinstance(out.guidance, Hover)
+    np.testing.assert_allclose(out.guidance.pos_ned_m, CFG.hover_pos_ned_m)
+
+
+def test_takeoff_climbs_towards_the_hover_point():
+    s, out = step(state(Phase.TAKEOFF), inp(3.0, ON_GROUND), CFG)
+    assert s.phase is Phase.TAKEOFF
+    assert isinstance(out.guidance, Hover)
+    np.testing.assert_allclose(out.guidance.pos_ned_m, CFG.hover_pos_ned_m)
+
+
+def test_takeoff_timeout_lands():
+    s, out = step(state(Phase.TAKEOFF), inp(CFG.takeoff_timeout_s + 0.01, ON_GROUND), CFG)
+    assert s.phase is Phase.LAND
+    assert s.abort_reason is AbortReason.TAKEOFF_TIMEOUT
+    assert s.after_abort
+
+
+# ================================================================= HOVER
+def test_hover_holds_then_approaches_on_a_pad_mission():
+    s, out = step(state(Phase.HOVER, 10.0), inp(10.0 + CFG.hold_s - 0.01, AT_HOVER), CFG)
+    assert s.phase is Phase.HOVER
+    assert isinstance(out.guidance, Hover)
+    s, out = step(s, inp(10.0 + CFG.hold_s, AT_HOVER), CFG)
+    assert s.phase is Phase.APPROACH
+    assert s.abort_reason is AbortReason.NONE and s.approach_vx_m_s == 0.0
+
+
+def test_hover_mission_lands_after_the_hold():
+    at = est(HCFG.hover_pos_ned_m)
+    s, _ = step(state(Phase.HOVER, 0.0), inp(HCFG.hold_s - 0.01, at, pad=None), HCFG)
+    assert s.phase is Phase.HOVER
+    s, out = step(s, inp(HCFG.hold_s, at, pad=None), HCFG)
+    assert s.phase is Phase.LAND
+    assert s.abort_reason is AbortReason.NONE and not s.after_abort
+
+
+def test_low_battery_in_hover_lands_instead_of_approaching():
+    s, out = step(state(Phase.HOVER, 0.0), inp(CFG.hold_s, AT_HOVER, battery_low=True), CFG)
+    assert s.phase is Phase.LAND
+    assert s.abort_reason is AbortReason.LOW_BATTERY
+    assert s.after_abort
+
+
+def test_operator_abort_in_hover_lands():
+    s, _ = step(state(Phase.HOVER, 0.0), inp(0.5, AT_HOVER, operator_abort=True), CFG)
+    assert s.phase is Phase.LAND
+    assert s.abort_reason is AbortReason.OPERATOR and s.after_abort
+
+
+def test_hover_after_an_abort_holds_the_recovery_point_then_lands():
+    s0 = state(Phase.HOVER, 0.0, after_abort=True, abort_reason=AbortReason.LANDING_SEQUENCE)
+    s, out = step(s0, inp(1.0, AT_RECOVER), CFG)
+    assert s.phase is Phase.HOVER
+    np.testing.assert_allclose(out.guidance.pos_ned_m, CFG.recover_pos_ned_m)
+    s, out = step(s, inp(CFG.recover_hold_s, AT_RECOVER), CFG)
+    assert s.phase is Phase.LAND                 # never a second landing attempt
+    assert s.abort_reason is AbortReason.LANDING_SEQUENCE
+
+
+# ================================================================= APPROACH
+def test_approach_follows_the_glide_line_and_ramps_speed():
+    e = glide(1.5)
+    s, out = step(state(Phase.APPROACH, 0.0), inp(0.01, e), CFG)
+    g = out.guidance
+    assert s.phase is Phase.APPROACH
+    assert isinstance(g, Approach)
+    assert g.vx_m_s == pytest.approx(CFG.approach_accel_m_s2 * 0.01)
+    assert g.vz_ff_m_s == pytest.approx(g.vx_m_s * math.tan(GAMMA))
+    assert g.z_m == pytest.approx(float(e.pos_ned_m[2]), abs=1e-9)      # on the line: z command = z
+    assert g.y_m == pytest.approx(CENTER[1])
+    s, out = step(replace(s, approach_vx_m_s=VX_TARGET), inp(0.02, e), CFG)
+    assert out.guidance.vx_m_s == pytest.approx(VX_TARGET)                # capped at the target
+
+
+def test_approach_operator_abort():
+    s, out = step(state(Phase.APPROACH, 0.0), inp(0.5, glide(1.5), operator_abort=True), CFG)
+    assert s.phase is Phase.ABORT and s.abort_reason is AbortReason.OPERATOR
+
+
+def test_approach_low_battery_aborts():
+    s, out = step(state(Phase.APPROACH, 0.0), inp(0.5, glide(1.5), battery_low=True), CFG)
+    assert s.phase is Phase.ABORT and s.abort_reason is AbortReason.LOW_BATTERY
+
+
+def test_approach_corridor_breach_aborts():
+    outside = est([3.0, 2.0, -2.0], [2.0, 0.5, 0.0])
+    assert CFG.corridor.margin_m(outside.pos_ned_m) < 0.0
+    s, out = step(state(Phase.APPROACH, 0.0), inp(0.5, outside), CFG)
+    assert s.phase is Phase.ABORT and s.abort_reason is AbortReason.CORRIDOR
+    assert s.corridor_min_margin_m < 0.0
+
+
+def test_approach_switches_to_flare_online():
+    e = glide(0.65)
+    s, out = step(state(Phase.APPROACH, 0.0, approach_vx_m_s=VX_TARGET), inp(1.0, e), CFG)
+    assert s.phase is Phase.FLARE
+    assert s.flare_plan is not None and s.flare_plan.feasible
+    assert abs(s.flare_plan.offset_m) <= CFG.switch_offset_tol_m
+    assert s.flare_switch_x_m == pytest.approx(e.pos_ned_m[0])
+    assert s.flare_t_contact_s == s.flare_plan.t_contact_s
+    assert s.pitch_cmd_rad == pytest.approx(e.euler[1])
+
+
+def test_approach_does_not_switch_before_reaching_approach_speed():
+    s, out = step(state(Phase.APPROACH, 0.0, approach_vx_m_s=0.0), inp(1.0, glide(0.65)), CFG)
+    assert s.phase is Phase.APPROACH
+
+
+def test_approach_too_close_without_a_solution_aborts():
+    s, out = step(state(Phase.APPROACH, 0.0, approach_vx_m_s=VX_TARGET), inp(1.0, glide(0.2)), CFG)
+    assert s.phase is Phase.ABORT
+    assert s.abort_reason is AbortReason.NO_FLARE_SOLUTION
+
+
+def test_open_loop_approach_switches_at_x_switch():
+    assert not OCFG.closed_loop_flare and OCFG.x_switch_m is not None
+    before = est([OCFG.x_switch_m - 0.01, 0.0, -1.9], [2.5, 0.0, 0.0])
+    s, _ = step(state(Phase.APPROACH, 0.0), inp(1.0, before), OCFG)
+    assert s.phase is Phase.APPROACH
+    at = est([OCFG.x_switch_m, 0.0, -1.9], [2.5, 0.0, 0.0])
+    s, _ = step(s, inp(1.01, at), OCFG)
+    assert s.phase is Phase.FLARE
+    assert s.flare_switch_x_m == pytest.approx(OCFG.x_switch_m)
+
+
+# ================================================================= FLARE
+def flare_state(t0=0.0, t_contact=0.3):
+    return state(Phase.FLARE, t0, pitch_cmd_rad=0.0, flare_t_contact_s=t_contact, flare_switch_x_m=3.8)
+
+
+def test_flare_filters_pitch_towards_the_pad_and_holds_the_touchdown_altitude():
+    s, out = step(flare_state(), inp(0.01, glide(0.6), dt_s=0.01), CFG)
+    g = out.guidance
+    assert s.phase is Phase.FLARE and isinstance(g, Flare)
+    want = PITCH + (0.0 - PITCH) * math.exp(-0.01 / CFG.flare_tau_s)
+    assert g.pitch_cmd_rad == pytest.approx(want)
+    assert s.pitch_cmd_rad == pytest.approx(want)
+    assert g.z_m == pytest.approx(P_TD[2])
+    assert g.thrust_n is not None and 0.0 <= g.thrust_n <= CFG.flare_model.thrust_max_n
+
+
+def test_flare_cuts_thrust_at_contact():
+    s, out = step(flare_state(), inp(0.1, est(P_TD + 0.01 * N, -0.5 * N, ON_PAD_ROT)), CFG)
+    assert s.phase is Phase.FLARE
+    assert out.guidance.thrust_n == 0.0
+
+
+def test_flare_always_ends_in_the_abort_sequence():
+    s, _ = step(flare_state(0.0, t_contact=0.3), inp(0.64, glide(0.3)), CFG)
+    assert s.phase is Phase.FLARE
+    s, out = step(s, inp(0.65, glide(0.3)), CFG)
+    assert s.phase is Phase.ABORT
+    assert s.abort_reason is AbortReason.LANDING_SEQUENCE
+
+
+def test_flare_ends_at_flare_max_s_without_a_predicted_contact():
+    s, _ = step(state(Phase.FLARE, 0.0), inp(CFG.flare_max_s, glide(0.6)), CFG)
+    assert s.phase is Phase.ABORT and s.abort_reason is AbortReason.LANDING_SEQUENCE
+
+
+def test_flare_operator_abort():
+    s, _ = step(flare_state(), inp(0.05, glide(0.6), operator_abort=True), CFG)
+    assert s.phase is Phase.ABORT and s.abort_reason is AbortReason.OPERATOR
+
+
+def test_flare_receding_from_the_pad_is_missed():
+    away = est(P_TD + 0.5 * N, 0.5 * N)                  # 0.5 m out, moving away along the normal
+    s, _ = step(flare_state(), inp(0.05, away), CFG)
+    assert s.phase is Phase.ABORT and s.abort_reason is AbortReason.MISSED
+
+
+# ================================================================= ABORT
+def test_looks_bonded_requires_still_aligned_and_on_the_plate():
+    assert looks_bonded(ON_THE_PAD, CENTER, PITCH, CFG)
+    assert not looks_bonded(est(P_TD + 0.1 * N, rot=ON_PAD_ROT), CENTER, PITCH, CFG)
+    assert not looks_bonded(est(P_TD, [0.0, 0.0, 0.2], ON_PAD_ROT), CENTER, PITCH, CFG)
+    assert not looks_bonded(est(P_TD, rot=Rotation.identity()), CENTER, PITCH, CFG)
+    assert not looks_bonded(est(P_TD, rot=ON_PAD_ROT, omega=[0.0, 0.5, 0.0]), CENTER, PITCH, CFG)
+
+
+def test_abort_to_bonded_after_0_3_s_on_the_pad():
+    s = state(Phase.ABORT, 1.0, abort_reason=AbortReason.LANDING_SEQUENCE)
+    s, out = step(s, inp(1.0, ON_THE_PAD), CFG)
+    assert s.phase is Phase.ABORT and isinstance(out.guidance, Brake)
+    s, out = step(s, inp(1.29, ON_THE_PAD), CFG)
+    assert s.phase is Phase.ABORT
+    s, out = step(s, inp(1.3, ON_THE_PAD), CFG)
+    assert s.phase is Phase.BONDED
+    assert out.requests == (Request.INTERLOCK_LOW, Request.DISARM)
+    assert s.abort_reason is AbortReason.LANDING_SEQUENCE
+
+
+def test_abort_bond_timer_restarts_when_the_vehicle_moves():
+    s = state(Phase.ABORT, 1.0)
+    s, _ = step(s, inp(1.0, ON_THE_PAD), CFG)
+    s, _ = step(s, inp(1.2, est(P_TD, [0.3, 0.0, 0.0], ON_PAD_ROT)), CFG)     # slid
+    assert s.still_since_s is None
+    s, _ = step(s, inp(1.25, ON_THE_PAD), CFG)
+    s, _ = step(s, inp(1.5, ON_THE_PAD), CFG)
+    assert s.phase is Phase.ABORT                                             # 0.25 s still, not 0.5
+    s, _ = step(s, inp(1.55, ON_THE_PAD), CFG)
+    assert s.phase is Phase.BONDED
+
+
+def test_abort_to_recover_after_0_6_s_otherwise():
+    falling = est(P_TD + 0.4 * N, [-1.0, 0.0, 1.0])
+    s = state(Phase.ABORT, 1.0, abort_reason=AbortReason.LANDING_SEQUENCE)
+    s, out = step(s, inp(1.59, falling), CFG)
+    assert s.phase is Phase.ABORT
+    assert isinstance(out.guidance, Brake)
+    assert -CFG.corridor.ceiling_m < out.guidance.z_m <= -1.0               # brake altitude kept in the corridor
+    s, _ = step(s, inp(1.6, falling), CFG)
+    assert s.phase is Phase.RECOVER
+    assert s.after_abort
+    assert s.abort_reason is AbortReason.LANDING_SEQUENCE
+
+
+# ================================================================= BONDED, RECOVER
+def test_bonded_to_done_when_disarmed():
+    s, out = step(state(Phase.BONDED, 2.0), inp(2.1, ON_THE_PAD, armed=False), CFG)
+    assert s.phase is Phase.DONE and s.outcome == "bonded"
+    assert isinstance(out.guidance, Silent)
+
+
+def test_bonded_keeps_asking_to_disarm():
+    s, out = step(state(Phase.BONDED, 2.0), inp(2.1, ON_THE_PAD), CFG)
+    assert s.phase is Phase.BONDED
+    assert out.requests == (Request.INTERLOCK_LOW, Request.DISARM)
+    s, out = step(s, inp(2.2, ON_THE_PAD), CFG)
+    assert out.requests == ()
+
+
+def test_recover_brakes_then_returns_to_the_recovery_point():
+    s0 = state(Phase.RECOVER, 0.0, after_abort=True)
+    s, out = step(s0, inp(0.1, est([4.0, 0.0, -1.5], [1.5, 0.0, 0.0])), CFG)
+    assert s.phase is Phase.RECOVER and isinstance(out.guidance, Brake)
+    s, out = step(s, inp(0.5, est([4.2, 0.0, -1.5], [0.1, 0.0, 0.0])), CFG)
+    assert isinstance(out.guidance, Hover)
+    np.testing.assert_allclose(out.guidance.pos_ned_m, CFG.recover_pos_ned_m)
+    s, out = step(s, inp(0.6, est([4.1, 0.0, -1.5], [0.5, 0.0, 0.0])), CFG)
+    assert isinstance(out.guidance, Hover)                                   # once braked, stays homing
+    s, _ = step(s, inp(3.0, est(CFG.recover_pos_ned_m + [1.9 * CFG.tolerance_m, 0.0, 0.0])), CFG)
+    assert s.phase is Phase.HOVER and s.after_abort
+
+
+# ================================================================= LAND, DISARM
+@pytest.mark.parametrize("cfg, after_abort, xy", [
+    (CFG, False, CFG.hover_pos_ned_m[:2]),
+    (CFG, True, CFG.recover_pos_ned_m[:2]),
+    (HCFG, True, HCFG.hover_pos_ned_m[:2]),
+])
+def test_land_descends_over_the_right_point(cfg, after_abort, xy):
+    s, out = step(state(Phase.LAND, 0.0, after_abort=after_abort), inp(0.1, est([2.0, 0.0, -1.0])), cfg)
+    assert s.phase is Phase.LAND and isinstance(out.guidance, Land)
+    np.testing.assert_allclose(out.guidance.pos_ned_m[:2], xy)
+    assert out.guidance.descent_m_s == cfg.landing_descent_m_s
+
+
+@pytest.mark.parametrize("how", ["low_and_slow", "landed_flag"])
+def test_land_to_disarm_after_half_a_second_down(how):
+    e, kw = (ON_GROUND, {}) if how == "low_and_slow" else (est([0.0, 0.0, -0.5]), {"landed": True})
+    s, _ = step(state(Phase.LAND, 0.0), inp(1.0, e, **kw), CFG)
+    s, _ = step(s, inp(1.5, e, **kw), CFG)
+    assert s.phase is Phase.LAND
+    s, out = step(s, inp(1.51, e, **kw), CFG)
+    assert s.phase is Phase.DISARM
+    assert out.requests == (Request.INTERLOCK_LOW, Request.DISARM)
+
+
+def test_land_does_not_disarm_while_descending():
+    s = state(Phase.LAND, 0.0)
+    for t in np.arange(1.0, 3.0, 0.1):
+        s, _ = step(s, inp(float(t), est([0.0, 0.0, -0.18], [0.0, 0.0, 0.3])), CFG)
+    assert s.phase is Phase.LAND
+
+
+@pytest.mark.parametrize("after_abort, outcome", [(False, "landed"), (True, "aborted")])
+def test_disarm_to_done(after_abort, outcome):
+    s, out = step(state(Phase.DISARM, 0.0, after_abort=after_abort), inp(0.5, armed=True), CFG)
+    assert s.phase is Phase.DISARM and out.requests == (Request.INTERLOCK_LOW, Request.DISARM)
+    s, out = step(s, inp(0.6, armed=False), CFG)
+    assert s.phase is Phase.DONE and s.outcome == outcome
+    assert isinstance(out.guidance, Silent)
+
+
+# ================================================================= global transitions
+@pytest.mark.parametrize("phase", sorted(FLIGHT_PHASES, key=lambda p: p.value))
+def test_mocap_stale_in_flight_hands_over_to_vehicle_land_mode(phase):
+    s, out = step(state(phase, 0.0), inp(1.0, AT_HOVER, est_fresh=False), CFG)
+    assert s.phase is Phase.FAILSAFE_LAND
+    assert s.abort_reason is AbortReason.MOCAP_LOST
+    assert out.requests == (Request.MODE_LAND,)
+    assert isinstance(out.guidance, Silent)
+
+
+def test_failsafe_land_retries_land_mode_then_done_when_disarmed():
+    s, out = step(state(Phase.FAILSAFE_LAND, 0.0, abort_reason=AbortReason.MOCAP_LOST),
+                  inp(0.5, AT_HOVER, est_fresh=False), CFG)
+    assert s.phase is Phase.FAILSAFE_LAND and out.requests == (Request.MODE_LAND,)
+    assert isinstance(out.guidance, Silent)
+    s, out = step(s, inp(1.0, AT_HOVER, est_fresh=False), CFG)
+    assert out.requests == ()
+    s, out = step(s, inp(1.1, AT_HOVER, est_fresh=False, armed=False), CFG)
+    assert s.phase is Phase.DONE and s.outcome == "failsafe"
+    assert s.abort_reason is AbortReason.MOCAP_LOST
+
+
+@pytest.mark.parametrize("phase", sorted(FLIGHT_PHASES, key=lambda p: p.value))
+def test_link_lost_in_flight_stops_commanding(phase):
+    s, out = step(state(phase, 0.0), inp(1.0, AT_HOVER, link_ok=False), CFG)
+    assert s.phase is Phase.DONE
+    assert s.outcome == "failsafe" and s.abort_reason is AbortReason.LINK_LOST
+    assert isinstance(out.guidance, Silent) and out.requests == ()
+
+
+@pytest.mark.parametrize("phase", [p for p in Phase if p not in (Phase.DONE, Phase.BONDED)])
+def test_crash_reported_ends_the_flight(phase):
+    s, out = step(state(phase, 0.0), inp(1.0, AT_HOVER, crash_reported=True), CFG)
+    assert s.phase is Phase.DONE
+    assert s.outcome == "crashed" and s.abort_reason is AbortReason.CRASH
+    assert out.requests == (Request.INTERLOCK_LOW, Request.FORCE_DISARM)
+
+
+def test_crash_report_while_bonded_is_ignored():
+    """A hard bond can trip the vehicle's impact detector; the bonded outcome stands."""
+    s, _ = step(state(Phase.BONDED, 0.0), inp(0.5, ON_THE_PAD, crash_reported=True, armed=False), CFG)
+    assert s.phase is Phase.DONE and s.outcome == "bonded"
+
+
+def test_corridor_margin_is_tracked_only_in_flight():
+    s, _ = step(state(Phase.ARM), inp(0.1, est([-5.0, 0.0, 0.0]), armed=False), CFG)
+    assert s.corridor_min_margin_m == math.inf
+    s, _ = step(state(Phase.HOVER), inp(0.1, AT_HOVER), CFG)
+    assert s.corridor_min_margin_m == pytest.approx(CFG.corridor.margin_m(AT_HOVER.pos_ned_m))
+
+
+def test_pitch_rate_from_body_rates():
+    e = est([0, 0, -1], rot=Rotation.from_euler("ZYX", [0.0, 0.2, 0.3]), omega=[0.1, 0.5, 0.2])
+    assert pitch_rate(e) == pytest.approx(0.5 * math.cos(0.3) - 0.2 * math.sin(0.3))
+
+
+# ================================================================= every reason, every phase
+# (start state, inputs, config) -> (phase, abort reason): one row per way step() sets a reason
+REASONS = {
+    AbortReason.LANDING_SEQUENCE: (flare_state(0.0, 0.3), inp(0.65, glide(0.3)), CFG, Phase.ABORT),
+    AbortReason.OPERATOR: (state(Phase.APPROACH), inp(0.5, glide(1.5), operator_abort=True), CFG, Phase.ABORT),
+    AbortReason.CORRIDOR: (state(Phase.APPROACH), inp(0.5, est([3.0, 2.0, -2.0])), CFG, Phase.ABORT),
+    AbortReason.MOCAP_LOST: (state(Phase.HOVER), inp(0.5, AT_HOVER, est_fresh=False), CFG, Phase.FAILSAFE_LAND),
+    AbortReason.LINK_LOST: (state(Phase.HOVER), inp(0.5, AT_HOVER, link_ok=False), CFG, Phase.DONE),
+    AbortReason.LOW_BATTERY: (state(Phase.HOVER), inp(CFG.hold_s, AT_HOVER, battery_low=True), CFG, Phase.LAND),
+    AbortReason.TAKEOFF_TIMEOUT: (state(Phase.TAKEOFF), inp(CFG.takeoff_timeout_s + 1, ON_GROUND), CFG, Phase.LAND),
+    AbortReason.PREFLIGHT: (state(Phase.PREFLIGHT), inp(CFG.preflight_timeout_s + 1, link_ok=False), CFG, Phase.DONE),
+    AbortReason.NO_FLARE_SOLUTION: (state(Phase.APPROACH, approach_vx_m_s=VX_TARGET), inp(1.0, glide(0.2)), CFG,
+                                    Phase.ABORT),
+    AbortReason.MISSED: (flare_state(), inp(0.05, est(P_TD + 0.5 * N, 0.5 * N)), CFG, Phase.ABORT),
+    AbortReason.CRASH: (state(Phase.FLARE), inp(0.05, glide(0.3), crash_reported=True), CFG, Phase.DONE),
+}
+
+
+def test_every_abort_reason_has_a_scenario():
+    assert set(REASONS) == set(AbortReason) - {AbortReason.NONE}
+
+
+@pytest.mark.parametrize("reason", list(REASONS), ids=lambda r: r.value)
+def test_abort_reason_scenario(reason):
+    s0, i, cfg, phase = REASONS[reason]
+    s, _ = step(s0, i, cfg)
+    assert s.phase is phase and s.abort_reason is reason
+
+
+def test_every_phase_is_reached_in_a_scripted_bonded_flight():
+    """PREFLIGHT -> ... -> FLARE -> ABORT -> BONDED -> DONE, one step() at a time."""
+    s = SeqState()
+    s, _ = step(s, inp(0.0, guided=False, armed=False, spool_ok=False), CFG)
+    s, _ = step(s, inp(0.5, armed=False, spool_ok=False), CFG)
+    s, _ = step(s, inp(1.0, spool_ok=False), CFG)
+    s, _ = step(s, inp(4.0), CFG)
+    s, _ = step(s, inp(8.0, AT_HOVER), CFG)
+    s, _ = step(s, inp(8.0 + CFG.hold_s, AT_HOVER), CFG)
+    assert s.phase is Phase.APPROACH
+    t = 8.0 + CFG.hold_s
+    for _ in range(8):                       # ramp the forward speed at 10 Hz, far out on the line
+        t += 0.1
+        s, _ = step(s, inp(t, glide(1.5), dt_s=0.1), CFG)
+    assert s.phase is Phase.APPROACH and s.approach_vx_m_s == pytest.approx(VX_TARGET)
+    s, _ = step(s, inp(t + 0.1, glide(0.65), dt_s=0.1), CFG)
+    assert s.phase is Phase.FLARE
+    t_flare = t + 0.1
+    s, _ = step(s, inp(t_flare + s.flare_t_contact_s + 0.35, ON_THE_PAD), CFG)
+    assert s.phase is Phase.ABORT
+    t_abort = s.t_phase_s
+    s, _ = step(s, inp(t_abort + 0.01, ON_THE_PAD), CFG)
+    s, out = step(s, inp(t_abort + 0.31, ON_THE_PAD), CFG)
+    assert s.phase is Phase.BONDED
+    s, _ = step(s, inp(t_abort + 0.5, ON_THE_PAD, armed=False), CFG)
+    assert s.phase is Phase.DONE and s.outcome == "bonded"
+    assert names(s) == ["PREFLIGHT", "ARM", "SPOOL_UP", "TAKEOFF", "HOVER", "APPROACH", "FLARE", "ABORT",
+                        "BONDED", "DONE"]
+    assert s.corridor_min_margin_m > 0.0
+
+
+# ================================================================= properties
+ESTIMATES = [None, ON_GROUND, AT_HOVER, AT_RECOVER, ON_THE_PAD, glide(0.3), glide(0.65), glide(1.5),
+             est([3.0, 2.0, -2.0])]
+any_inputs = st.builds(
+    Inputs, t_s=st.floats(0.0, 1e4), est=st.sampled_from(ESTIMATES), est_fresh=st.booleans(),
+    pad=st.sampled_from([None, PAD]), link_ok=st.booleans(), armed=st.booleans(), guided=st.booleans(),
+    spool_ok=st.booleans(), landed=st.booleans(), operator_abort=st.booleans(), crash_reported=st.booleans(),
+    battery_low=st.booleans(), dt_s=st.floats(1e-3, 0.1))
+
+
+@settings(max_examples=300)
+@given(st.sampled_from(["landed", "bonded", "aborted", "crashed", "failsafe"]),
+       st.sampled_from(list(AbortReason)), st.lists(any_inputs, min_size=1, max_size=5),
+       st.sampled_from([CFG, HCFG, OCFG]))
+def test_done_is_absorbing(outcome, reason, inputs, cfg):
+    s0 = state(Phase.DONE, 5.0, outcome=outcome, abort_reason=reason)
+    s = s0
+    for i in inputs:
+        s, out = step(s, i, cfg)
+        assert s == s0
+        assert out.requests == ()
+        assert isinstance(out.guidance, (Silent, Idle))
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.sampled_from([Phase.ABORT, Phase.RECOVER, Phase.HOVER, Phase.LAND]),
+       st.lists(any_inputs.filter(lambda i: i.est is not None), min_size=1, max_size=12))
+def test_no_second_landing_attempt_after_an_abort(phase, inputs):
+    """After an abort the sequencer recovers and lands; it never re-enters APPROACH or FLARE."""
+    s = state(phase, 0.0, after_abort=True, abort_reason=AbortReason.LANDING_SEQUENCE)
+    t = 0.0
+    for i in inputs:
+        t += i.dt_s + (i.t_s % 3.0)
+        s, _ = step(s, replace(i, t_s=t), CFG)
+        assert s.phase not in (Phase.APPROACH, Phase.FLARE)
