@@ -1,7 +1,7 @@
 """The mission sequencer: an explicit state machine, one pure transition function.
 
     PREFLIGHT -> ARM -> SPOOL_UP -> TAKEOFF -> HOVER -> APPROACH -> FLARE -> ABORT
-        ABORT -> BONDED -> DISARM -> DONE                     (the Velcro caught)
+        ABORT -> BONDED -> DISARM -> DONE                     (the Velcro caught: rotor down, disarm)
         ABORT -> RECOVER -> HOVER -> LAND -> DISARM -> DONE    (missed: recover in the corridor)
     hover-only missions: HOVER -> LAND -> DISARM -> DONE
 
@@ -154,6 +154,7 @@ class SequencerConfig:
     landing_descent_m_s: float = 0.4
     link_timeout_s: float = 3.0
     request_retry_s: float = 2.0
+    bonded_settle_s: float = 0.5
 
     @property
     def has_pad(self) -> bool:
@@ -195,6 +196,7 @@ class SeqState:
     flare_t_contact_s: float | None = None
     corridor_min_margin_m: float = math.inf
     preflight_failure: str | None = None
+    bonded: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -413,7 +415,7 @@ def step(st: SeqState, inp: Inputs, cfg: SequencerConfig) -> tuple[SeqState, Out
             st = replace(st, still_since_s=since)
             if t - since >= 0.3:
                 st = _go(st, Phase.BONDED, t, abort_reason=st.abort_reason)
-                return st, Output(g, (Request.INTERLOCK_LOW, Request.DISARM), ("bonded to the pad: disarming",))
+                return st, Output(g, (Request.INTERLOCK_LOW,), ("bonded to the pad: rotor down, disarming",))
         else:
             st = replace(st, still_since_s=None)
         if t - st.t_phase_s >= 0.6:
@@ -421,11 +423,9 @@ def step(st: SeqState, inp: Inputs, cfg: SequencerConfig) -> tuple[SeqState, Out
         return st, Output(g)
 
     if ph is Phase.BONDED:
-        if not inp.armed:
-            st = _go(st, Phase.DONE, t, outcome="bonded")
-            return st, Output(Silent(), (), ("disarmed on the pad",))
-        if _retry(st, t, cfg):
-            return replace(st, t_request_s=t), Output(idle, (Request.INTERLOCK_LOW, Request.DISARM))
+        # rotor down first (interlock low), then the disarm phase
+        if t - st.t_phase_s >= cfg.bonded_settle_s or not inp.armed:
+            return _go(st, Phase.DISARM, t, bonded=True), Output(idle, (Request.DISARM,), ())
         return st, Output(idle)
 
     if ph is Phase.RECOVER:
@@ -455,7 +455,7 @@ def step(st: SeqState, inp: Inputs, cfg: SequencerConfig) -> tuple[SeqState, Out
 
     if ph is Phase.DISARM:
         if not inp.armed:
-            outcome = "aborted" if st.after_abort else "landed"
+            outcome = "bonded" if st.bonded else ("aborted" if st.after_abort else "landed")
             return _go(st, Phase.DONE, t, outcome=outcome), Output(Silent(), (), ("disarmed",))
         if _retry(st, t, cfg):
             return replace(st, t_request_s=t), Output(idle, (Request.INTERLOCK_LOW, Request.DISARM))

@@ -300,7 +300,10 @@ class Autopilot:
             return True
         return False
 
-    def telemetry(self, t_s: float, truth, spool: float, battery, world_bonded: bool) -> list:
+    def telemetry(self, t_s: float, truth, spool: float, battery, world_bonded: bool,
+                  specific_force_frd_m_s2: np.ndarray | None = None) -> list:
+        """Messages due at ``t_s``; the accelerometer (SCALED_IMU) reads ``specific_force``,
+        which is 1 g upwards while the vehicle is held by the Velcro."""
         out, self._outbox = self._outbox, []
         ms = int(round(t_s * 1000))
         if self._due("HEARTBEAT", t_s, 1.0):
@@ -329,6 +332,11 @@ class Autopilot:
             out.append(self.mav.extended_sys_state_encode(mavlink.MAV_VTOL_STATE_UNDEFINED, landed))
         if self._due("RPM", t_s, 5.0):
             out.append(self.mav.rpm_encode(float(spool * 2600.0), 0.0))
+        if self._due("SCALED_IMU", t_s, 10.0):
+            acc = specific_force_frd_m_s2 if specific_force_frd_m_s2 is not None else np.zeros(3)
+            mg = [int(round(v / 9.80665 * 1000.0)) for v in acc]
+            gyro = [int(round(v * 1000.0)) for v in truth.omega_frd_rad_s]
+            out.append(self.mav.scaled_imu_encode(ms, *mg, *gyro, 0, 0, 0))
         if self._due("SYSTEM_TIME", t_s, 1.0):
             out.append(self.mav.system_time_encode(0, ms))
         return out

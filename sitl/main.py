@@ -121,7 +121,8 @@ def run(args) -> int:
             # Telemetry first, then mocap: on loopback a datagram is in the receiver's buffer when
             # sendto returns, so the ground station, which ticks on the mocap pose, has seen all
             # telemetry up to this step. That ordering is what makes lockstep deterministic.
-            for m in ap.telemetry(t, world.truth, world.rotor.spool, world.battery, world.bonded):
+            for m in ap.telemetry(t, world.truth, world.rotor.spool, world.battery, world.bonded,
+                                  world.fdm.specific_force_frd_m_s2(world.truth)):
                 link.send(m)
             heli_delivered = False
             for s in mocap.due(t):

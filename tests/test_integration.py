@@ -96,3 +96,31 @@ def test_broken_mission_exits_2_and_starts_nothing(gcs, tmp_path):
     assert s is None
     assert "bad.yaml" in log and "hover.hold_s" in log and ">= 0" in log
     assert not (tmp_path / "log").exists()
+
+
+@pytest.mark.parametrize("name,outcome", [("hover", "landed"), ("slope60", "bonded")])
+def test_real_time_flight_without_lockstep(gcs, name, outcome):
+    """The Done-when of the foundation and landing issues, in real time (not lockstep)."""
+    code, s, log = gcs(MISSIONS / f"{name}.yaml")
+    assert code == 0, log
+    assert s["outcome"] == outcome, log
+    assert s["sitl_truth"]["verdict"] == outcome
+    assert s["wall_time_s"] >= 0.9 * s["sim_time_s"]       # it really ran in real time
+    if name == "hover":
+        assert s["hover_error_m"]["rms"] < 0.10
+
+
+def test_flight_log_is_readable_by_pymavlink(gcs, tmp_path):
+    from pymavlink import mavutil
+    code, s, log = gcs(MISSIONS / "slope10.yaml", "--lockstep")
+    assert code == 0, log
+    counts: dict[str, int] = {}
+    mlog = mavutil.mavlink_connection(str(tmp_path / "log" / "telemetry.tlog"))
+    while (m := mlog.recv_match()) is not None:
+        counts[m.get_type()] = counts.get(m.get_type(), 0) + 1
+    ticks = (tmp_path / "log" / "ticks.csv").read_text().splitlines()
+    # one setpoint per control tick (minus the final DONE ticks that send nothing)
+    assert abs(counts["SET_ATTITUDE_TARGET"] - (len(ticks) - 1)) <= 3
+    assert counts["HEARTBEAT"] >= 2 * int(s["sim_time_s"]) - 2      # ours and the vehicle's, 1 Hz each
+    assert counts["COMMAND_ACK"] >= 4                                # mode, arm, interlock, disarm
+    assert counts["SCALED_IMU"] >= 9 * int(s["sim_time_s"])
