@@ -21,7 +21,7 @@ def _start_sitl(args, mission_path: str, mav_port: int, mocap_port: int, truth_j
     cmd = [sys.executable, "-m", "sitl.main", "run",
            "--mavlink", f"udpout:127.0.0.1:{mav_port}", "--mocap-out", f"127.0.0.1:{mocap_port}",
            "--world", mission_path, "--seed", str(args.seed), "--truth-json", truth_json,
-           "--event-log", event_log]
+           "--event-log", event_log, "--exit-with-parent"]
     if args.lockstep:
         cmd.append("--lockstep")
     else:

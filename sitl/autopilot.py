@@ -100,6 +100,8 @@ class Autopilot:
         self.last_controls = RotorControls()
         self.gains = AttitudeGains()
         self.gcs_sysid: int | None = None
+        self.last_setpoint_ms: int | None = None
+        self.stale_setpoints = 0
 
     # ------------------------------------------------------------------ incoming
     def _text(self, severity: int, text: str) -> None:
@@ -119,8 +121,8 @@ class Autopilot:
         if target not in (0, self.sysid):
             return
         if kind == "HEARTBEAT":
-            if msg.type == mavlink.MAV_TYPE_GCS:
-                self.gcs_sysid = msg.get_srcSystem()
+            if msg.type == mavlink.MAV_TYPE_GCS and self.gcs_sysid is None:
+                self.gcs_sysid = msg.get_srcSystem()   # the first ground station owns the vehicle
         elif kind == "COMMAND_LONG":
             self._command(msg, t_s)
         elif kind == "SET_MODE":
@@ -232,6 +234,12 @@ class Autopilot:
         if not ok:
             self.rejected_setpoints += 1
             return
+        ms = int(msg.time_boot_ms)
+        if self.last_setpoint_ms is not None and 0 <= self.last_setpoint_ms - ms < 2 ** 31:
+            self.stale_setpoints += 1      # duplicate or out of order: never acted on
+            return
+        self.last_setpoint_ms = ms
+        self.last_accepted_setpoint_t_s = t_s
         if self.mode != GUIDED_NOGPS:
             return
         self.accepted_setpoints += 1
@@ -257,11 +265,10 @@ class Autopilot:
                     self._text(mavlink.MAV_SEVERITY_WARNING, "Guided: setpoint timeout, levelling and descending")
                     self._timed_out = True
                 rot_cmd, collective = level, self._descend_collective(vel_ned_m_s, on_ground)
+                self._disarm_if_landed(t_s)
         elif self.mode == LAND:
             rot_cmd, collective = level, self._descend_collective(vel_ned_m_s, on_ground)
-            if self.armed and self.landed and self._landed_since_s is not None and t_s - self._landed_since_s > 1.0:
-                self._text(mavlink.MAV_SEVERITY_INFO, "Land complete, disarming")
-                self.armed = False
+            self._disarm_if_landed(t_s)
         else:  # STABILIZE: RC sticks, neutral unless overridden
             rc = lambda ch, d=1500: self.rc_override.get(ch, d)  # noqa: E731
             roll = (rc(1) - 1500) / 500.0 * math.radians(45.0)
@@ -274,6 +281,12 @@ class Autopilot:
         self.last_rot_cmd = rot_cmd
         self.last_controls = RotorControls(collective, roll_c, pitch_c, rud)
         return self.last_controls
+
+    def _disarm_if_landed(self, t_s: float) -> None:
+        """LAND and the setpoint-timeout descent disarm one second after touchdown."""
+        if self.armed and self.landed and self._landed_since_s is not None and t_s - self._landed_since_s > 1.0:
+            self._text(mavlink.MAV_SEVERITY_INFO, "Land complete, disarming")
+            self.armed = False
 
     def _descend_collective(self, vel_ned_m_s: np.ndarray, on_ground: bool) -> float:
         """Climb-rate hold at -LAND_SPEED from the vehicle's own velocity estimate."""

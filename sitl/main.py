@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import signal
 import sys
 import time
@@ -78,6 +79,19 @@ def run(args) -> int:
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
 
+    lockstep = args.lockstep
+    parent = os.getppid()
+    orphan_since: list[float] = []
+
+    def orphan_check(step: int) -> bool:
+        """Started by a ground station that has died: fly the failsafe, then exit once safe."""
+        if not args.exit_with_parent or step % 1000 or os.getppid() == parent:
+            return False
+        if not orphan_since:
+            orphan_since.append(world.truth.t_s)
+            log("parent ground station gone: vehicle failsafe, exit once disarmed")
+        return not ap.armed or world.truth.t_s - orphan_since[0] > 120.0
+
     dt = world.dt_s
     steps_per_frame = max(1, int(round(mocap.period_s / dt)))
     step = 0
@@ -128,16 +142,24 @@ def run(args) -> int:
             for s in mocap.due(t):
                 mocap_pub.send(s)
                 heli_delivered |= s.body == BODY_HELI
-            if args.lockstep and heli_delivered:
-                _lockstep_wait(link, ap, t, log)
+            if lockstep and heli_delivered:
+                if not _lockstep_wait(link, ap, t, log):
+                    lockstep = False                       # the ground station is gone: run on alone
+                    wall0 = time.monotonic() - t / args.speedup
             else:
                 if step % 5 == 0:
+                    n_before = ap.last_setpoint_ms
                     for m in link.poll(0.0):
                         ap.handle(m, t)
-                if not args.lockstep and step % 10 == 0:
+                    if args.lockstep and not lockstep and ap.last_setpoint_ms != n_before:
+                        lockstep = True                    # it is back: lockstep again
+                        log("lockstep: ground station answering again")
+                if not lockstep and step % 10 == 0:
                     lag = wall0 + t / args.speedup - time.monotonic()
                     if lag > 0:
                         time.sleep(lag)
+            if orphan_check(step):
+                break
     except _Stop:
         log("sitl stop requested")
     finally:
@@ -170,20 +192,24 @@ def run(args) -> int:
     return 0 if verdict is not Verdict.CRASHED else 1
 
 
-def _lockstep_wait(link: VehicleLink, ap: Autopilot, t: float, log) -> None:
-    """Block until a SET_ATTITUDE_TARGET (the answer to the pose just sent) arrives."""
+def _lockstep_wait(link: VehicleLink, ap: Autopilot, t: float, log) -> bool:
+    """Block until the ground station's answer to the pose just sent arrives: a new (not
+    duplicate, not out-of-order) SET_ATTITUDE_TARGET from the owning ground station. Anything
+    else that arrives meanwhile is handled as usual. Returns False on timeout."""
     deadline = time.monotonic() + LOCKSTEP_WAIT_S
     while True:
         remaining = deadline - time.monotonic()
         if remaining <= 0:
-            log("lockstep: no answer from the ground station, running on")
-            return
+            log("lockstep: no answer from the ground station for 10 s, running free in real time")
+            return False
         answered = False
         for m in link.poll(min(remaining, 0.5)):
+            before = ap.last_setpoint_ms
             ap.handle(m, t)
-            answered |= m.get_type() == "SET_ATTITUDE_TARGET"
+            answered |= (m.get_type() == "SET_ATTITUDE_TARGET" and m.get_srcSystem() == ap.gcs_sysid
+                         and ap.last_setpoint_ms != before)
         if answered:
-            return
+            return True
 
 
 def main(argv=None) -> int:
@@ -199,6 +225,8 @@ def main(argv=None) -> int:
     r.add_argument("--max-sim-time", type=float, default=0.0, help="stop after this many simulated seconds")
     r.add_argument("--event-log", help="append JSON-lines events here")
     r.add_argument("--truth-json", help="write the SITL's verdict here on exit")
+    r.add_argument("--exit-with-parent", action="store_true",
+                   help="when the parent process dies, fly the failsafe and exit once disarmed")
     r.add_argument("-v", "--verbose", action="store_true")
     args = ap.parse_args(argv)
     if args.speedup <= 0:

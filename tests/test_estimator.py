@@ -1,0 +1,106 @@
+"""gcs/estimator.py: mocap poses -> velocity and body rates; rejection of bad samples."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from gcs.estimator import EstimatorConfig, PoseSample, estimate_step, pad_step
+from gcs.frames import q_wxyz_from_rotation
+
+CFG = EstimatorConfig()
+
+
+def sample(t, pos, rot=Rotation.identity(), body="heli"):
+    return PoseSample(body, t, np.asarray(pos, float), q_wxyz_from_rotation(rot), t_rx_s=t + 0.002)
+
+
+def run(samples):
+    est = None
+    for s in samples:
+        est = estimate_step(est, s, CFG)
+    return est
+
+
+def test_first_sample_has_zero_rates():
+    e = estimate_step(None, sample(1.0, [1, 2, -3]))
+    np.testing.assert_array_equal(e.vel_ned_m_s, np.zeros(3))
+    np.testing.assert_array_equal(e.omega_frd_rad_s, np.zeros(3))
+    assert e.t_s == 1.0 and e.t_rx_s == pytest.approx(1.002) and e.n_samples == 1
+
+
+def test_constant_velocity_and_body_rate_are_recovered():
+    v = np.array([1.0, -0.5, 0.2])
+    omega = np.array([0.3, -0.2, 0.5])      # body rates, FRD
+    r0 = Rotation.from_euler("ZYX", [0.4, 0.1, -0.2])
+    samples = [sample(0.01 * k, v * 0.01 * k, r0 * Rotation.from_rotvec(omega * 0.01 * k)) for k in range(60)]
+    e = run(samples)
+    np.testing.assert_allclose(e.vel_ned_m_s, v, atol=1e-6)
+    np.testing.assert_allclose(e.omega_frd_rad_s, omega, atol=1e-6)
+    assert e.n_samples == 60 and e.rejected == 0
+
+
+def test_velocity_filter_time_constant():
+    """A velocity step reaches 63 % after tau_s (the filter is exact first order per sample)."""
+    dt = 0.001
+    n = int(round(CFG.tau_s / dt))
+    samples = [sample(0.0, [0, 0, 0])] + [sample(dt * k, [dt * k, 0, 0]) for k in range(1, n + 1)]
+    e = run(samples)
+    assert e.vel_ned_m_s[0] == pytest.approx(1.0 - math.exp(-1.0), abs=1e-6)
+
+
+@pytest.mark.parametrize("t_next", [1.0, 0.99, 1.0 + 1e-7])
+def test_repeated_or_out_of_order_samples_are_rejected(t_next):
+    e = run([sample(0.99, [0, 0, 0]), sample(1.0, [0.01, 0, 0])])
+    e2 = estimate_step(e, sample(t_next, [5.0, 0, 0]), CFG)
+    assert e2.rejected == e.rejected + 1
+    np.testing.assert_array_equal(e2.pos_ned_m, e.pos_ned_m)
+    assert e2.n_samples == e.n_samples
+
+
+def test_impossible_jump_is_rejected():
+    e = run([sample(0.0, [0, 0, 0]), sample(0.01, [0.01, 0, 0])])
+    jump = estimate_step(e, sample(0.02, [0.01 + 0.2, 0, 0]), CFG)        # 20 m/s
+    assert jump.rejected == 1 and jump.pos_ned_m[0] == pytest.approx(0.01)
+    spin = estimate_step(e, sample(0.02, [0.02, 0, 0], Rotation.from_rotvec([0.0, 0.0, 0.5])), CFG)   # 50 rad/s
+    assert spin.rejected == 1
+
+
+@pytest.mark.parametrize("q", [[0.9, 0.0, 0.0, 0.0], [math.nan, 0, 0, 1], [0.0, 0.0, 0.0, 0.0]])
+def test_bad_quaternion_is_rejected(q):
+    assert estimate_step(None, PoseSample("heli", 0.0, np.zeros(3), np.array(q, float))) is None
+    e = run([sample(0.0, [0, 0, 0])])
+    e2 = estimate_step(e, PoseSample("heli", 0.01, np.zeros(3), np.array(q, float)), CFG)
+    assert e2.rejected == 1 and e2.n_samples == 1
+
+
+def test_non_finite_position_is_rejected():
+    e = run([sample(0.0, [0, 0, 0])])
+    e2 = estimate_step(e, sample(0.01, [math.inf, 0, 0]), CFG)
+    assert e2.rejected == 1
+
+
+def test_long_gap_resets_rates_instead_of_rejecting():
+    e = run([sample(0.01 * k, [0.01 * k, 0, 0]) for k in range(30)])
+    assert e.vel_ned_m_s[0] > 0.9
+    e2 = estimate_step(e, sample(e.t_s + 1.0, [5.0, 0, 0]), CFG)        # far, but after a 1 s gap
+    assert e2.rejected == 0 and e2.pos_ned_m[0] == 5.0
+    np.testing.assert_array_equal(e2.vel_ned_m_s, np.zeros(3))
+
+
+def test_pad_estimate_averages_noisy_poses():
+    rng = np.random.default_rng(20240601)
+    center = np.array([4.5, 0.0, -1.2])
+    a = math.radians(60)
+    pad = None
+    for k in range(400):
+        noise_r = Rotation.from_rotvec(rng.normal(0.0, math.radians(0.5), 3))
+        s = sample(0.01 * k, center + rng.normal(0.0, 0.002, 3), Rotation.from_euler("ZYX", [0, a, 0]) * noise_r,
+                   body="pad")
+        pad = pad_step(pad, s)
+    assert pad.n == 200                      # window capped
+    np.testing.assert_allclose(pad.center_ned_m, center, atol=1e-3)
+    assert pad.pitch_rad == pytest.approx(a, abs=math.radians(0.2))
+    np.testing.assert_allclose(pad.normal_ned, [-math.sin(a), 0.0, -math.cos(a)], atol=5e-3)
