@@ -22,6 +22,8 @@ def _start_sitl(args, mission_path: str, mav_port: int, mocap_port: int, truth_j
            "--mavlink", f"udpout:127.0.0.1:{mav_port}", "--mocap-out", f"127.0.0.1:{mocap_port}",
            "--world", mission_path, "--seed", str(args.seed), "--truth-json", truth_json,
            "--event-log", event_log, "--exit-with-parent"]
+    for spec in args.inject or []:
+        cmd += ["--inject", spec]
     if args.lockstep:
         cmd.append("--lockstep")
     else:
@@ -54,6 +56,13 @@ def cmd_run(args) -> int:
     if args.lockstep and args.connect:
         print("gcs: --lockstep needs the embedded SITL (no --connect)", file=sys.stderr)
         return EXIT_BAD_INPUT
+    from sitl.faults import parse_fault
+    for spec in args.inject or []:
+        try:
+            parse_fault(spec)
+        except ValueError as e:
+            print(f"gcs: --inject: {e}", file=sys.stderr)
+            return EXIT_BAD_INPUT
     clock = SimClock() if args.lockstep else WallClock()
     embedded = args.connect is None
     try:
@@ -112,6 +121,8 @@ def main(argv=None) -> int:
     r.add_argument("--no-dashboard", action="store_true", help="plain line output")
     r.add_argument("--summary-json", help="write the outcome summary here")
     r.add_argument("--log-dir", help="flight log directory (default logs/<timestamp>-<mission>/)")
+    r.add_argument("--inject", action="append", metavar="KIND@T[:D]",
+                   help="embedded SITL: inject a fault, e.g. mocap_dropout@12.5s:0.5s (docs/reliability.md)")
     r.add_argument("--quiet", action="store_true", help="no progress output")
     r.add_argument("--max-wall-time", type=float, default=900.0, help="give up after this many wall seconds")
     pl = sub.add_parser("plot", help="write the paper's figures for a recorded flight")

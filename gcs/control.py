@@ -121,10 +121,12 @@ def vertical_velocity_law(vz_m_s: float, vz_cmd_m_s: float, roll_rad: float, pit
     err = vz_cmd_m_s - vz_m_s
     thrust = (m.mass_kg * GRAVITY_M_S2 - m.mass_kg * g.lambda_vz * (st.i_vz + err)
               - m.heave_damping * vz_m_s) / tilt
-    collective = m.collective_from_thrust(max(0.0, thrust))
-    sat_c = max(0.0, min(collective_max, collective))
-    # more thrust (up) is wanted when err < 0 (too slow upward); freeze when saturated that way
-    freeze = (sat_c != collective) and ((err < 0) == (collective > sat_c))
+    unclipped = m.collective_from_thrust(thrust)
+    sat_c = max(m.collective_from_thrust(0.0) if thrust < 0.0 else 0.0, min(collective_max, unclipped))
+    sat_c = max(0.0, sat_c)
+    # more thrust (up) is wanted when err < 0; freeze when saturated in the direction the error pushes
+    # (the zero-thrust floor counts as a saturation too)
+    freeze = (sat_c != unclipped) and ((err < 0) == (unclipped > sat_c))
     i_vz = _integrate(st.i_vz, err, g.ki_vz, dt_s, g.integrator_max_m_s, freeze)
     return sat_c, ControlState(st.i_u, st.i_v, i_vz)
 

@@ -18,7 +18,9 @@ class Corridor:
         f = min(1.0, max(0.0, (x_m - self.x_min_m) / (self.x_max_m - self.x_min_m)))
         return self.half_width_start_m + f * (self.half_width_end_m - self.half_width_start_m)
 
-    def margin_m(self, pos_ned_m: np.ndarray) -> float:
-        """Distance to the nearest corridor wall, end or ceiling; negative outside."""
+    def margin_m(self, pos_ned_m: np.ndarray, ends: bool = True) -> float:
+        """Distance to the nearest corridor wall, end or ceiling; negative outside.
+        ``ends=False`` ignores the two ends (the approach heads for the far end on purpose)."""
         x, y, z = (float(v) for v in pos_ned_m)
-        return min(x - self.x_min_m, self.x_max_m - x, self.half_width_m(x) - abs(y), self.ceiling_m + z)
+        side = min(self.half_width_m(x) - abs(y), self.ceiling_m + z)
+        return min(side, x - self.x_min_m, self.x_max_m - x) if ends else side

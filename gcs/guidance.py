@@ -10,12 +10,15 @@ from gcs.control import (AttitudeTarget, ControlState, Gains, VehicleModel, hove
                          planar_velocity_law, position_law, vertical_velocity_law)
 from gcs.estimator import Estimate
 from gcs.frames import heading_from_ned, rotation_from_euler
-from gcs.sequencer import Approach, Brake, Flare, Guidance, Hover, Idle, Land
+from gcs.sequencer import Approach, Brake, Flare, Guidance, Hover, Idle, Land, OpenLoopAttitude
 
 
 def guide(g: Guidance, est: Estimate | None, cs: ControlState, m: VehicleModel, gains: Gains,
           dt_s: float) -> tuple[AttitudeTarget | None, ControlState]:
     """One control tick. Returns ``(None, state)`` for Silent guidance (send nothing)."""
+    if isinstance(g, OpenLoopAttitude):
+        rot = rotation_from_euler(g.roll_rad, g.pitch_rad, g.yaw_rad)
+        return AttitudeTarget(rot, g.collective, g.roll_rad, g.pitch_rad, g.yaw_rad), ControlState()
     if isinstance(g, Idle) or est is None:
         yaw = est.euler[2] if est is not None else 0.0
         coll = g.collective if isinstance(g, Idle) else m.collective_zero_thrust

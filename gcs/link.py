@@ -182,5 +182,9 @@ class VehicleLink:
             time_boot_ms & 0xFFFFFFFF, self.target, 1, RATE_IGNORE_MASK, [float(v) for v in q_wxyz],
             0.0, 0.0, 0.0, float(thrust)))
 
+    def system_time(self, time_boot_ms: int) -> None:
+        """SYSTEM_TIME: in lockstep, the answer to a pose when the sequencer commands nothing."""
+        self._send(self.mav.system_time_encode(0, time_boot_ms & 0xFFFFFFFF))
+
     def close(self) -> None:
         self.conn.close()

@@ -97,6 +97,8 @@ SCHEMA: dict[str, Any] = {
         "integrator_max_m_s": F("float", 1.0, 0.0, 10.0, "m/s", "velocity integrator clamp"),
         "takeoff_timeout_s": F("float", 20.0, 1.0, 600.0, "s", "time allowed to reach the hover point"),
         "mocap_timeout_s": F("float", 0.1, 0.01, 5.0, "s", "age after which the vehicle pose is stale"),
+        "mocap_min_rate_hz": F("float", 50.0, 1.0, 1000.0, "Hz", "preflight: the vehicle pose must arrive at least this often"),
+        "battery_reserve_v": F("float", 10.8, 0.0, 100.0, "V", "no landing attempt, and abort, below this battery voltage"),
     },
     "sim": {
         "pad_offset_m": F("vec3", [0.0, 0.0, 0.0], unit="m", doc="where the real pad is, relative to pad.center_ned_m (SITL only)"),
@@ -105,6 +107,7 @@ SCHEMA: dict[str, Any] = {
         "mocap_att_sigma_deg": F("float", 0.1, 0.0, 10.0, "deg", "mocap attitude noise (1 sigma)"),
         "mocap_latency_s": F("float", 0.008, 0.0, 0.5, "s", "mocap latency"),
         "mocap_dropout_prob": F("float", 0.0, 0.0, 0.5, "", "probability that a frame is lost"),
+        "inject": F("faults", [], doc="faults to inject, each KIND@START[:DURATION] (docs/reliability.md)"),
     },
 }
 
@@ -122,6 +125,16 @@ def _check(file: str, key: str, f: F, value: Any) -> Any:
         if not isinstance(value, str) or not value:
             raise MissionError(file, key, f"must be a non-empty string (got {value!r})")
         return value
+    if f.kind == "faults":
+        from sitl.faults import parse_fault   # the one parser of fault specs
+        if not isinstance(value, list):
+            raise MissionError(file, key, f"must be a list of KIND@START[:DURATION] strings (got {value!r})")
+        for i, spec in enumerate(value):
+            try:
+                parse_fault(str(spec))
+            except ValueError as e:
+                raise MissionError(file, f"{key}[{i}]", str(e)) from None
+        return tuple(str(v) for v in value)
     if f.kind == "bool":
         if not isinstance(value, bool):
             raise MissionError(file, key, f"must be true or false (got {value!r})")
@@ -151,7 +164,7 @@ def _section(file: str, prefix: str, spec: dict, data: Any) -> dict:
     if data is None:
         data = {}
     if not isinstance(data, dict):
-        raise MissionError(file, prefix or "<top>", f"must be a mapping (got {type(data).__name__})")
+        raise MissionError(file, prefix.rstrip(".") or "<top>", f"must be a mapping (got {type(data).__name__})")
     unknown = sorted(set(data) - set(spec))
     if unknown:
         raise MissionError(file, f"{prefix}{unknown[0]}", f"unknown key (allowed: {', '.join(sorted(spec))})")

@@ -52,6 +52,7 @@ def build_config(mission: Mission) -> tuple[SequencerConfig, VehicleModel, Gains
         flare_model=FlareModel(v["mass_kg"], thrust_max, fl["pitch_time_constant_s"]),
         skid_depth_m=SKID_DEPTH_M, zero_thrust_collective=v["collective_zero_thrust"],
         takeoff_timeout_s=lim["takeoff_timeout_s"],
+        hover_collective=model.collective_from_thrust(v["mass_kg"] * 9.80665),
         glide_rad=None if ap["glide_deg"] is None else math.radians(ap["glide_deg"]),
     )
     return cfg, model, gains
@@ -97,6 +98,9 @@ class Runner:
         self.crash_reported = False
         self.child_died = False
         self.mocap_timeout_s = mission.get("limits", "mocap_timeout_s")
+        self.mocap_min_rate_hz = mission.get("limits", "mocap_min_rate_hz")
+        self.battery_reserve_v = mission.get("limits", "battery_reserve_v")
+        self._heli_rx_times: list[float] = []
         self.est_cfg = EstimatorConfig()
         self._last_tick_s = None
         self._last_progress_s = -1e9
@@ -110,15 +114,20 @@ class Runner:
             link.on_frame = lambda buf: recorder.mavlink(buf, self.clock.now())
 
     # --------------------------------------------------------------- inputs
-    def _on_link_messages(self, msgs) -> None:
+    def _on_link_messages(self, msgs) -> bool:
+        """Returns True if a lockstep frame marker (the vehicle's SYSTEM_TIME) arrived."""
+        marker = False
         for m in msgs:
-            if self.lockstep and hasattr(m, "time_boot_ms") and m.get_type() in ("ATTITUDE", "SYSTEM_TIME"):
+            if m.get_type() == "SYSTEM_TIME":
+                marker = True
+            if self.lockstep and m.get_type() in ("ATTITUDE", "SYSTEM_TIME"):
                 self.clock.observe(m.time_boot_ms / 1000.0)
             if m.get_type() == "STATUSTEXT":
                 text = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
                 self.out(f"[vehicle] {text}")
                 if text.startswith("SITL: ") and ("strike" in text or "impact" in text):
                     self.crash_reported = True
+        return marker
 
     def _inputs(self, now: float, dt: float, operator_abort: bool) -> Inputs:
         s = self.link.status
@@ -128,7 +137,12 @@ class Runner:
                       guided=s.mode == GUIDED_NOGPS, spool_ok=s.rpm >= 0.97 * GOVERNED_RPM,
                       landed=s.landed_state == 1, operator_abort=operator_abort,
                       crash_reported=self.crash_reported,
-                      battery_low=s.battery_v is not None and s.battery_v < 10.8, dt_s=dt)
+                      battery_low=s.battery_v is not None and s.battery_v < self.battery_reserve_v, dt_s=dt,
+                      mocap_rate_ok=self._mocap_rate_hz(now) >= self.mocap_min_rate_hz)
+
+    def _mocap_rate_hz(self, now: float) -> float:
+        """Helicopter poses received in the last second of ground-station time."""
+        return float(sum(1 for t in self._heli_rx_times if now - t <= 1.0))
 
     def _requests(self, reqs, now: float) -> None:
         for r in reqs:
@@ -160,11 +174,11 @@ class Runner:
             self.out(f"[{now:8.2f}] phase {prev_phase.value} -> {self.seq.phase.value}")
         self._requests(out.requests, now)
         target, self.cs = guide(out.guidance, self.est, self.cs, self.model, self.gains, dt)
-        if target is None and self.lockstep and self.est is not None:
-            # keep lockstep turning; the vehicle ignores setpoints outside GUIDED_NOGPS
-            target, _ = guide(self._idle(), self.est, ControlState(), self.model, self.gains, dt)
         if target is not None:
             self.link.attitude_target(int(now * 1000), q_wxyz_from_rotation(target.rot_cmd), target.collective)
+        elif self.lockstep:
+            # Silent: command nothing, but answer the pose so simulated time goes on
+            self.link.system_time(int(now * 1000))
         self.target = target
         self.link.service(now)
         self._record(now)
@@ -191,10 +205,6 @@ class Runner:
             row.update(zip(("pad_x_m", "pad_y_m", "pad_z_m"), map(float, self.pad.center_ned_m)))
             row["pad_pitch_rad"] = self.pad.pitch_rad
         self.recorder.tick(row, now)
-
-    def _idle(self):
-        from gcs.sequencer import Idle
-        return Idle(self.cfg.zero_thrust_collective)
 
     def _record(self, now: float) -> None:
         st, est = self.seq, self.est
@@ -236,9 +246,9 @@ class Runner:
                 self.out("ground station: wall-time limit reached, stopping")
                 break
             wait_readable(fds, 0.5 if self.lockstep else 0.01)
-            # Mocap first, then the link: the SITL sends a step's telemetry before its pose, so
-            # reading in this order means a tick has seen all telemetry up to its pose (lockstep
-            # determinism, docs/architecture.md).
+            # Mocap first, then the link: in lockstep the SITL ends each frame with a marker on
+            # the link, after that frame's telemetry and mocap, so reading in this order means a
+            # tick has seen everything up to its frame (determinism, docs/architecture.md).
             now = self.clock.now()
             heli_new = False
             for s in self.mocap.poll(now):
@@ -248,15 +258,21 @@ class Runner:
                 if s.body == "heli":
                     self.est = estimate_step(self.est, s, self.est_cfg)
                     heli_new = True
+                    self._heli_rx_times.append(s.t_rx_s)
+                    if len(self._heli_rx_times) > 400:
+                        del self._heli_rx_times[:200]
                 elif s.body == "pad":
                     self.pad = pad_step(self.pad, s)
-            self._on_link_messages(self.link.poll(self.clock.now()))
+            marker = self._on_link_messages(self.link.poll(self.clock.now()))
             now = self.clock.now()
             self.link.service(now)
             if self.child is not None and self.child.poll() is not None and not self.child_died:
                 self.child_died = True
                 self.out(f"[{now:8.2f}] SITL process exited (status {self.child.returncode})")
-            due = heli_new or (not self.lockstep and (self._last_tick_s is None or now - self._last_tick_s >= 0.02))
+            if self.lockstep:
+                due = marker            # one tick per simulation frame, mocap or not
+            else:
+                due = heli_new or self._last_tick_s is None or now - self._last_tick_s >= 0.02
             if self.child_died and self.lockstep:
                 due = True
             if due:

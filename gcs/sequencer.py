@@ -36,7 +36,8 @@ class Phase(str, enum.Enum):
     BONDED = "BONDED"
     RECOVER = "RECOVER"
     LAND = "LAND"
-    FAILSAFE_LAND = "FAILSAFE_LAND"
+    FAILSAFE_LAND = "FAILSAFE_LAND"       # mocap lost: open-loop brake, then the vehicle's LAND mode
+    LINK_LOST = "LINK_LOST"               # no vehicle heartbeat: silent, watch it land itself
     DISARM = "DISARM"
     DONE = "DONE"
 
@@ -118,7 +119,16 @@ class Silent:
     """Send nothing (the vehicle flies its own failsafe)."""
 
 
-Guidance = Idle | Hover | Approach | Flare | Land | Brake | Silent
+@dataclass(frozen=True, slots=True)
+class OpenLoopAttitude:
+    """A fixed attitude and collective, flown without any position feedback."""
+    roll_rad: float
+    pitch_rad: float
+    yaw_rad: float
+    collective: float
+
+
+Guidance = Idle | Hover | Approach | Flare | Land | Brake | Silent | OpenLoopAttitude
 
 
 # ------------------------------------------------------------------ config, inputs, state
@@ -155,6 +165,10 @@ class SequencerConfig:
     link_timeout_s: float = 3.0
     request_retry_s: float = 2.0
     bonded_settle_s: float = 0.5
+    corridor_lookahead_s: float = 0.5
+    link_lost_watch_s: float = 60.0
+    brake_decel_m_s2: float = 4.0
+    hover_collective: float = 0.56
 
     @property
     def has_pad(self) -> bool:
@@ -176,6 +190,7 @@ class Inputs:
     crash_reported: bool = False
     battery_low: bool = False
     dt_s: float = 0.01
+    mocap_rate_ok: bool = True
 
 
 @dataclass(frozen=True, slots=True)
@@ -197,6 +212,7 @@ class SeqState:
     corridor_min_margin_m: float = math.inf
     preflight_failure: str | None = None
     bonded: bool = False
+    failsafe_brake: "BrakePlan | None" = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -258,6 +274,32 @@ def looks_bonded(est: Estimate, pad_center: np.ndarray, pitch: float, cfg: Seque
             and float(np.linalg.norm(est.vel_ned_m_s)) < 0.1 and float(np.linalg.norm(est.omega_frd_rad_s)) < 0.3)
 
 
+@dataclass(frozen=True, slots=True)
+class BrakePlan:
+    guidance: OpenLoopAttitude
+    duration_s: float
+
+
+def brake_plan(est: Estimate, cfg: SequencerConfig) -> BrakePlan:
+    """Mocap is gone: stop from the last known velocity by dead reckoning. Tilt against the
+    horizontal velocity for |v| / a seconds (a = brake_decel), collective raised by 1/cos(tilt)
+    to hold height, then level (the vehicle's own LAND mode takes over). Uses only the last
+    estimate and the vehicle's own attitude loop."""
+    roll, pitch, yaw = est.euler
+    v_ne = est.vel_ned_m_s[:2]
+    speed = float(np.linalg.norm(v_ne))
+    tilt = math.atan(cfg.brake_decel_m_s2 / 9.80665)
+    if speed < 0.2:
+        return BrakePlan(OpenLoopAttitude(0.0, 0.0, yaw, cfg.hover_collective), 0.0)
+    c, s_ = math.cos(yaw), math.sin(yaw)
+    u = (c * v_ne[0] + s_ * v_ne[1]) / speed      # heading-frame direction of travel
+    v = (-s_ * v_ne[0] + c * v_ne[1]) / speed
+    # decelerate: pitch up (positive) against forward motion, roll left against rightward motion
+    pitch_cmd, roll_cmd = tilt * u, -tilt * v
+    coll = cfg.zero_thrust_collective + (cfg.hover_collective - cfg.zero_thrust_collective) / math.cos(tilt)
+    return BrakePlan(OpenLoopAttitude(roll_cmd, pitch_cmd, yaw, min(1.0, coll)), speed / cfg.brake_decel_m_s2)
+
+
 def _brake(est: Estimate, cfg: SequencerConfig) -> Brake:
     """Level and stop where we are, at an altitude kept inside the corridor (>= 1 m)."""
     z = min(max(float(est.pos_ned_m[2]), -(cfg.corridor.ceiling_m - 0.3)), -1.0)
@@ -280,19 +322,29 @@ def step(st: SeqState, inp: Inputs, cfg: SequencerConfig) -> tuple[SeqState, Out
                      if ph in FLIGHT_PHASES else st.corridor_min_margin_m)
 
     # ---- global transitions: crash, link loss, mocap loss
-    if inp.crash_reported and st.outcome is None and ph not in (Phase.BONDED,):
+    if inp.crash_reported and st.outcome is None and ph is not Phase.BONDED and not st.bonded:
         st = _go(st, Phase.DONE, t, outcome="crashed", abort_reason=AbortReason.CRASH)
         return st, Output(idle, (Request.INTERLOCK_LOW, Request.FORCE_DISARM), ("crash reported by the vehicle",))
-    if ph in FLIGHT_PHASES and not inp.link_ok:
-        st = _go(st, Phase.DONE, t, outcome="failsafe", abort_reason=AbortReason.LINK_LOST)
-        return st, Output(Silent(), (), ("vehicle heartbeat lost: stop commanding, vehicle GUID_TIMEOUT failsafe",))
+    if ph in FLIGHT_PHASES | {Phase.FAILSAFE_LAND} and not inp.link_ok:
+        st = _go(st, Phase.LINK_LOST, t, abort_reason=AbortReason.LINK_LOST)
+        return st, Output(Silent(), (), ("vehicle heartbeat lost: stop commanding (vehicle GUID_TIMEOUT lands it)",))
     if ph in FLIGHT_PHASES and not inp.est_fresh:
-        st = _go(st, Phase.FAILSAFE_LAND, t, abort_reason=AbortReason.MOCAP_LOST)
-        return st, Output(Silent(), (Request.MODE_LAND,), ("mocap lost in flight: vehicle LAND mode",))
+        plan = brake_plan(inp.est, cfg) if inp.est is not None else None
+        st = _go(st, Phase.FAILSAFE_LAND, t, abort_reason=AbortReason.MOCAP_LOST, failsafe_brake=plan)
+        return st, Output(plan.guidance if plan else Silent(), (),
+                          ("mocap lost in flight: open-loop brake, then vehicle LAND mode",))
+    if ph in (Phase.TAKEOFF, Phase.HOVER, Phase.APPROACH, Phase.RECOVER) and inp.est is not None:
+        ahead = inp.est.pos_ned_m + cfg.corridor_lookahead_s * inp.est.vel_ned_m_s
+        if cfg.corridor.margin_m(ahead, ends=ph is not Phase.APPROACH) < 0.0 and not (
+                ph is Phase.RECOVER and st.abort_reason is AbortReason.CORRIDOR):
+            nxt = Phase.ABORT if ph is Phase.APPROACH else Phase.RECOVER
+            st = _go(st, nxt, t, abort_reason=AbortReason.CORRIDOR, after_abort=True)
+            return st, Output(_brake(inp.est, cfg), (), ("corridor breach predicted: abort",))
 
     est = inp.est
     if ph is Phase.PREFLIGHT:
         missing = [name for name, ok in (("link", inp.link_ok), ("mocap", inp.est_fresh),
+                                         ("mocap_rate", inp.mocap_rate_ok or not inp.est_fresh),
                                          ("pad", inp.pad is not None or not cfg.has_pad)) if not ok]
         if missing and t - st.t_phase_s > cfg.preflight_timeout_s:
             st = _go(st, Phase.DONE, t, outcome="aborted", abort_reason=AbortReason.PREFLIGHT,
@@ -317,7 +369,7 @@ def step(st: SeqState, inp: Inputs, cfg: SequencerConfig) -> tuple[SeqState, Out
         if inp.spool_ok:
             return _go(st, Phase.TAKEOFF, t), Output(idle, (), ("rotor at governed speed",))
         if t - st.t_phase_s > cfg.spool_timeout_s:
-            st = _go(st, Phase.DISARM, t, abort_reason=AbortReason.TAKEOFF_TIMEOUT)
+            st = _go(st, Phase.DISARM, t, abort_reason=AbortReason.TAKEOFF_TIMEOUT, after_abort=True)
             return st, Output(idle, (Request.INTERLOCK_LOW, Request.DISARM), ("rotor did not spool up",))
         if _retry(st, t, cfg) and t - st.t_phase_s > 1.0:
             return replace(st, t_request_s=t), Output(idle, (Request.INTERLOCK_HIGH,))
@@ -464,8 +516,23 @@ def step(st: SeqState, inp: Inputs, cfg: SequencerConfig) -> tuple[SeqState, Out
     if ph is Phase.FAILSAFE_LAND:
         if not inp.armed:
             return _go(st, Phase.DONE, t, outcome="failsafe"), Output(Silent(), (), ("vehicle landed and disarmed itself",))
+        plan = st.failsafe_brake
+        if plan is not None and t - st.t_phase_s < plan.duration_s:
+            return st, Output(plan.guidance)
         if _retry(st, t, cfg):
             return replace(st, t_request_s=t), Output(Silent(), (Request.MODE_LAND,))
+        return st, Output(Silent())
+
+    if ph is Phase.LINK_LOST:
+        on_ground = inp.est is not None and inp.est_fresh and float(-inp.est.pos_ned_m[2]) < cfg.skid_depth_m + 0.1 \
+            and float(np.linalg.norm(inp.est.vel_ned_m_s)) < 0.1
+        if on_ground or t - st.t_phase_s > cfg.link_lost_watch_s:
+            since = st.still_since_s if st.still_since_s is not None else t
+            st = replace(st, still_since_s=since)
+            if t - since >= 1.0 or t - st.t_phase_s > cfg.link_lost_watch_s:
+                return _go(st, Phase.DONE, t, outcome="failsafe"), Output(Silent(), (), ("vehicle down after link loss",))
+        else:
+            st = replace(st, still_since_s=None)
         return st, Output(Silent())
 
     raise AssertionError(f"unhandled phase {ph}")  # pragma: no cover

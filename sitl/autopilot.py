@@ -101,6 +101,7 @@ class Autopilot:
         self.gains = AttitudeGains()
         self.gcs_sysid: int | None = None
         self.last_setpoint_ms: int | None = None
+        self.system_time_rate_hz = 1.0     # 0 in lockstep, where every frame ends with one
         self.stale_setpoints = 0
 
     # ------------------------------------------------------------------ incoming
@@ -350,6 +351,6 @@ class Autopilot:
             mg = [int(round(v / 9.80665 * 1000.0)) for v in acc]
             gyro = [int(round(v * 1000.0)) for v in truth.omega_frd_rad_s]
             out.append(self.mav.scaled_imu_encode(ms, *mg, *gyro, 0, 0, 0))
-        if self._due("SYSTEM_TIME", t_s, 1.0):
+        if self.system_time_rate_hz and self._due("SYSTEM_TIME", t_s, self.system_time_rate_hz):
             out.append(self.mav.system_time_encode(0, ms))
         return out

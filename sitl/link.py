@@ -23,6 +23,7 @@ class VehicleLink:
         self.bad_packets = 0
         self.received = 0
         self.sent = 0
+        self.down = False          # emulated link loss: nothing goes out, nothing is acted on
 
     def fileno(self) -> int:
         return self.conn.fd if self.conn.fd is not None else self.conn.port.fileno()
@@ -58,6 +59,8 @@ class VehicleLink:
         return out
 
     def send(self, msg) -> None:
+        if self.down:
+            return
         try:
             self.conn.mav.send(msg)
             self.sent += 1

@@ -2,9 +2,10 @@
 
 Per 1 ms physics step: onboard attitude loop -> rotor model -> JSBSim -> contact models;
 mocap frames are captured at the mocap rate and delivered after their latency; telemetry
-goes out at its rates. In lockstep the loop stops after delivering each helicopter pose
-and waits for the ground station's SET_ATTITUDE_TARGET answering it, so simulated time
-advances only as fast as the ground station thinks and a seed fixes the whole flight.
+goes out at its rates. In lockstep the loop stops at the end of every 10 ms frame (the
+mocap period), after a SYSTEM_TIME frame marker, and waits for the ground station's answer
+(its SET_ATTITUDE_TARGET, or SYSTEM_TIME when it commands nothing), so simulated time advances
+only as fast as the ground station thinks and a seed fixes the whole flight.
 """
 from __future__ import annotations
 
@@ -15,12 +16,14 @@ import os
 import signal
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from gcs.mission import MissionError, load_mission, vec
 from sitl.autopilot import Autopilot
+from sitl.faults import Schedule, parse_fault
 from sitl.link import MocapPublisher, VehicleLink
 from sitl.mocap_emu import BODY_HELI, BODY_PAD, MocapEmulator, MocapNoise
 from sitl.pad import PadGeometry
@@ -28,6 +31,8 @@ from sitl.vehicle import HeliParams
 from sitl.world import Verdict, World
 
 LOCKSTEP_WAIT_S = 10.0     # wall time the vehicle waits for an answer before running on
+GUST_NED_N = np.array([0.0, 9.0, 0.0])       # the injected gust: eastward, 0.7 g on 1.3 kg
+MOCAP_JUMP_NED_M = np.array([0.0, 1.5, 0.0])  # the injected mocap outlier
 
 
 class _Stop(BaseException):
@@ -59,6 +64,8 @@ def run(args) -> int:
     params = HeliParams()
     world = _build_world(mission, params)
     rng = np.random.default_rng(args.seed)
+    specs = list(mission.get("sim", "inject")) if mission is not None else []
+    faults = Schedule([parse_fault(x) for x in specs + list(args.inject or [])])
     mocap = MocapEmulator(_noise(mission), rng)
     link = VehicleLink(args.mavlink)
     host, _, port = args.mocap_out.rpartition(":")
@@ -73,6 +80,8 @@ def run(args) -> int:
             print(f"[sitl {rec['t_s']:8.3f}] {text}", flush=True)
 
     ap = Autopilot(link.mav, params.hover_collective, params.runup_time_s, log=lambda t: log(t, "statustext"))
+    if args.lockstep:
+        ap.system_time_rate_hz = 0.0
 
     def stop(*_):
         raise _Stop()
@@ -112,46 +121,49 @@ def run(args) -> int:
             if ap.gcs_sysid is None:
                 log("lockstep: no ground station heartbeat within 60 s, exiting")
                 return 1
+        last_answer_ms = -1
         while True:
             t = world.truth.t_s
             if args.max_sim_time and t >= args.max_sim_time:
                 break
             tr = world.truth
             controls = ap.controls(t, tr.dcm_ned_from_frd, tr.euler_rad, tr.vel_ned_m_s, world.on_ground)
+            world.disturbance_ned_n = GUST_NED_N if faults.active("gust", t) else None
             world.step(controls, ap.rotor_running)
             step += 1
             t = world.truth.t_s
+            if faults.fire_once("battery_low", t):
+                world.battery = replace(world.battery, used_mah=0.9 * world.battery.capacity_mah)
+                log("fault: battery_low", "fault")
+            link.down = faults.active("link_loss", t)
             while n_events < len(world.events):
                 ev = world.events[n_events]
                 n_events += 1
                 log(ev.text, ev.kind)
                 link.send(link.mav.statustext_encode(4 if ev.kind == "crash" else 6, f"SITL: {ev.text}".encode()[:50]))
             if step % steps_per_frame == 0:
-                # the pad first: the helicopter pose is the one the ground station ticks on, so it
-                # must be the last datagram of a step (lockstep determinism)
-                if world.pad is not None:
-                    mocap.capture(t, BODY_PAD, world.pad.center_ned_m, world.pad.rotation)
-                mocap.capture(t, BODY_HELI, world.truth.pos_ned_m, world.truth.rot_ned_from_frd)
+                _capture_frame(mocap, world, faults, t)
             # Telemetry first, then mocap: on loopback a datagram is in the receiver's buffer when
             # sendto returns, so the ground station, which ticks on the mocap pose, has seen all
             # telemetry up to this step. That ordering is what makes lockstep deterministic.
             for m in ap.telemetry(t, world.truth, world.rotor.spool, world.battery, world.bonded,
                                   world.fdm.specific_force_frd_m_s2(world.truth)):
                 link.send(m)
-            heli_delivered = False
-            for s in mocap.due(t):
-                mocap_pub.send(s)
-                heli_delivered |= s.body == BODY_HELI
-            if lockstep and heli_delivered:
-                if not _lockstep_wait(link, ap, t, log):
+            for smp in mocap.due(t):
+                mocap_pub.send(smp)
+            frame_end = step % steps_per_frame == 0
+            if lockstep and frame_end:
+                # The frame marker goes last: the ground station ticks on it, having read all
+                # telemetry and mocap sent before it (docs/architecture.md, "Lockstep").
+                link.send(link.mav.system_time_encode(0, int(round(t * 1000))))
+                answered, last_answer_ms = _lockstep_wait(link, ap, t, last_answer_ms, log)
+                if not answered:
                     lockstep = False                       # the ground station is gone: run on alone
                     wall0 = time.monotonic() - t / args.speedup
             else:
                 if step % 5 == 0:
-                    n_before = ap.last_setpoint_ms
-                    for m in link.poll(0.0):
-                        ap.handle(m, t)
-                    if args.lockstep and not lockstep and ap.last_setpoint_ms != n_before:
+                    answered, last_answer_ms = _handle_all(link, ap, link.poll(0.0), t, last_answer_ms)
+                    if args.lockstep and not lockstep and answered:
                         lockstep = True                    # it is back: lockstep again
                         log("lockstep: ground station answering again")
                 if not lockstep and step % 10 == 0:
@@ -192,24 +204,48 @@ def run(args) -> int:
     return 0 if verdict is not Verdict.CRASHED else 1
 
 
-def _lockstep_wait(link: VehicleLink, ap: Autopilot, t: float, log) -> bool:
-    """Block until the ground station's answer to the pose just sent arrives: a new (not
-    duplicate, not out-of-order) SET_ATTITUDE_TARGET from the owning ground station. Anything
-    else that arrives meanwhile is handled as usual. Returns False on timeout."""
+def _capture_frame(mocap: MocapEmulator, world: World, faults: Schedule, t: float) -> None:
+    """One mocap frame, with the scheduled faults applied."""
+    if faults.active("mocap_dropout", t):
+        mocap.dropped += 1
+        return
+    frozen = faults.active("mocap_freeze", t)
+    if world.pad is not None and not faults.active("pad_hidden", t):
+        mocap.capture(t, BODY_PAD, world.pad.center_ned_m, world.pad.rotation, frozen=frozen)
+    pos = world.truth.pos_ned_m
+    if faults.fire_once("mocap_jump", t):
+        pos = pos + MOCAP_JUMP_NED_M
+    mocap.capture(t, BODY_HELI, pos, world.truth.rot_ned_from_frd, frozen=frozen)
+
+
+def _handle_all(link: VehicleLink, ap: Autopilot, msgs, t: float, last_answer_ms: int) -> tuple[bool, int]:
+    """Hand messages to the autopilot (unless the link is down) and spot the lockstep answer:
+    a SET_ATTITUDE_TARGET or SYSTEM_TIME from the owning ground station with a newer
+    time_boot_ms. Pacing is simulation machinery, so it survives an emulated link loss."""
+    answered = False
+    for m in msgs:
+        kind = m.get_type()
+        if (kind in ("SET_ATTITUDE_TARGET", "SYSTEM_TIME") and ap.gcs_sysid is not None
+                and m.get_srcSystem() == ap.gcs_sysid and m.time_boot_ms > last_answer_ms):
+            last_answer_ms = int(m.time_boot_ms)
+            answered = True
+        if not link.down:
+            ap.handle(m, t)
+    return answered, last_answer_ms
+
+
+def _lockstep_wait(link: VehicleLink, ap: Autopilot, t: float, last_answer_ms: int, log) -> tuple[bool, int]:
+    """Block until the ground station's answer to the pose just sent arrives; everything that
+    arrives meanwhile is handled as usual. Returns (answered, last_answer_ms)."""
     deadline = time.monotonic() + LOCKSTEP_WAIT_S
     while True:
         remaining = deadline - time.monotonic()
         if remaining <= 0:
             log("lockstep: no answer from the ground station for 10 s, running free in real time")
-            return False
-        answered = False
-        for m in link.poll(min(remaining, 0.5)):
-            before = ap.last_setpoint_ms
-            ap.handle(m, t)
-            answered |= (m.get_type() == "SET_ATTITUDE_TARGET" and m.get_srcSystem() == ap.gcs_sysid
-                         and ap.last_setpoint_ms != before)
+            return False, last_answer_ms
+        answered, last_answer_ms = _handle_all(link, ap, link.poll(min(remaining, 0.5)), t, last_answer_ms)
         if answered:
-            return True
+            return True, last_answer_ms
 
 
 def main(argv=None) -> int:
@@ -225,12 +261,19 @@ def main(argv=None) -> int:
     r.add_argument("--max-sim-time", type=float, default=0.0, help="stop after this many simulated seconds")
     r.add_argument("--event-log", help="append JSON-lines events here")
     r.add_argument("--truth-json", help="write the SITL's verdict here on exit")
+    r.add_argument("--inject", action="append", metavar="KIND@T[:D]",
+                   help="inject a fault, e.g. mocap_dropout@12.5s:0.5s (repeatable; docs/reliability.md)")
     r.add_argument("--exit-with-parent", action="store_true",
                    help="when the parent process dies, fly the failsafe and exit once disarmed")
     r.add_argument("-v", "--verbose", action="store_true")
     args = ap.parse_args(argv)
     if args.speedup <= 0:
         ap.error("--speedup must be positive")
+    for spec in args.inject or []:
+        try:
+            parse_fault(spec)
+        except ValueError as e:
+            ap.error(f"--inject: {e}")
     try:
         return run(args)
     except MissionError as e:

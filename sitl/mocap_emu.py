@@ -47,21 +47,27 @@ class MocapEmulator:
         self._queue: list[tuple[float, int, PoseSample]] = []
         self._seq = 0
         self.dropped = 0
-        self.blackout_until_s = -1.0
+        self._last: dict[int, PoseSample] = {}
 
     @property
     def period_s(self) -> float:
         return 1.0 / self.noise.rate_hz
 
-    def capture(self, t_s: float, body: int, pos_ned_m: np.ndarray, rot: Rotation) -> None:
-        """Take one frame of ``body`` at ``t_s``; it is delivered ``latency_s`` later unless dropped."""
+    def capture(self, t_s: float, body: int, pos_ned_m: np.ndarray, rot: Rotation, frozen: bool = False) -> None:
+        """Take one frame of ``body`` at ``t_s``; it is delivered ``latency_s`` later unless dropped.
+        ``frozen`` re-sends the body's previous frame unchanged (a stuck tracker)."""
         n = self.noise
-        if t_s < self.blackout_until_s or (n.dropout_prob > 0 and self.rng.random() < n.dropout_prob):
+        if frozen and body in self._last:
+            self._seq += 1
+            heapq.heappush(self._queue, (t_s + n.latency_s, self._seq, self._last[body]))
+            return
+        if n.dropout_prob > 0 and self.rng.random() < n.dropout_prob:
             self.dropped += 1
             return
         pos = np.asarray(pos_ned_m) + self.rng.normal(0.0, n.pos_sigma_m, 3)
         rot_noisy = Rotation.from_rotvec(self.rng.normal(0.0, n.att_sigma_rad, 3)) * rot
         sample = PoseSample(body, t_s, pos, q_wxyz_from_rotation(rot_noisy))
+        self._last[body] = sample
         self._seq += 1
         heapq.heappush(self._queue, (t_s + n.latency_s, self._seq, sample))
 

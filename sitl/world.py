@@ -81,6 +81,7 @@ class World:
         self._in_pad_contact = False
         self._on_ground = True
         self.pad_wrench = (np.zeros(3), np.zeros(3))
+        self.disturbance_ned_n: np.ndarray | None = None   # injected gusts
         self.thrust_n = 0.0
 
     def _event(self, kind: str, text: str) -> None:
@@ -102,6 +103,8 @@ class World:
         self.thrust_n = wrench.thrust_n
         self.battery = self.battery.step(wrench.power_w + 3.0, self.dt_s)
         force, moment = wrench.force_frd_n, wrench.moment_frd_nm
+        if self.disturbance_ned_n is not None and not self.bonded:
+            force = force + tr.dcm_ned_from_frd.T @ self.disturbance_ned_n
         if self.verdict is not Verdict.CRASHED and self.pad is not None and not self.bonded:
             f_pad, m_pad, contacts = pad_contacts(self.pad, tr.pos_ned_m, tr.vel_ned_m_s,
                                                   tr.dcm_ned_from_frd, tr.omega_frd_rad_s,

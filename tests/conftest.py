@@ -3,7 +3,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import os
+
 import pytest
+from hypothesis import settings
 
 from gcs.mission import load_mission
 from gcs.runner import build_config
@@ -11,6 +14,12 @@ from gcs.runner import build_config
 ROOT = Path(__file__).resolve().parents[1]
 MISSIONS = ROOT / "missions"
 BAD_MISSIONS = Path(__file__).resolve().parent / "missions_bad"
+
+# Property tests are seeded: the same examples on every run, so a failure replays exactly.
+# HYPOTHESIS_PROFILE=explore draws fresh random examples (and more of them) when hunting bugs.
+settings.register_profile("seeded", derandomize=True, deadline=None)
+settings.register_profile("explore", max_examples=1000, deadline=None)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "seeded"))
 
 
 def config_for(name: str):

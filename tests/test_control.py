@@ -13,7 +13,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from gcs.control import (ControlState, Gains, VehicleModel, first_order, hover_cascade, planar_velocity_law,
+from gcs.control import (ControlState, VehicleModel, first_order, hover_cascade, planar_velocity_law,
                          position_law, sat, vertical_velocity_law)
 from gcs.frames import GRAVITY_M_S2
 
@@ -201,9 +201,6 @@ def test_vertical_anti_windup_holds_when_collective_saturates_high():
     assert st2.i_vz == pytest.approx(GAINS.ki_vz * 0.5 * DT)
 
 
-@pytest.mark.xfail(strict=True, reason="gcs/control.py vertical_velocity_law: the zero-thrust floor "
-                   "max(0, thrust) is a saturation the anti-windup does not see; the integrator keeps "
-                   "winding in the direction that pushes the demand further below zero thrust")
 def test_vertical_anti_windup_holds_at_the_zero_thrust_floor():
     # climbing at 5 m/s while 0.8 m/s descent is commanded: the inversion asks for negative thrust
     st0 = ControlState(i_vz=0.0)

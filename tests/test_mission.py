@@ -64,8 +64,6 @@ def test_broken_mission_is_refused_naming_file_key_and_reason(name):
     assert e.reason and e.reason in text
 
 
-@pytest.mark.xfail(strict=True, reason="gcs/mission.py _section: a section that is not a mapping is "
-                   "reported under its prefix with a trailing dot ('gains.'), not the section key ('gains')")
 def test_section_that_is_not_a_mapping_names_the_section_key():
     with pytest.raises(MissionError) as info:
         load_mission(BAD_MISSIONS / "section_not_mapping.yaml")

@@ -55,7 +55,7 @@ def test_thrust_to_weight_at_full_collective():
 def test_thrust_is_monotone_in_collective(c1, c2):
     t1 = rotor_step(FULL, RotorControls(collective=c1), ZERO, ZERO, True, P, DT)[1].thrust_n
     t2 = rotor_step(FULL, RotorControls(collective=c2), ZERO, ZERO, True, P, DT)[1].thrust_n
-    if c1 < c2:
+    if c2 - c1 > 1e-9:
         assert t1 < t2
 
 

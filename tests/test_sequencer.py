@@ -15,8 +15,8 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from gcs.estimator import Estimate, PadEstimate
-from gcs.sequencer import (FLIGHT_PHASES, AbortReason, Approach, Brake, Flare, Hover, Idle, Inputs, Land, Phase,
-                           Request, SeqState, Silent, glide_angle_rad, looks_bonded, pitch_rate, step,
+from gcs.sequencer import (FLIGHT_PHASES, AbortReason, Approach, Brake, Flare, Hover, Idle, Inputs, Land,
+                           OpenLoopAttitude, Phase, Request, SeqState, Silent, glide_angle_rad, looks_bonded, pitch_rate, step,
                            touchdown_point)
 
 from conftest import config_for
@@ -66,9 +66,10 @@ def names(s: SeqState) -> list[str]:
 
 
 # ================================================================= PREFLIGHT
-@pytest.mark.parametrize("missing", ["link", "mocap", "pad"])
+@pytest.mark.parametrize("missing", ["link", "mocap", "mocap_rate", "pad"])
 def test_preflight_waits_for_each_check(missing):
-    kw = {"link_ok": missing != "link", "pad": None if missing == "pad" else PAD, "guided": False}
+    kw = {"link_ok": missing != "link", "pad": None if missing == "pad" else PAD, "guided": False,
+          "mocap_rate_ok": missing != "mocap_rate"}
     e = None if missing == "mocap" else ON_GROUND
     s, out = step(SeqState(), inp(0.0, e, **kw), CFG)
     s, out = step(s, inp(10.0, e, **kw), CFG)
@@ -100,14 +101,17 @@ def test_hover_mission_needs_no_pad():
     assert s.phase is Phase.ARM
 
 
-@pytest.mark.parametrize("link_ok, fresh, pad, failure", [
-    (False, True, PAD, "link"),
-    (True, False, PAD, "mocap"),
-    (True, True, None, "pad"),
-    (False, False, None, "link,mocap,pad"),
+@pytest.mark.parametrize("link_ok, fresh, rate_ok, pad, failure", [
+    (False, True, True, PAD, "link"),
+    (True, False, True, PAD, "mocap"),
+    (True, True, False, PAD, "mocap_rate"),
+    (True, False, False, PAD, "mocap"),         # no pose at all: the rate is not a separate failure
+    (True, True, True, None, "pad"),
+    (False, False, True, None, "link,mocap,pad"),
+    (False, True, False, None, "link,mocap_rate,pad"),
 ])
-def test_preflight_timeout_names_the_missing_check(link_ok, fresh, pad, failure):
-    kw = dict(link_ok=link_ok, est_fresh=fresh, pad=pad)
+def test_preflight_timeout_names_the_missing_check(link_ok, fresh, rate_ok, pad, failure):
+    kw = dict(link_ok=link_ok, est_fresh=fresh, pad=pad, mocap_rate_ok=rate_ok)
     s, _ = step(SeqState(), inp(5.0, **kw), CFG)
     s, _ = step(s, inp(5.0 + CFG.preflight_timeout_s, **kw), CFG)
     assert s.phase is Phase.PREFLIGHT                   # not yet: strictly longer than the timeout
@@ -154,8 +158,6 @@ def test_spool_up_timeout_disarms():
     assert out.requests == (Request.INTERLOCK_LOW, Request.DISARM)
 
 
-@pytest.mark.xfail(strict=True, reason="gcs/sequencer.py SPOOL_UP timeout goes to DISARM without "
-                   "after_abort=True, so DISARM reports outcome 'landed' for a flight that never left the ground")
 def test_spool_up_timeout_ends_aborted_not_landed():
     s, _ = step(state(Phase.SPOOL_UP), inp(CFG.spool_timeout_s + 0.01, spool_ok=False), CFG)
     s, _ = step(s, inp(CFG.spool_timeout_s + 0.5, spool_ok=False, armed=False), CFG)
@@ -357,7 +359,7 @@ def test_abort_to_bonded_after_0_3_s_on_the_pad():
     assert s.phase is Phase.ABORT
     s, out = step(s, inp(1.3, ON_THE_PAD), CFG)
     assert s.phase is Phase.BONDED
-    assert out.requests == (Request.INTERLOCK_LOW, Request.DISARM)
+    assert out.requests == (Request.INTERLOCK_LOW,)            # rotor down first, disarm after it settles
     assert s.abort_reason is AbortReason.LANDING_SEQUENCE
 
 
@@ -387,18 +389,33 @@ def test_abort_to_recover_after_0_6_s_otherwise():
 
 
 # ================================================================= BONDED, RECOVER
-def test_bonded_to_done_when_disarmed():
+def test_bonded_waits_for_the_rotor_then_disarms():
+    s, out = step(state(Phase.BONDED, 2.0), inp(2.1, ON_THE_PAD), CFG)
+    assert s.phase is Phase.BONDED
+    assert isinstance(out.guidance, Idle) and out.requests == ()
+    s, out = step(s, inp(2.0 + CFG.bonded_settle_s - 0.01, ON_THE_PAD), CFG)
+    assert s.phase is Phase.BONDED
+    s, out = step(s, inp(2.0 + CFG.bonded_settle_s, ON_THE_PAD), CFG)
+    assert s.phase is Phase.DISARM and s.bonded
+    assert out.requests == (Request.DISARM,)
+
+
+def test_bonded_to_disarm_at_once_when_already_disarmed_then_done_bonded():
     s, out = step(state(Phase.BONDED, 2.0), inp(2.1, ON_THE_PAD, armed=False), CFG)
+    assert s.phase is Phase.DISARM and s.bonded
+    s, out = step(s, inp(2.2, ON_THE_PAD, armed=False), CFG)
     assert s.phase is Phase.DONE and s.outcome == "bonded"
     assert isinstance(out.guidance, Silent)
 
 
-def test_bonded_keeps_asking_to_disarm():
-    s, out = step(state(Phase.BONDED, 2.0), inp(2.1, ON_THE_PAD), CFG)
-    assert s.phase is Phase.BONDED
-    assert out.requests == (Request.INTERLOCK_LOW, Request.DISARM)
-    s, out = step(s, inp(2.2, ON_THE_PAD), CFG)
+def test_disarm_after_a_bond_retries_until_disarmed():
+    s = state(Phase.DISARM, 3.0, bonded=True, after_abort=False)
+    s, out = step(s, inp(3.1, ON_THE_PAD), CFG)
+    assert s.phase is Phase.DISARM and out.requests == (Request.INTERLOCK_LOW, Request.DISARM)
+    s, out = step(s, inp(3.2, ON_THE_PAD), CFG)
     assert out.requests == ()
+    s, out = step(s, inp(3.11 + CFG.request_retry_s, ON_THE_PAD), CFG)
+    assert out.requests == (Request.INTERLOCK_LOW, Request.DISARM)
 
 
 def test_recover_brakes_then_returns_to_the_recovery_point():
@@ -456,12 +473,48 @@ def test_disarm_to_done(after_abort, outcome):
 
 # ================================================================= global transitions
 @pytest.mark.parametrize("phase", sorted(FLIGHT_PHASES, key=lambda p: p.value))
-def test_mocap_stale_in_flight_hands_over_to_vehicle_land_mode(phase):
+def test_mocap_stale_in_flight_goes_to_failsafe_land(phase):
+    """Still at the hover point: nothing to brake, level at the hover collective, then LAND mode."""
     s, out = step(state(phase, 0.0), inp(1.0, AT_HOVER, est_fresh=False), CFG)
     assert s.phase is Phase.FAILSAFE_LAND
     assert s.abort_reason is AbortReason.MOCAP_LOST
+    g = out.guidance
+    assert isinstance(g, OpenLoopAttitude)
+    assert (g.roll_rad, g.pitch_rad) == (0.0, 0.0)
+    assert g.collective == pytest.approx(CFG.hover_collective)
+    s, out = step(s, inp(1.01, AT_HOVER, est_fresh=False), CFG)
     assert out.requests == (Request.MODE_LAND,)
     assert isinstance(out.guidance, Silent)
+
+
+def test_hover_collective_in_the_config_is_the_models_trim():
+    _, model, _ = config_for("slope60")
+    assert (CFG.hover_collective - model.collective_zero_thrust) * model.thrust_per_collective_n == \
+        pytest.approx(model.mass_kg * 9.80665)
+
+
+@pytest.mark.parametrize("yaw_deg", [0.0, 90.0])
+def test_mocap_lost_while_moving_brakes_open_loop_then_lands(yaw_deg):
+    """Flying north at 2 m/s: pitch up against the motion for |v| / a, collective raised by 1/cos(tilt)."""
+    yaw = math.radians(yaw_deg)
+    moving = est([2.5, 0.0, -1.5], [2.0, 0.0, 0.0], rot=Rotation.from_euler("ZYX", [yaw, 0.0, 0.0]))
+    s, out = step(state(Phase.APPROACH, 0.0), inp(1.0, moving, est_fresh=False), CFG)
+    assert s.phase is Phase.FAILSAFE_LAND and s.abort_reason is AbortReason.MOCAP_LOST
+    g = out.guidance
+    tilt = math.atan(CFG.brake_decel_m_s2 / 9.80665)
+    assert isinstance(g, OpenLoopAttitude) and out.requests == ()
+    assert g.yaw_rad == pytest.approx(yaw)
+    # the commanded tilt decelerates: thrust tilted against the velocity, in world axes
+    thrust_dir = -Rotation.from_euler("ZYX", [g.yaw_rad, g.pitch_rad, g.roll_rad]).apply([0.0, 0.0, 1.0])
+    assert thrust_dir[0] < 0.0 and abs(thrust_dir[1]) < 1e-9
+    assert math.acos(-thrust_dir[2]) == pytest.approx(tilt)
+    c0 = CFG.zero_thrust_collective
+    assert g.collective == pytest.approx(c0 + (CFG.hover_collective - c0) / math.cos(tilt))
+    duration = 2.0 / CFG.brake_decel_m_s2
+    s, out = step(s, inp(1.0 + duration - 0.01, moving, est_fresh=False), CFG)
+    assert out.guidance == g and out.requests == ()
+    s, out = step(s, inp(1.0 + duration + 0.01, moving, est_fresh=False), CFG)
+    assert isinstance(out.guidance, Silent) and out.requests == (Request.MODE_LAND,)
 
 
 def test_failsafe_land_retries_land_mode_then_done_when_disarmed():
@@ -476,12 +529,67 @@ def test_failsafe_land_retries_land_mode_then_done_when_disarmed():
     assert s.abort_reason is AbortReason.MOCAP_LOST
 
 
-@pytest.mark.parametrize("phase", sorted(FLIGHT_PHASES, key=lambda p: p.value))
+@pytest.mark.parametrize("phase", sorted(FLIGHT_PHASES | {Phase.FAILSAFE_LAND}, key=lambda p: p.value))
 def test_link_lost_in_flight_stops_commanding(phase):
     s, out = step(state(phase, 0.0), inp(1.0, AT_HOVER, link_ok=False), CFG)
-    assert s.phase is Phase.DONE
-    assert s.outcome == "failsafe" and s.abort_reason is AbortReason.LINK_LOST
+    assert s.phase is Phase.LINK_LOST
+    assert s.abort_reason is AbortReason.LINK_LOST and s.outcome is None
     assert isinstance(out.guidance, Silent) and out.requests == ()
+
+
+def test_link_lost_watches_the_vehicle_land_itself():
+    s = state(Phase.LINK_LOST, 0.0, abort_reason=AbortReason.LINK_LOST)
+    descending = est([2.0, 0.0, -1.0], [0.0, 0.0, 0.5])
+    s, out = step(s, inp(5.0, descending, link_ok=False), CFG)
+    assert s.phase is Phase.LINK_LOST and isinstance(out.guidance, Silent)
+    s, _ = step(s, inp(10.0, ON_GROUND, link_ok=False), CFG)
+    s, _ = step(s, inp(10.9, ON_GROUND, link_ok=False), CFG)
+    assert s.phase is Phase.LINK_LOST                    # down, but not yet still for 1 s
+    s, out = step(s, inp(11.0, ON_GROUND, link_ok=False), CFG)
+    assert s.phase is Phase.DONE and s.outcome == "failsafe"
+    assert s.abort_reason is AbortReason.LINK_LOST and isinstance(out.guidance, Silent)
+
+
+def test_link_lost_gives_up_watching_after_the_watch_time():
+    s = state(Phase.LINK_LOST, 0.0, abort_reason=AbortReason.LINK_LOST)
+    s, _ = step(s, inp(CFG.link_lost_watch_s, None, link_ok=False), CFG)
+    assert s.phase is Phase.LINK_LOST
+    s, _ = step(s, inp(CFG.link_lost_watch_s + 0.01, None, link_ok=False), CFG)
+    assert s.phase is Phase.DONE and s.outcome == "failsafe"
+
+
+@pytest.mark.parametrize("phase", [Phase.TAKEOFF, Phase.HOVER, Phase.RECOVER])
+def test_predicted_corridor_breach_recovers(phase):
+    """Heading for the side wall at 2 m/s, 0.5 m from it: inside now, outside in the look-ahead."""
+    x = 2.0
+    half = CFG.corridor.half_width_m(x)
+    drifting = est([x, half - 0.5, -1.5], [0.0, 2.0, 0.0])
+    assert CFG.corridor.margin_m(drifting.pos_ned_m) > 0.0
+    s, out = step(state(phase, 0.0), inp(1.0, drifting), CFG)
+    assert s.phase is Phase.RECOVER
+    assert s.abort_reason is AbortReason.CORRIDOR and s.after_abort
+    assert isinstance(out.guidance, Brake)
+    # once recovering from a corridor abort, the same prediction does not restart the recovery
+    s2, _ = step(s, inp(1.01, drifting), CFG)
+    assert s2.t_phase_s == s.t_phase_s
+
+
+def test_predicted_corridor_breach_in_approach_aborts():
+    x = 3.0
+    drifting = est([x, CFG.corridor.half_width_m(x) - 0.3, -1.8], [2.5, 2.0, 0.5])
+    assert CFG.corridor.margin_m(drifting.pos_ned_m) > 0.0
+    s, _ = step(state(Phase.APPROACH, 0.0), inp(1.0, drifting), CFG)
+    assert s.phase is Phase.ABORT and s.abort_reason is AbortReason.CORRIDOR
+
+
+def test_approach_towards_the_far_end_is_not_a_corridor_breach():
+    """The approach heads for the pad near the corridor's far end on purpose: the look-ahead
+    ignores the ends in APPROACH (the actual position is still checked against them)."""
+    near_end = est([CFG.corridor.x_max_m - 0.8, 0.0, -1.5], [2.6, 0.0, 0.0])
+    ahead = near_end.pos_ned_m + CFG.corridor_lookahead_s * near_end.vel_ned_m_s
+    assert CFG.corridor.margin_m(ahead) < 0.0 <= CFG.corridor.margin_m(ahead, ends=False)
+    s, _ = step(state(Phase.APPROACH, 0.0, approach_vx_m_s=VX_TARGET), inp(1.0, near_end), CFG)
+    assert s.abort_reason is not AbortReason.CORRIDOR
 
 
 @pytest.mark.parametrize("phase", [p for p in Phase if p not in (Phase.DONE, Phase.BONDED)])
@@ -493,9 +601,21 @@ def test_crash_reported_ends_the_flight(phase):
 
 
 def test_crash_report_while_bonded_is_ignored():
-    """A hard bond can trip the vehicle's impact detector; the bonded outcome stands."""
-    s, _ = step(state(Phase.BONDED, 0.0), inp(0.5, ON_THE_PAD, crash_reported=True, armed=False), CFG)
-    assert s.phase is Phase.DONE and s.outcome == "bonded"
+    """A hard bond can trip the vehicle's impact detector; that is not a crash."""
+    s, _ = step(state(Phase.BONDED, 0.0), inp(0.1, ON_THE_PAD, crash_reported=True), CFG)
+    assert s.phase is Phase.BONDED and s.outcome is None
+    s, _ = step(s, inp(0.2, ON_THE_PAD, crash_reported=True, armed=False), CFG)
+    assert s.phase is Phase.DISARM and s.bonded
+
+
+def test_impact_reported_during_the_bond_does_not_turn_the_bond_into_a_crash():
+    s, _ = step(state(Phase.BONDED, 0.0), inp(0.1, ON_THE_PAD, crash_reported=True), CFG)
+    s, _ = step(s, inp(CFG.bonded_settle_s, ON_THE_PAD, crash_reported=True), CFG)
+    assert s.phase is Phase.DISARM
+    s, _ = step(s, inp(CFG.bonded_settle_s + 0.1, ON_THE_PAD, crash_reported=True), CFG)   # flag is sticky
+    s, _ = step(s, inp(CFG.bonded_settle_s + 0.2, ON_THE_PAD, crash_reported=True, armed=False), CFG)
+    assert s.phase is Phase.DONE
+    assert s.outcome == "bonded"
 
 
 def test_corridor_margin_is_tracked_only_in_flight():
@@ -517,7 +637,7 @@ REASONS = {
     AbortReason.OPERATOR: (state(Phase.APPROACH), inp(0.5, glide(1.5), operator_abort=True), CFG, Phase.ABORT),
     AbortReason.CORRIDOR: (state(Phase.APPROACH), inp(0.5, est([3.0, 2.0, -2.0])), CFG, Phase.ABORT),
     AbortReason.MOCAP_LOST: (state(Phase.HOVER), inp(0.5, AT_HOVER, est_fresh=False), CFG, Phase.FAILSAFE_LAND),
-    AbortReason.LINK_LOST: (state(Phase.HOVER), inp(0.5, AT_HOVER, link_ok=False), CFG, Phase.DONE),
+    AbortReason.LINK_LOST: (state(Phase.HOVER), inp(0.5, AT_HOVER, link_ok=False), CFG, Phase.LINK_LOST),
     AbortReason.LOW_BATTERY: (state(Phase.HOVER), inp(CFG.hold_s, AT_HOVER, battery_low=True), CFG, Phase.LAND),
     AbortReason.TAKEOFF_TIMEOUT: (state(Phase.TAKEOFF), inp(CFG.takeoff_timeout_s + 1, ON_GROUND), CFG, Phase.LAND),
     AbortReason.PREFLIGHT: (state(Phase.PREFLIGHT), inp(CFG.preflight_timeout_s + 1, link_ok=False), CFG, Phase.DONE),
@@ -540,7 +660,7 @@ def test_abort_reason_scenario(reason):
 
 
 def test_every_phase_is_reached_in_a_scripted_bonded_flight():
-    """PREFLIGHT -> ... -> FLARE -> ABORT -> BONDED -> DONE, one step() at a time."""
+    """PREFLIGHT -> ... -> FLARE -> ABORT -> BONDED -> DISARM -> DONE, one step() at a time."""
     s = SeqState()
     s, _ = step(s, inp(0.0, guided=False, armed=False, spool_ok=False), CFG)
     s, _ = step(s, inp(0.5, armed=False, spool_ok=False), CFG)
@@ -563,10 +683,12 @@ def test_every_phase_is_reached_in_a_scripted_bonded_flight():
     s, _ = step(s, inp(t_abort + 0.01, ON_THE_PAD), CFG)
     s, out = step(s, inp(t_abort + 0.31, ON_THE_PAD), CFG)
     assert s.phase is Phase.BONDED
-    s, _ = step(s, inp(t_abort + 0.5, ON_THE_PAD, armed=False), CFG)
+    s, _ = step(s, inp(t_abort + 0.31 + CFG.bonded_settle_s, ON_THE_PAD), CFG)
+    assert s.phase is Phase.DISARM
+    s, _ = step(s, inp(t_abort + 0.4 + CFG.bonded_settle_s, ON_THE_PAD, armed=False), CFG)
     assert s.phase is Phase.DONE and s.outcome == "bonded"
     assert names(s) == ["PREFLIGHT", "ARM", "SPOOL_UP", "TAKEOFF", "HOVER", "APPROACH", "FLARE", "ABORT",
-                        "BONDED", "DONE"]
+                        "BONDED", "DISARM", "DONE"]
     assert s.corridor_min_margin_m > 0.0
 
 
@@ -577,7 +699,7 @@ any_inputs = st.builds(
     Inputs, t_s=st.floats(0.0, 1e4), est=st.sampled_from(ESTIMATES), est_fresh=st.booleans(),
     pad=st.sampled_from([None, PAD]), link_ok=st.booleans(), armed=st.booleans(), guided=st.booleans(),
     spool_ok=st.booleans(), landed=st.booleans(), operator_abort=st.booleans(), crash_reported=st.booleans(),
-    battery_low=st.booleans(), dt_s=st.floats(1e-3, 0.1))
+    battery_low=st.booleans(), dt_s=st.floats(1e-3, 0.1), mocap_rate_ok=st.booleans())
 
 
 @settings(max_examples=300)

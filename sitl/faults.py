@@ -1,0 +1,58 @@
+"""Fault injection: ``KIND@START[:DURATION]``, e.g. ``mocap_dropout@12.5s:0.5s``. Pure parsing
+and a schedule query; the SITL loop applies what is active.
+
+Kinds (docs/reliability.md):
+  mocap_dropout   no mocap frame at all for DURATION
+  mocap_freeze    mocap repeats its last frame (same timestamp) for DURATION
+  mocap_jump      one helicopter frame 1.5 m off at START (an outlier)
+  pad_hidden      the pad is not published for DURATION (default: the whole flight)
+  link_loss       MAVLink both ways is lost for DURATION (lockstep pacing still counts answers)
+  battery_low     the battery drops to 10 % remaining at START
+  gust            a 9 N eastward gust on the vehicle for DURATION
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+KINDS = ("mocap_dropout", "mocap_freeze", "mocap_jump", "pad_hidden", "link_loss", "battery_low", "gust")
+_SPEC = re.compile(r"^(?P<kind>[a-z_]+)@(?P<start>\d+(?:\.\d+)?)s?(?::(?P<dur>\d+(?:\.\d+)?)s?)?$")
+
+
+@dataclass(frozen=True, slots=True)
+class Fault:
+    kind: str
+    start_s: float
+    duration_s: float
+
+    def active(self, t_s: float) -> bool:
+        return self.start_s <= t_s < self.start_s + self.duration_s
+
+
+def parse_fault(spec: str) -> Fault:
+    m = _SPEC.match(spec.strip())
+    if not m:
+        raise ValueError(f"{spec!r} is not KIND@START[:DURATION], e.g. mocap_dropout@12.5s:0.5s")
+    kind = m["kind"]
+    if kind not in KINDS:
+        raise ValueError(f"unknown fault kind {kind!r} (one of {', '.join(KINDS)})")
+    default = {"mocap_jump": 0.011, "battery_low": 0.001, "pad_hidden": 1e9}.get(kind, 1.0)
+    dur = float(m["dur"]) if m["dur"] else default
+    return Fault(kind, float(m["start"]), dur)
+
+
+class Schedule:
+    def __init__(self, faults: list[Fault]):
+        self.faults = list(faults)
+        self._fired: set[int] = set()
+
+    def active(self, kind: str, t_s: float) -> bool:
+        return any(f.kind == kind and f.active(t_s) for f in self.faults)
+
+    def fire_once(self, kind: str, t_s: float) -> bool:
+        """True exactly once, at the first step at or after a one-shot fault's start."""
+        for i, f in enumerate(self.faults):
+            if f.kind == kind and t_s >= f.start_s and i not in self._fired:
+                self._fired.add(i)
+                return True
+        return False

@@ -1,0 +1,216 @@
+"""Dashboard: a pure function from a Snapshot to a renderable, checked by rendering into a
+capture console (as rich's own tests/test_live.py does).
+
+Golden renders live in tests/golden/dashboard_<name>.txt; run with UPDATE_GOLDEN=1 to
+rewrite them after an intended layout change, then read the diff.
+"""
+from __future__ import annotations
+
+import dataclasses
+import io
+import math
+import os
+from pathlib import Path
+
+import pytest
+from hypothesis import given, settings, strategies as st
+from rich.console import Console
+
+from gcs.dashboard import BLOCKS, Snapshot, plain_line, render, render_text, sparkline
+
+GOLDEN = Path(__file__).resolve().parent / "golden"
+D = math.radians
+
+
+def snap(**changes) -> Snapshot:
+    """A healthy hovering snapshot; override any field by keyword."""
+    base = Snapshot(
+        mission="slope60", t_s=24.5, phase="HOVER", phase_t_s=6.25,
+        phases=(("PREFLIGHT", 0.0), ("ARM", 1.2), ("SPOOL_UP", 1.9), ("TAKEOFF", 9.4), ("HOVER", 18.25)),
+        armed=True, mode="GUIDED", spool_pct=100.0, landed_state="IN_AIR",
+        pos_ned_m=(0.03, -0.02, -1.51), vel_ned_m_s=(0.01, 0.0, -0.02),
+        euler_rad=(D(0.4), D(-1.1), D(90.2)), omega_frd_rad_s=(D(0.5), D(-0.3), D(0.1)),
+        cmd_euler_rad=(D(0.3), D(-1.0), D(90.0)), collective=0.612,
+        collective_saturated=False, tilt_saturated=False, integrators_m_s=(0.012, -0.004, 0.081),
+        pos_cmd_ned_m=(0.0, 0.0, -1.5), vel_cmd_ned_m_s=(0.0, 0.0, 0.0),
+        pad_pos_ned_m=(3.0, 0.0, -0.9), pad_pitch_rad=D(60.0), pad_distance_m=3.07, pad_alignment_rad=D(58.9),
+        corridor_margin_m=1.2,
+        link_rx_hz=52.0, link_tx_hz=50.0, link_rtt_s=0.0042, link_lost=0, heartbeat_age_s=0.31,
+        mocap_rate_hz=100.0, mocap_age_s=0.006, mocap_dropouts=0, mocap_rejected=0,
+        statustext=("ArduPilot Heli SITL", "EKF3 IMU0 is using external nav data", "Arming motors"),
+        events=("phase PREFLIGHT -> ARM", "phase ARM -> SPOOL_UP", "phase SPOOL_UP -> TAKEOFF",
+                "phase TAKEOFF -> HOVER"),
+        trend_alt_m=tuple(1.5 * min(1.0, i / 40) + 0.01 * math.sin(i) for i in range(120)),
+        trend_speed_m_s=tuple(0.05 * math.sin(i / 7) for i in range(120)),
+        trend_pitch_rad=tuple(D(-1.0 + 0.5 * math.sin(i / 5)) for i in range(120)),
+        abort_reason="none", outcome=None,
+    )
+    return dataclasses.replace(base, **changes)
+
+
+def _none_fields(s: Snapshot) -> dict:
+    return {f.name: None for f in dataclasses.fields(Snapshot) if "None" in str(f.type)}
+
+
+SNAPSHOTS = {
+    "before_mocap": lambda: snap(
+        **_none_fields(snap()), t_s=0.8, phase="PREFLIGHT", phase_t_s=0.8, phases=(("PREFLIGHT", 0.0),),
+        armed=False, mode="STABILIZE", spool_pct=0.0, landed_state="ON_GROUND", integrators_m_s=(0.0, 0.0, 0.0),
+        link_rx_hz=12.0, link_tx_hz=2.0, link_lost=0, mocap_rate_hz=0.0, mocap_dropouts=0, mocap_rejected=0,
+        statustext=("ArduPilot Heli SITL",), events=(), trend_alt_m=(), trend_speed_m_s=(), trend_pitch_rad=(),
+        abort_reason="none"),
+    "hovering": snap,
+    "flare": lambda: snap(
+        t_s=31.82, phase="FLARE", phase_t_s=0.42,
+        phases=snap().phases + (("APPROACH", 26.0), ("FLARE", 31.4)),
+        pos_ned_m=(2.71, 0.01, -1.02), vel_ned_m_s=(1.9, 0.0, 0.35),
+        euler_rad=(D(0.2), D(60.0), D(90.0)), omega_frd_rad_s=(D(1.0), D(85.0), D(-0.5)),
+        cmd_euler_rad=(D(0.0), D(62.0), D(90.0)), collective=1.0, collective_saturated=True, tilt_saturated=True,
+        integrators_m_s=(0.21, -0.01, 0.33), pos_cmd_ned_m=(2.8, 0.0, -1.0), vel_cmd_ned_m_s=(2.0, 0.0, 0.3),
+        pad_distance_m=0.31, pad_alignment_rad=D(4.2), corridor_margin_m=0.15,
+        events=snap().events + ("phase HOVER -> APPROACH", "flare solution: pitch 60.0 deg, entry 1.95 m/s",
+                                "phase APPROACH -> FLARE"),
+        trend_alt_m=tuple(1.5 - 0.5 * max(0, i - 60) / 60 for i in range(120)),
+        trend_speed_m_s=tuple(2.0 * min(1.0, max(0, i - 60) / 40) for i in range(120)),
+        trend_pitch_rad=tuple(D(60.0 * max(0, i - 100) / 20) for i in range(120))),
+    "bonded": lambda: snap(
+        t_s=40.06, phase="DONE", phase_t_s=0.0,
+        phases=snap().phases + (("APPROACH", 26.0), ("FLARE", 31.4), ("ABORT", 32.0), ("BONDED", 32.1),
+                                ("DISARM", 38.0), ("DONE", 40.06)),
+        armed=False, spool_pct=0.0, landed_state="ON_GROUND", mode="GUIDED",
+        pos_ned_m=(2.99, 0.0, -0.91), vel_ned_m_s=(0.0, 0.0, 0.0), euler_rad=(D(0.1), D(59.6), D(90.1)),
+        omega_frd_rad_s=(0.0, 0.0, 0.0), collective=0.0, corridor_margin_m=0.62, pad_distance_m=0.02,
+        pad_alignment_rad=D(0.7), abort_reason="landing_sequence",
+        statustext=("Arming motors", "SITL: pad contact, bonded", "Disarming motors"),
+        events=("phase FLARE -> ABORT (landing_sequence)", "phase ABORT -> BONDED", "phase BONDED -> DISARM",
+                "phase DISARM -> DONE"),
+        outcome="BONDED: touchdown 0.42 m/s, attitude error 0.7 deg"),
+    "stale_link": lambda: snap(
+        t_s=27.3, phase="FAILSAFE_LAND", phase_t_s=1.1, phases=snap().phases + (("FAILSAFE_LAND", 26.2),),
+        mode="LAND", link_rx_hz=0.0, link_tx_hz=50.0, link_rtt_s=None, link_lost=17, heartbeat_age_s=4.2,
+        mocap_rate_hz=3.5, mocap_age_s=0.35, mocap_dropouts=4, mocap_rejected=2, abort_reason="mocap_lost",
+        events=snap().events + ("mocap stale 0.35 s > 0.20 s", "abort: mocap_lost",
+                                "phase HOVER -> FAILSAFE_LAND")),
+}
+
+
+@pytest.mark.parametrize("name", sorted(SNAPSHOTS))
+def test_golden_render(name):
+    text = render_text(SNAPSHOTS[name]())
+    lines = text.splitlines()
+    assert len(lines) == 40 and all(len(line) <= 120 for line in lines)
+    path = GOLDEN / f"dashboard_{name}.txt"
+    if os.environ.get("UPDATE_GOLDEN") == "1":
+        path.parent.mkdir(exist_ok=True)
+        path.write_text(text, encoding="utf-8")
+    assert text == path.read_text(encoding="utf-8"), f"render differs from {path}; UPDATE_GOLDEN=1 to accept"
+
+
+def test_render_is_deterministic():
+    assert render_text(SNAPSHOTS["flare"]()) == render_text(SNAPSHOTS["flare"]())
+
+
+def test_flare_shows_saturation_and_red_margin():
+    text = render_text(SNAPSHOTS["flare"]())
+    assert "TILT SAT" in text and "COLL SAT" in text and "+0.15 m" in text and "+60.0" in text
+
+
+# ------------------------------------------------------------------ styles
+def _segments(s: Snapshot, width=120, height=40):
+    console = Console(file=io.StringIO(), width=width, height=height, color_system="standard",
+                      force_terminal=True, legacy_windows=False)
+    return [seg for line in console.render_lines(render(s), console.options, pad=False) for seg in line]
+
+
+def _colours_of(s: Snapshot, needle: str) -> set[str]:
+    return {seg.style.color.name for seg in _segments(s)
+            if needle in seg.text and seg.style is not None and seg.style.color is not None}
+
+
+@pytest.mark.parametrize("margin, colour", [(2.0, "green"), (0.51, "green"), (0.3, "yellow"),
+                                            (0.2, "yellow"), (0.1, "red"), (-0.05, "red")])
+def test_corridor_margin_colour(margin, colour):
+    s = snap(corridor_margin_m=margin)
+    assert _colours_of(s, f"{margin:+.2f} m") == {colour}
+
+
+def test_red_only_when_margin_small():
+    """With link and mocap healthy and disarmed, the margin is the only thing that can be red."""
+    def reds(margin):
+        return [seg.text for seg in _segments(snap(corridor_margin_m=margin, armed=False))
+                if seg.style is not None and seg.style.color is not None and seg.style.color.name == "red"]
+    assert reds(2.0) == []
+    assert [t.strip() for t in reds(0.1)] == ["+0.10 m"]
+    assert "VIOLATED" in render_text(snap(corridor_margin_m=-0.01))
+    assert "VIOLATED" not in render_text(snap(corridor_margin_m=0.01))
+
+
+@pytest.mark.parametrize("changes, needle", [
+    ({"heartbeat_age_s": 3.5}, "3.50 s"), ({"heartbeat_age_s": None}, "— s"),
+    ({"mocap_age_s": 0.15}, "150.0 ms"), ({"mocap_age_s": None}, "— ms")])
+def test_stale_ages_are_red(changes, needle):
+    assert "red" in _colours_of(snap(**changes), needle)
+    fresh = snap(heartbeat_age_s=2.9, mocap_age_s=0.09)
+    assert "red" not in {c for n in ("2.90 s", "90.0 ms") for c in _colours_of(fresh, n)}
+
+
+# ------------------------------------------------------------------ plain line
+def test_plain_line():
+    line = plain_line(SNAPSHOTS["flare"]())
+    assert "\n" not in line
+    assert line.startswith("[   31.82] FLARE") and "alt  1.02 m" in line and "coll 1.00 SAT" in line
+    assert "margin +0.15 m" in line
+    before = plain_line(SNAPSHOTS["before_mocap"]())
+    assert "no pose" in before and "MOCAP STALE" in before and "LINK STALE" in before
+    assert "outcome BONDED" in plain_line(SNAPSHOTS["bonded"]())
+
+
+# ------------------------------------------------------------------ properties
+floats = st.floats(allow_nan=True, allow_infinity=True)
+opt = lambda strat: st.none() | strat  # noqa: E731
+vec3 = st.tuples(floats, floats, floats)
+small = st.lists(floats, max_size=300).map(tuple)
+text = st.text(max_size=60)
+
+snapshots = st.builds(
+    Snapshot,
+    mission=text, t_s=floats, phase=text | st.sampled_from(["FLARE", "ABORT", "BONDED"]), phase_t_s=floats,
+    phases=st.lists(st.tuples(text, floats), max_size=20).map(tuple), armed=st.booleans(), mode=text,
+    spool_pct=floats, landed_state=text, pos_ned_m=opt(vec3), vel_ned_m_s=opt(vec3), euler_rad=opt(vec3),
+    omega_frd_rad_s=opt(vec3), cmd_euler_rad=opt(vec3), collective=opt(floats),
+    collective_saturated=st.booleans(), tilt_saturated=st.booleans(), integrators_m_s=vec3,
+    pos_cmd_ned_m=opt(vec3), vel_cmd_ned_m_s=opt(vec3), pad_pos_ned_m=opt(vec3), pad_pitch_rad=opt(floats),
+    pad_distance_m=opt(floats), pad_alignment_rad=opt(floats), corridor_margin_m=opt(floats),
+    link_rx_hz=floats, link_tx_hz=floats, link_rtt_s=opt(floats), link_lost=st.integers(0, 10**12),
+    heartbeat_age_s=opt(floats), mocap_rate_hz=floats, mocap_age_s=opt(floats),
+    mocap_dropouts=st.integers(0, 10**12), mocap_rejected=st.integers(0, 10**12),
+    statustext=st.lists(text, max_size=12).map(tuple), events=st.lists(text, max_size=12).map(tuple),
+    trend_alt_m=small, trend_speed_m_s=small, trend_pitch_rad=small,
+    abort_reason=text, outcome=opt(text), keys_hint=text,
+)
+
+
+@settings(max_examples=150, deadline=None)
+@given(s=snapshots, size=st.sampled_from([(120, 40), (80, 24), (200, 60), (40, 10)]))
+def test_render_never_raises(s, size):
+    width, height = size
+    out = render_text(s, width=width, height=height)
+    assert len(out.splitlines()) == height
+    assert "\n" not in plain_line(s)
+
+
+@given(values=st.lists(opt(floats), max_size=400), width=st.integers(0, 200))
+def test_sparkline_shape(values, width):
+    line = sparkline(values, width)
+    assert len(line) == width
+    assert set(line) <= set(BLOCKS) | {" "}
+
+
+def test_sparkline_cases():
+    assert sparkline([], 5) == "     "
+    assert sparkline([3.0] * 4, 4) == BLOCKS[3] * 4
+    assert sparkline([0.0, 1.0], 4) == "  " + BLOCKS[0] + BLOCKS[-1]
+    assert sparkline([0.0, math.nan, 1.0], 3) == BLOCKS[0] + " " + BLOCKS[-1]
+    assert sparkline(range(8), 8) == BLOCKS
+    assert sparkline(range(800), 8) == BLOCKS      # bucket means keep the whole window
+    assert sparkline([1.0], 0) == ""
