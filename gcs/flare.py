@@ -128,3 +128,40 @@ def plan_flare(pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, pitch_rad: float,
     feasible = bool(done[j] and err[j] <= m.align_tol_rad and abs(s[j]) <= 0.35 and vt[j] <= m.max_tangential_speed_m_s
                     and m.min_normal_speed_m_s <= vn[j] <= m.max_normal_speed_m_s)
     return FlarePlan(feasible, thrust_now, float(t_c[j]), float(s[j]), float(vn[j]), float(vt[j]), float(err[j]))
+
+
+def _brake_final_speed(u0: float, th0: float, q0: float, brake: float, hold_s: float, m: FlareModel) -> float:
+    """Forward speed once the vehicle is level again after holding ``brake`` pitch for ``hold_s``."""
+    g = GRAVITY_M_S2
+    th, q, u, t = th0, q0, u0, 0.0
+    aq = 1.0 - math.exp(-m.dt_s / m.rate_lag_s)
+    qm = m.pitch_rate_max_rad_s
+    while t < hold_s + 1.5:
+        cmd = brake if t < hold_s else 0.0
+        q += aq * (max(-qm, min(qm, m.attitude_gain_per_s * (cmd - th))) - q)
+        th += q * m.dt_s
+        u -= g * math.tan(max(-1.2, min(1.2, th))) * m.dt_s
+        t += m.dt_s
+        if t >= hold_s and abs(th) < math.radians(1.0) and abs(q) < 0.2:
+            break
+    return u
+
+
+def brake_time_s(u0_m_s: float, pitch0_rad: float, pitch_rate0_rad_s: float, brake_pitch_rad: float,
+                 m: FlareModel, max_s: float = 3.0, end_speed_m_s: float = -0.3) -> float:
+    """How long to hold ``brake_pitch_rad`` (nose up, positive) so that the forward speed,
+    starting at ``u0`` with the vehicle at ``pitch0``, is ``end_speed`` (slightly backwards,
+    away from the pad: the safe side of the error) once the vehicle is level again:
+    the same pitch response as the flare model (onboard P loop, rotor rate lag, rate limit),
+    altitude held (forward acceleration -g tan(theta)), bisection on the hold time. Used when
+    mocap is lost: dead reckoning, no feedback."""
+    lo, hi = 0.0, max_s
+    if _brake_final_speed(u0_m_s, pitch0_rad, pitch_rate0_rad_s, brake_pitch_rad, 0.0, m) <= end_speed_m_s:
+        return 0.0
+    for _ in range(20):
+        mid = 0.5 * (lo + hi)
+        if _brake_final_speed(u0_m_s, pitch0_rad, pitch_rate0_rad_s, brake_pitch_rad, mid, m) > end_speed_m_s:
+            lo = mid
+        else:
+            hi = mid
+    return hi

@@ -26,7 +26,8 @@ def guide(g: Guidance, est: Estimate | None, cs: ControlState, m: VehicleModel, 
     roll, pitch, yaw = est.euler
     pos, vel = est.pos_ned_m, est.vel_ned_m_s
     if isinstance(g, Hover):
-        tgt, cs, _ = hover_cascade(pos, vel, roll, pitch, yaw, g.pos_ned_m, g.yaw_rad, cs, m, gains, dt_s)
+        gh = gains if g.tilt_rad is None else replace(gains, tilt_max_rad=g.tilt_rad)
+        tgt, cs, _ = hover_cascade(pos, vel, roll, pitch, yaw, g.pos_ned_m, g.yaw_rad, cs, m, gh, dt_s)
         return tgt, cs
     if isinstance(g, Brake):
         target = np.array([pos[0], pos[1], g.z_m])

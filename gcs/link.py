@@ -40,6 +40,8 @@ class VehicleStatus:
     statustext: deque = field(default_factory=lambda: deque(maxlen=12))
     acks: dict = field(default_factory=dict)
     attitude_target: tuple | None = None
+    params: dict = field(default_factory=dict)
+    last_rx_t_s: float | None = None
 
     @property
     def mode_name(self) -> str:
@@ -109,6 +111,7 @@ class VehicleLink:
     def _handle(self, m, now_s: float) -> None:
         s = self.status
         kind = m.get_type()
+        s.last_rx_t_s = now_s
         if kind == "HEARTBEAT" and m.get_srcComponent() == 1:
             if s.sysid is None:
                 self._last_hb_sent = -1e9   # answer a new vehicle at once
@@ -133,6 +136,9 @@ class VehicleLink:
             s.battery_pct = m.battery_remaining
         elif kind == "ATTITUDE_TARGET":
             s.attitude_target = (tuple(m.q), m.thrust)
+        elif kind == "PARAM_VALUE":
+            name = m.param_id if isinstance(m.param_id, str) else m.param_id.decode(errors="replace")
+            s.params[name.rstrip("\x00")] = float(m.param_value)
 
     # ---------------------------------------------------------------- send
     def _send(self, msg) -> None:
@@ -181,6 +187,11 @@ class VehicleLink:
         self._send(self.mav.set_attitude_target_encode(
             time_boot_ms & 0xFFFFFFFF, self.target, 1, RATE_IGNORE_MASK, [float(v) for v in q_wxyz],
             0.0, 0.0, 0.0, float(thrust)))
+
+    def param_set(self, name: str, value: float) -> None:
+        """PARAM_SET; the vehicle answers with PARAM_VALUE (``status.params``)."""
+        self._send(self.mav.param_set_encode(self.target, 1, name.encode(), float(value),
+                                             mavlink.MAV_PARAM_TYPE_REAL32))
 
     def system_time(self, time_boot_ms: int) -> None:
         """SYSTEM_TIME: in lockstep, the answer to a pose when the sequencer commands nothing."""

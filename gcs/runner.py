@@ -26,6 +26,11 @@ from gcs.sequencer import Inputs, Phase, Request, SeqState, SequencerConfig, ste
 
 SKID_DEPTH_M = 0.16           # CG to skid plane, docs/model.md
 GOVERNED_RPM = 2600.0
+LINK_STALE_S = 0.3            # no vehicle telemetry for this long: do not start or continue a landing
+# Vehicle parameters set and verified before arming. GUID_TIMEOUT 0.5 s (ArduPilot default 3 s):
+# a vehicle that stops hearing us mid-approach must level within half a second, not hold a
+# nose-down approach attitude for three.
+VEHICLE_PARAMS = {"GUID_TIMEOUT": 0.5}
 
 
 def build_config(mission: Mission) -> tuple[SequencerConfig, VehicleModel, Gains]:
@@ -125,7 +130,7 @@ class Runner:
             if m.get_type() == "STATUSTEXT":
                 text = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
                 self.out(f"[vehicle] {text}")
-                if text.startswith("SITL: ") and ("strike" in text or "impact" in text):
+                if text.startswith("SITL: ") and ("strike" in text or "impact" in text or "crashed" in text):
                     self.crash_reported = True
         return marker
 
@@ -138,7 +143,9 @@ class Runner:
                       landed=s.landed_state == 1, operator_abort=operator_abort,
                       crash_reported=self.crash_reported,
                       battery_low=s.battery_v is not None and s.battery_v < self.battery_reserve_v, dt_s=dt,
-                      mocap_rate_ok=self._mocap_rate_hz(now) >= self.mocap_min_rate_hz)
+                      mocap_rate_ok=self._mocap_rate_hz(now) >= self.mocap_min_rate_hz,
+                      params_ok=all(abs(s.params.get(k, math.nan) - v) < 1e-3 for k, v in VEHICLE_PARAMS.items()),
+                      link_fresh=s.last_rx_t_s is not None and now - s.last_rx_t_s <= LINK_STALE_S)
 
     def _mocap_rate_hz(self, now: float) -> float:
         """Helicopter poses received in the last second of ground-station time."""
@@ -160,6 +167,9 @@ class Runner:
                 self.link.motor_interlock(True, now)
             elif r is Request.INTERLOCK_LOW:
                 self.link.motor_interlock(False, now)
+            elif r is Request.SET_PARAMS:
+                for name, value in VEHICLE_PARAMS.items():
+                    self.link.param_set(name, value)
 
     # --------------------------------------------------------------- one tick
     def tick(self, now: float, dt: float) -> None:

@@ -20,7 +20,7 @@ import numpy as np
 
 from gcs.corridor import Corridor
 from gcs.estimator import Estimate, PadEstimate
-from gcs.flare import FlareModel, FlarePlan, plan_flare, touchdown_plane
+from gcs.flare import FlareModel, FlarePlan, brake_time_s, plan_flare, touchdown_plane
 from gcs.control import first_order
 
 
@@ -65,6 +65,7 @@ class Request(str, enum.Enum):
     FORCE_DISARM = "force_disarm"
     INTERLOCK_HIGH = "interlock_high"
     INTERLOCK_LOW = "interlock_low"
+    SET_PARAMS = "set_params"           # the vehicle parameters the mission relies on (GUID_TIMEOUT)
 
 
 # ------------------------------------------------------------------ guidance values
@@ -77,7 +78,7 @@ class Idle:
 class Hover:
     pos_ned_m: np.ndarray
     yaw_rad: float
-    vz_limit_m_s: float | None = None
+    tilt_rad: float | None = None      # None: the mission's tilt limit
 
 
 @dataclass(frozen=True, slots=True)
@@ -167,7 +168,7 @@ class SequencerConfig:
     bonded_settle_s: float = 0.5
     corridor_lookahead_s: float = 0.5
     link_lost_watch_s: float = 60.0
-    brake_decel_m_s2: float = 4.0
+    brake_decel_m_s2: float = 6.0
     hover_collective: float = 0.56
 
     @property
@@ -191,6 +192,8 @@ class Inputs:
     battery_low: bool = False
     dt_s: float = 0.01
     mocap_rate_ok: bool = True
+    params_ok: bool = True
+    link_fresh: bool = True              # vehicle telemetry younger than link_stale_s
 
 
 @dataclass(frozen=True, slots=True)
@@ -280,24 +283,33 @@ class BrakePlan:
     duration_s: float
 
 
-def brake_plan(est: Estimate, cfg: SequencerConfig) -> BrakePlan:
-    """Mocap is gone: stop from the last known velocity by dead reckoning. Tilt against the
-    horizontal velocity for |v| / a seconds (a = brake_decel), collective raised by 1/cos(tilt)
-    to hold height, then level (the vehicle's own LAND mode takes over). Uses only the last
-    estimate and the vehicle's own attitude loop."""
+def brake_plan(est: Estimate, cfg: SequencerConfig, stale_s: float = 0.1) -> BrakePlan:
+    """Mocap is gone: stop by dead reckoning from the last estimate. Extrapolate the velocity
+    over the detection delay with the acceleration the attitude implies (g tan(tilt)), tilt
+    against it at atan(brake_decel / g) for as long as the flare model's pitch response says
+    it takes to end at -0.2 m/s (gcs.flare.brake_time_s), add collective for 1/cos(tilt) and
+    to arrest a descent, then level (the vehicle's own LAND mode takes over). Uses only the
+    last estimate and the vehicle's own attitude loop."""
     roll, pitch, yaw = est.euler
-    v_ne = est.vel_ned_m_s[:2]
-    speed = float(np.linalg.norm(v_ne))
-    tilt = math.atan(cfg.brake_decel_m_s2 / 9.80665)
-    if speed < 0.2:
-        return BrakePlan(OpenLoopAttitude(0.0, 0.0, yaw, cfg.hover_collective), 0.0)
+    g = 9.80665
     c, s_ = math.cos(yaw), math.sin(yaw)
-    u = (c * v_ne[0] + s_ * v_ne[1]) / speed      # heading-frame direction of travel
-    v = (-s_ * v_ne[0] + c * v_ne[1]) / speed
-    # decelerate: pitch up (positive) against forward motion, roll left against rightward motion
-    pitch_cmd, roll_cmd = tilt * u, -tilt * v
-    coll = cfg.zero_thrust_collective + (cfg.hover_collective - cfg.zero_thrust_collective) / math.cos(tilt)
-    return BrakePlan(OpenLoopAttitude(roll_cmd, pitch_cmd, yaw, min(1.0, coll)), speed / cfg.brake_decel_m_s2)
+    u0 = c * est.vel_ned_m_s[0] + s_ * est.vel_ned_m_s[1]
+    v0 = -s_ * est.vel_ned_m_s[0] + c * est.vel_ned_m_s[1]
+    u = u0 - g * math.tan(max(-0.8, min(0.8, pitch))) * stale_s    # nose down accelerates forward
+    v = v0 + g * math.tan(max(-0.8, min(0.8, roll))) * stale_s
+    speed = math.hypot(u, v)
+    tilt = math.atan(cfg.brake_decel_m_s2 / g)
+    hover = cfg.hover_collective - cfg.zero_thrust_collective
+    if speed < 0.2:
+        return BrakePlan(OpenLoopAttitude(max(-0.1, min(0.1, roll)), 0.0, yaw, cfg.hover_collective), 0.0)
+    # today's tilt seen along the direction of travel (positive: decelerating), the brake's start
+    beta0 = (pitch * u - (roll - max(-0.1, min(0.1, roll))) * v) / speed
+    duration = brake_time_s(speed, beta0, 0.0, tilt, cfg.flare_model)
+    climb_accel = min(3.0, max(0.0, float(est.vel_ned_m_s[2])) / duration)
+    coll = cfg.zero_thrust_collective + hover * (1.0 + climb_accel / g) / math.cos(tilt)
+    # the roll at loss carries the hover roll trim (tail-rotor side force): keep it as the baseline
+    trim = max(-0.1, min(0.1, roll))
+    return BrakePlan(OpenLoopAttitude(trim - tilt * v / speed, tilt * u / speed, yaw, min(1.0, coll)), duration)
 
 
 def _brake(est: Estimate, cfg: SequencerConfig) -> Brake:
@@ -345,12 +357,15 @@ def step(st: SeqState, inp: Inputs, cfg: SequencerConfig) -> tuple[SeqState, Out
     if ph is Phase.PREFLIGHT:
         missing = [name for name, ok in (("link", inp.link_ok), ("mocap", inp.est_fresh),
                                          ("mocap_rate", inp.mocap_rate_ok or not inp.est_fresh),
+                                         ("vehicle_params", inp.params_ok or not inp.link_ok),
                                          ("pad", inp.pad is not None or not cfg.has_pad)) if not ok]
         if missing and t - st.t_phase_s > cfg.preflight_timeout_s:
             st = _go(st, Phase.DONE, t, outcome="aborted", abort_reason=AbortReason.PREFLIGHT,
                      preflight_failure=",".join(missing))
             return st, Output(Silent(), (), (f"preflight failed: {', '.join(missing)}",))
         if missing:
+            if "vehicle_params" in missing and _retry(st, t, cfg):
+                return replace(st, t_request_s=t), Output(idle, (Request.SET_PARAMS,))
             return st, Output(idle)
         if inp.guided:
             return _go(st, Phase.ARM, t), Output(idle, (Request.ARM,), ("preflight ok",))
@@ -409,8 +424,9 @@ def step(st: SeqState, inp: Inputs, cfg: SequencerConfig) -> tuple[SeqState, Out
         z_cmd = max(glide_z(float(est.pos_ned_m[0]), p_td, gamma), -(cfg.corridor.ceiling_m - 0.15))
         g = Approach(float(center[1]), z_cmd, vx, vz_ff, 0.0)
         st = replace(st, approach_vx_m_s=vx)
-        if inp.operator_abort or inp.battery_low:
-            reason = AbortReason.OPERATOR if inp.operator_abort else AbortReason.LOW_BATTERY
+        if inp.operator_abort or inp.battery_low or not inp.link_fresh:
+            reason = AbortReason.OPERATOR if inp.operator_abort else (
+                AbortReason.LOW_BATTERY if inp.battery_low else AbortReason.LINK_LOST)
             return _go(st, Phase.ABORT, t, abort_reason=reason), Output(g, (), (f"abort: {reason.value}",))
         if cfg.corridor.margin_m(est.pos_ned_m) < 0.0:
             return _go(st, Phase.ABORT, t, abort_reason=AbortReason.CORRIDOR), Output(g, (), ("abort: corridor",))
@@ -485,7 +501,7 @@ def step(st: SeqState, inp: Inputs, cfg: SequencerConfig) -> tuple[SeqState, Out
         braked = st.arrived_s is not None or slow
         if slow and st.arrived_s is None:
             st = replace(st, arrived_s=t)
-        g = Hover(cfg.recover_pos_ned_m, cfg.hover_yaw_rad) if braked else _brake(est, cfg)
+        g = Hover(cfg.recover_pos_ned_m, cfg.hover_yaw_rad, cfg.brake_tilt_rad) if braked else _brake(est, cfg)
         if np.linalg.norm(est.pos_ned_m - cfg.recover_pos_ned_m) < cfg.tolerance_m * 2:
             return _go(st, Phase.HOVER, t), Output(g, (), ("recovered",))
         return st, Output(g)

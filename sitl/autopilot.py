@@ -65,10 +65,11 @@ DEFAULT_PARAMS = {
     "GUID_TIMEOUT": 3.0,
     "H_RSC_RUNUP_TIME": 3.0,
     "RC8_OPTION": 32.0,          # motor interlock
-    "ATC_ANG_RLL_P": AttitudeGains.k_roll,
-    "ATC_ANG_PIT_P": AttitudeGains.k_pitch,
-    "ATC_ANG_YAW_P": AttitudeGains.k_yaw,
+    "ATC_ANG_RLL_P": AttitudeGains().k_roll,
+    "ATC_ANG_PIT_P": AttitudeGains().k_pitch,
+    "ATC_ANG_YAW_P": AttitudeGains().k_yaw,
     "LAND_SPEED": 0.5,
+    "ATC_HOVR_ROL_TRM": 300.0,   # centidegrees, ArduPilot heli hover roll trim (default 250)
     "BATT_LOW_VOLT": 10.5,
 }
 
@@ -103,6 +104,7 @@ class Autopilot:
         self.last_setpoint_ms: int | None = None
         self.system_time_rate_hz = 1.0     # 0 in lockstep, where every frame ends with one
         self.stale_setpoints = 0
+        self.handler_errors = 0
 
     # ------------------------------------------------------------------ incoming
     def _text(self, severity: int, text: str) -> None:
@@ -255,7 +257,9 @@ class Autopilot:
         """Servo demands for this 1 ms step; ``dcm`` is R_ned_from_frd, ``euler_rad`` (roll, pitch, yaw)."""
         self._update_landed(t_s, on_ground, vel_ned_m_s)
         yaw = euler_rad[2]
-        level = dcm_from_euler(0.0, 0.0, yaw)
+        # "level" includes the hover roll trim that cancels the tail rotor's side force, as
+        # ArduPilot's ATC_HOVR_ROL_TRM does; without it a levelled heli drifts sideways
+        level = dcm_from_euler(math.radians(self.params["ATC_HOVR_ROL_TRM"] / 100.0), 0.0, yaw)
         if self.mode == GUIDED_NOGPS:
             sp = self.setpoint
             fresh = sp is not None and t_s - sp.t_s <= self.params["GUID_TIMEOUT"]

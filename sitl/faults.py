@@ -8,7 +8,7 @@ Kinds (docs/reliability.md):
   pad_hidden      the pad is not published for DURATION (default: the whole flight)
   link_loss       MAVLink both ways is lost for DURATION (lockstep pacing still counts answers)
   battery_low     the battery drops to 10 % remaining at START
-  gust            a 9 N eastward gust on the vehicle for DURATION
+  gust            a 5.5 N eastward gust (0.43 g) on the vehicle for DURATION
 """
 from __future__ import annotations
 

@@ -58,8 +58,9 @@ class VehicleLink:
                     out.append(m)
         return out
 
-    def send(self, msg) -> None:
-        if self.down:
+    def send(self, msg, machinery: bool = False) -> None:
+        """Send one message. ``machinery`` (the lockstep frame marker) ignores an emulated link loss."""
+        if self.down and not machinery:
             return
         try:
             self.conn.mav.send(msg)

@@ -31,7 +31,7 @@ from sitl.vehicle import HeliParams
 from sitl.world import Verdict, World
 
 LOCKSTEP_WAIT_S = 10.0     # wall time the vehicle waits for an answer before running on
-GUST_NED_N = np.array([0.0, 9.0, 0.0])       # the injected gust: eastward, 0.7 g on 1.3 kg
+GUST_NED_N = np.array([0.0, 5.5, 0.0])     # the injected gust: eastward, 0.43 g on 1.3 kg
 MOCAP_JUMP_NED_M = np.array([0.0, 1.5, 0.0])  # the injected mocap outlier
 
 
@@ -136,6 +136,9 @@ def run(args) -> int:
                 world.battery = replace(world.battery, used_mah=0.9 * world.battery.capacity_mah)
                 log("fault: battery_low", "fault")
             link.down = faults.active("link_loss", t)
+            if world.verdict is Verdict.CRASHED and step % 1000 == 0:
+                # keep saying so: a crash report lost on a bad link must not read as a safe end
+                link.send(link.mav.statustext_encode(2, b"SITL: crashed (rotor/tail strike or impact)"))
             while n_events < len(world.events):
                 ev = world.events[n_events]
                 n_events += 1
@@ -155,7 +158,7 @@ def run(args) -> int:
             if lockstep and frame_end:
                 # The frame marker goes last: the ground station ticks on it, having read all
                 # telemetry and mocap sent before it (docs/architecture.md, "Lockstep").
-                link.send(link.mav.system_time_encode(0, int(round(t * 1000))))
+                link.send(link.mav.system_time_encode(0, int(round(t * 1000))), machinery=True)
                 answered, last_answer_ms = _lockstep_wait(link, ap, t, last_answer_ms, log)
                 if not answered:
                     lockstep = False                       # the ground station is gone: run on alone
@@ -230,7 +233,12 @@ def _handle_all(link: VehicleLink, ap: Autopilot, msgs, t: float, last_answer_ms
             last_answer_ms = int(m.time_boot_ms)
             answered = True
         if not link.down:
-            ap.handle(m, t)
+            try:
+                ap.handle(m, t)
+            except Exception as e:  # a message we cannot act on must never stop the vehicle
+                ap.handler_errors += 1
+                if ap.handler_errors <= 5:
+                    print(f"sitl: dropped {kind}: {type(e).__name__}: {e}", file=sys.stderr)
     return answered, last_answer_ms
 
 

@@ -1,0 +1,134 @@
+"""One lockstep slope60 flight per injected fault (real gcs + sitl processes): the vehicle ends
+safe and the summary names the reason. docs/reliability.md tabulates these runs."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from procs import MISSIONS, ROOT, run_gcs
+
+pytestmark = pytest.mark.integration
+SLOPE60 = MISSIONS / "slope60.yaml"
+
+# fault, expected outcome, expected abort reason, SITL verdict
+CASES = [
+    ("mocap_dropout@11s:1s", "failsafe", "mocap_lost", "landed"),       # in the hover
+    ("mocap_dropout@13.8s:1s", "failsafe", "mocap_lost", "landed"),     # in the approach, 1.5 m from the pad
+    ("mocap_freeze@13.7s:0.5s", "failsafe", "mocap_lost", "landed"),    # repeated timestamps
+    ("mocap_jump@13.5s", "bonded", "landing_sequence", "bonded"),       # one 1.5 m outlier, rejected
+    ("link_loss@11s:1s", "bonded", "landing_sequence", "bonded"),       # short loss in the hover
+    ("link_loss@11s:5s", "failsafe", "link_lost", "landed"),            # vehicle GUID_TIMEOUT lands it
+    ("battery_low@12.5s", "aborted", "low_battery", "landed"),          # no landing attempt below reserve
+    ("battery_low@13.3s", "aborted", "low_battery", "landed"),          # low battery during the approach
+    ("gust@13.2s:1s", "aborted", "corridor", "landed"),                 # predicted breach in the approach
+]
+
+
+@pytest.mark.parametrize("fault,outcome,reason,verdict", CASES)
+def test_fault_during_slope60_ends_safe(tmp_path, fault, outcome, reason, verdict):
+    code, s, log = run_gcs(tmp_path, SLOPE60, "--lockstep", "--inject", fault)
+    assert s is not None, log
+    assert (s["outcome"], s["abort_reason"]) == (outcome, reason), log
+    assert s["sitl_truth"]["verdict"] == verdict, log
+    assert not any(e["kind"] == "crash" for e in s["sitl_truth"]["events"])
+    assert code == (1 if outcome == "failsafe" else 0)
+    if outcome in ("aborted", "bonded"):
+        assert s["corridor"]["violated"] is False
+    if fault.startswith("mocap_jump"):
+        assert s["mocap"]["rejected"] >= 1
+    if fault.startswith("battery_low@12.5"):
+        assert "APPROACH" not in [p["name"] for p in s["phases"]]
+
+
+def test_strong_gust_in_the_hover_is_an_abort_and_the_breach_is_recorded(tmp_path):
+    """At the corridor's narrow end a 0.43 g step gust pushes the vehicle out before the
+    cascade can hold it (docs/reliability.md): the abort still recovers, and the summary says so."""
+    code, s, log = run_gcs(tmp_path, SLOPE60, "--lockstep", "--inject", "gust@11s:2s")
+    assert code == 0, log
+    assert (s["outcome"], s["abort_reason"]) == ("aborted", "corridor")
+    assert s["corridor"]["violated"] is True and s["corridor"]["max_excursion_m"] > 0.0
+    assert s["sitl_truth"]["verdict"] == "landed"
+
+
+def test_link_loss_in_the_last_second_of_the_approach_is_reported_as_the_crash_it_is(tmp_path):
+    """The one window the table calls unavoidable: the vehicle cannot hear the abort."""
+    code, s, log = run_gcs(tmp_path, SLOPE60, "--lockstep", "--inject", "link_loss@13.6s:1s")
+    assert code == 1
+    assert s["outcome"] == "crashed" and s["sitl_truth"]["verdict"] == "crashed"
+
+
+def test_preflight_refuses_to_arm_without_the_pad_in_mocap(tmp_path):
+    m = MISSIONS / "slope60.yaml"
+    code, s, log = run_gcs(tmp_path, m, "--lockstep", "--inject", "pad_hidden@0s")
+    assert s["abort_reason"] == "preflight" and s["preflight_failure"] == "pad"
+    names = [p["name"] for p in s["phases"]]
+    assert "ARM" not in names
+    assert "Arming motors" not in log
+
+
+def _start(tmp_path, *extra):
+    cmd = [sys.executable, "-m", "gcs.cli", "run", "--mission", str(SLOPE60), "--no-dashboard",
+           "--summary-json", str(tmp_path / "summary.json"), "--log-dir", str(tmp_path / "log"), *extra]
+    return subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
+
+
+def _sitl_pid(gcs_pid: int) -> int:
+    out = subprocess.run(["pgrep", "-P", str(gcs_pid), "-f", "sitl.main"], capture_output=True, text=True).stdout
+    return int(out.split()[0])
+
+
+def test_sitl_killed_mid_flight_is_noticed_and_reported(tmp_path):
+    proc = _start(tmp_path, "--lockstep")
+    lines = []
+    for line in proc.stdout:
+        lines.append(line)
+        if "phase TAKEOFF -> HOVER" in line:
+            break
+    os.kill(_sitl_pid(proc.pid), signal.SIGKILL)
+    t_kill = time.monotonic()
+    rest = proc.communicate(timeout=60)[0]
+    assert "SITL process exited" in rest
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["outcome"] == "failsafe" and s["abort_reason"] == "link_lost"
+    assert proc.returncode == 1
+    assert time.monotonic() - t_kill < 30
+    # the logs written so far are readable
+    ticks = (tmp_path / "log" / "ticks.csv").read_text().splitlines()
+    assert len(ticks) > 500 and ticks[0].startswith("t_s,")
+
+
+def test_gcs_killed_mid_flight_leaves_readable_logs_and_a_vehicle_that_lands_itself(tmp_path):
+    proc = _start(tmp_path)          # real time, so the orphaned SITL flies its failsafe on its own
+    for line in proc.stdout:
+        if "phase TAKEOFF -> HOVER" in line:
+            break
+    sitl = _sitl_pid(proc.pid)
+    time.sleep(1.5)
+    proc.kill()
+    proc.wait()
+    # the SITL notices its parent is gone, flies the setpoint-timeout failsafe and exits once disarmed
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        if subprocess.run(["kill", "-0", str(sitl)], capture_output=True).returncode != 0:
+            break
+        time.sleep(0.5)
+    else:
+        os.kill(sitl, signal.SIGKILL)
+        pytest.fail("orphaned SITL did not exit")
+    from pymavlink import mavutil
+    tlog = tmp_path / "log" / "telemetry.tlog"
+    mlog = mavutil.mavlink_connection(str(tlog))
+    n = 0
+    while mlog.recv_match() is not None:
+        n += 1
+    assert n > 100                                  # everything up to the last flush is readable
+    rows = (tmp_path / "log" / "ticks.csv").read_text().splitlines()
+    last_t = float(rows[-1].split(",")[0]) if len(rows) > 1 else 0.0
+    assert last_t > 8.0                             # at most the last second lost
