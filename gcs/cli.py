@@ -24,6 +24,8 @@ def _start_sitl(args, mission_path: str, mav_port: int, mocap_port: int, truth_j
            "--event-log", event_log, "--exit-with-parent"]
     for spec in args.inject or []:
         cmd += ["--inject", spec]
+    if args.sitl_signing_key or args.signing_key:
+        cmd += ["--signing-key", args.sitl_signing_key or args.signing_key]
     if args.lockstep:
         cmd.append("--lockstep")
     else:
@@ -65,10 +67,16 @@ def cmd_run(args) -> int:
             return EXIT_BAD_INPUT
     clock = SimClock() if args.lockstep else WallClock()
     embedded = args.connect is None
+    from gcs.signing import SigningKeyError, load_key
     try:
-        link = VehicleLink(args.connect or "udpin:127.0.0.1:0")
+        key = load_key(args.signing_key) if args.signing_key else None
+    except SigningKeyError as e:
+        print(f"gcs: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    try:
+        link = VehicleLink(args.connect or "udpin:127.0.0.1:0", signing_key=key)
         mocap = open_mocap(args.mocap or ("mavlink-udp://127.0.0.1:0" if embedded else "mavlink-udp://127.0.0.1:14570"),
-                           clock)
+                           clock, signing_key=key)
     except (OSError, ValueError) as e:
         print(f"gcs: cannot open link/mocap: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -121,6 +129,9 @@ def main(argv=None) -> int:
     r.add_argument("--no-dashboard", action="store_true", help="plain line output")
     r.add_argument("--summary-json", help="write the outcome summary here")
     r.add_argument("--log-dir", help="flight log directory (default logs/<timestamp>-<mission>/)")
+    r.add_argument("--signing-key", metavar="FILE",
+                   help="MAVLink 2 signing key (64 hex digits or a passphrase; docs/security.md)")
+    r.add_argument("--sitl-signing-key", metavar="FILE", help=argparse.SUPPRESS)  # tests: a different key
     r.add_argument("--inject", action="append", metavar="KIND@T[:D]",
                    help="embedded SITL: inject a fault, e.g. mocap_dropout@12.5s:0.5s (docs/reliability.md)")
     r.add_argument("--quiet", action="store_true", help="no progress output")

@@ -12,6 +12,8 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402
 
+from gcs.signing import Verifier, enable_signing  # noqa: E402
+
 GCS_SYSID = 255
 GCS_COMPID = mavlink.MAV_COMP_ID_MISSIONPLANNER
 GUIDED_NOGPS, LAND, STABILIZE = 20, 9, 0
@@ -52,11 +54,16 @@ class VehicleLink:
     RETRY_S = 1.0
     MAX_TRIES = 5
 
-    def __init__(self, uri: str, target_system: int = 1, on_message=None):
+    def __init__(self, uri: str, target_system: int = 1, on_message=None, signing_key: bytes | None = None):
         self.conn = mavutil.mavlink_connection(uri, source_system=GCS_SYSID, source_component=GCS_COMPID,
                                                dialect="ardupilotmega")
-        self.conn.mav.robust_parsing = True
-        self.mav: mavlink.MAVLink = self.conn.mav
+        self.mav: mavlink.MAVLink = self.conn.mav          # encoder (signs when a key is set)
+        self._rx = mavlink.MAVLink(None)                   # decoder only; see gcs/signing.py
+        self._rx.robust_parsing = True
+        self.verifier = None
+        if signing_key is not None:
+            enable_signing(self.mav, signing_key)
+            self.verifier = Verifier(signing_key)
         self.target = target_system
         self.status = VehicleStatus()
         self.pending: dict[int, PendingCommand] = {}
@@ -88,12 +95,15 @@ class VehicleLink:
             if not data:
                 break
             try:
-                msgs = self.mav.parse_buffer(data) or []
+                msgs = self._rx.parse_buffer(data) or []
             except Exception:
                 self.bad_packets += 1
                 continue
             for m in msgs:
                 if m.get_type() == "BAD_DATA":
+                    self.bad_packets += 1
+                    continue
+                if self.verifier is not None and self.verifier.check(m) is not None:
                     self.bad_packets += 1
                     continue
                 if m.get_srcSystem() != self.target:

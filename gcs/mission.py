@@ -96,6 +96,7 @@ SCHEMA: dict[str, Any] = {
         "tilt_max_deg": F("float", 30.0, 1.0, 60.0, "deg", "roll/pitch command limit outside the flare"),
         "integrator_max_m_s": F("float", 1.0, 0.0, 10.0, "m/s", "velocity integrator clamp"),
         "takeoff_timeout_s": F("float", 20.0, 1.0, 600.0, "s", "time allowed to reach the hover point"),
+        "preflight_timeout_s": F("float", 30.0, 1.0, 600.0, "s", "time allowed for the preflight checks to pass"),
         "mocap_timeout_s": F("float", 0.1, 0.01, 5.0, "s", "age after which the vehicle pose is stale"),
         "mocap_min_rate_hz": F("float", 50.0, 1.0, 1000.0, "Hz", "preflight: the vehicle pose must arrive at least this often"),
         "battery_reserve_v": F("float", 10.8, 0.0, 100.0, "V", "no landing attempt, and abort, below this battery voltage"),

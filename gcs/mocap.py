@@ -18,6 +18,7 @@ from urllib.parse import urlparse
 import numpy as np
 
 from gcs.estimator import PoseSample
+from gcs.signing import Verifier
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402
@@ -35,7 +36,7 @@ class MocapSource(Protocol):
 class MavlinkMocapSource:
     """Receives ATT_POS_MOCAP on a UDP port. Garbage and foreign messages are dropped and counted."""
 
-    def __init__(self, host: str = "127.0.0.1", port: int = 14570):
+    def __init__(self, host: str = "127.0.0.1", port: int = 14570, signing_key: bytes | None = None):
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
         self.sock.bind((host, port))
@@ -43,6 +44,7 @@ class MavlinkMocapSource:
         self.port = self.sock.getsockname()[1]
         self.mav = mavlink.MAVLink(None)
         self.mav.robust_parsing = True
+        self.verifier = Verifier(signing_key) if signing_key is not None else None
         self.bad = 0
         self.foreign = 0
         self.received = 0
@@ -65,7 +67,7 @@ class MavlinkMocapSource:
                 self.bad += 1
                 continue
             for m in msgs:
-                if m.get_type() == "BAD_DATA":
+                if m.get_type() == "BAD_DATA" or (self.verifier is not None and self.verifier.check(m)):
                     self.bad += 1
                     continue
                 body = BODY_NAMES.get(m.get_srcComponent())
@@ -132,10 +134,10 @@ class MotionCaptureSource:  # pragma: no cover - needs a real mocap system on th
         os.close(self._w)
 
 
-def open_mocap(uri: str, clock) -> MocapSource:
+def open_mocap(uri: str, clock, signing_key: bytes | None = None) -> MocapSource:
     u = urlparse(uri if "://" in uri else f"mavlink-udp://{uri}")
     if u.scheme == "mavlink-udp":
-        return MavlinkMocapSource(u.hostname or "127.0.0.1", u.port or 14570)
+        return MavlinkMocapSource(u.hostname or "127.0.0.1", u.port if u.port is not None else 14570, signing_key)
     return MotionCaptureSource(u.scheme, u.hostname or "", clock)
 
 

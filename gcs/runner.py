@@ -57,6 +57,7 @@ def build_config(mission: Mission) -> tuple[SequencerConfig, VehicleModel, Gains
         flare_model=FlareModel(v["mass_kg"], thrust_max, fl["pitch_time_constant_s"]),
         skid_depth_m=SKID_DEPTH_M, zero_thrust_collective=v["collective_zero_thrust"],
         takeoff_timeout_s=lim["takeoff_timeout_s"],
+        preflight_timeout_s=lim["preflight_timeout_s"],
         hover_collective=model.collective_from_thrust(v["mass_kg"] * 9.80665),
         glide_rad=None if ap["glide_deg"] is None else math.radians(ap["glide_deg"]),
     )

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from gcs.mission import MissionError, load_mission, vec
+from gcs.signing import SigningKeyError, load_key
 from sitl.autopilot import Autopilot
 from sitl.faults import Schedule, parse_fault
 from sitl.link import MocapPublisher, VehicleLink
@@ -67,13 +68,16 @@ def run(args) -> int:
     specs = list(mission.get("sim", "inject")) if mission is not None else []
     faults = Schedule([parse_fault(x) for x in specs + list(args.inject or [])])
     mocap = MocapEmulator(_noise(mission), rng)
-    link = VehicleLink(args.mavlink)
-    host, _, port = args.mocap_out.rpartition(":")
-    mocap_pub = MocapPublisher(host or "127.0.0.1", int(port))
+    key = load_key(args.signing_key) if args.signing_key else None
     event_log = open(args.event_log, "a", buffering=1) if args.event_log else None
+    link = VehicleLink(args.mavlink, signing_key=key, log=lambda text: log(text, "security"))
+    host, _, port = args.mocap_out.rpartition(":")
+    mocap_pub = MocapPublisher(host or "127.0.0.1", int(port), signing_key=key)
 
     def log(text: str, kind: str = "log") -> None:
         rec = {"t_s": round(world.truth.t_s, 4), "kind": kind, "text": text}
+        if kind == "security":
+            print(f"sitl: {text}", file=sys.stderr, flush=True)
         if event_log:
             event_log.write(json.dumps(rec) + "\n")
         if args.verbose:
@@ -190,6 +194,7 @@ def run(args) -> int:
                 "pos_pad_m": [float(v) for v in td.pos_pad_m],
             },
             "bad_packets": link.bad_packets,
+            "rejected_unsigned": link.rejected_unsigned,
             "rejected_setpoints": ap.rejected_setpoints,
             "mocap_dropped": mocap.dropped,
             "final_pos_ned_m": [float(v) for v in world.truth.pos_ned_m],
@@ -273,6 +278,8 @@ def main(argv=None) -> int:
                    help="inject a fault, e.g. mocap_dropout@12.5s:0.5s (repeatable; docs/reliability.md)")
     r.add_argument("--exit-with-parent", action="store_true",
                    help="when the parent process dies, fly the failsafe and exit once disarmed")
+    r.add_argument("--signing-key", metavar="FILE",
+                   help="MAVLink 2 signing: sign everything, ignore unsigned/wrongly signed/replayed input")
     r.add_argument("-v", "--verbose", action="store_true")
     args = ap.parse_args(argv)
     if args.speedup <= 0:
@@ -284,7 +291,7 @@ def main(argv=None) -> int:
             ap.error(f"--inject: {e}")
     try:
         return run(args)
-    except MissionError as e:
+    except (MissionError, SigningKeyError) as e:
         print(f"sitl: {e}", file=sys.stderr)
         return 2
 
