@@ -58,6 +58,8 @@ class VehicleLink:
         self.conn = mavutil.mavlink_connection(uri, source_system=GCS_SYSID, source_component=GCS_COMPID,
                                                dialect="ardupilotmega")
         self.mav: mavlink.MAVLink = self.conn.mav          # encoder (signs when a key is set)
+        if hasattr(self.conn, "port") and hasattr(self.conn.port, "setsockopt"):
+            self.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
         self._rx = mavlink.MAVLink(None)                   # decoder only; see gcs/signing.py
         self._rx.robust_parsing = True
         self.verifier = None
@@ -81,13 +83,20 @@ class VehicleLink:
     def local_port(self) -> int:
         return self.conn.port.getsockname()[1]
 
+    @property
+    def peer(self) -> str:
+        """The vehicle's address as seen on a UDP link (host:port), if known."""
+        clients = getattr(self.conn, "clients", None) or set()
+        addr = next(iter(clients), None) or getattr(self.conn, "destination_addr", None)
+        return f"{addr[0]}:{addr[1]}" if addr else "?"
+
     def fileno(self) -> int:
         return self.conn.port.fileno() if hasattr(self.conn, "port") else self.conn.fd
 
     # ---------------------------------------------------------------- receive
-    def poll(self, now_s: float) -> list:
+    def poll(self, now_s: float, max_datagrams: int = 5000) -> list:
         msgs_out = []
-        while True:
+        for _ in range(max_datagrams):
             try:
                 data = self.conn.recv(4096)
             except (OSError, socket.error):

@@ -38,7 +38,7 @@ class MavlinkMocapSource:
 
     def __init__(self, host: str = "127.0.0.1", port: int = 14570, signing_key: bytes | None = None):
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
         self.sock.bind((host, port))
         self.sock.setblocking(False)
         self.port = self.sock.getsockname()[1]
@@ -54,7 +54,7 @@ class MavlinkMocapSource:
 
     def poll(self, now_s: float) -> list[PoseSample]:
         out: list[PoseSample] = []
-        while True:
+        for _ in range(100_000):          # drain: a tick must see every pose sent before it
             try:
                 data = self.sock.recv(2048)
             except (BlockingIOError, InterruptedError):

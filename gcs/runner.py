@@ -114,6 +114,8 @@ class Runner:
         self.wall_start = clock.wall()
         self.target = None
         self.recorder = recorder
+        self._answer = None
+        self._announced = False
         self._events_this_tick: list[str] = []
         if recorder is not None:
             recorder.write_text("mission.yaml", mission.raw_text)
@@ -147,6 +149,17 @@ class Runner:
                       mocap_rate_ok=self._mocap_rate_hz(now) >= self.mocap_min_rate_hz,
                       params_ok=all(abs(s.params.get(k, math.nan) - v) < 1e-3 for k, v in VEHICLE_PARAMS.items()),
                       link_fresh=s.last_rx_t_s is not None and now - s.last_rx_t_s <= LINK_STALE_S)
+
+    def _repeat_answer(self) -> None:
+        """Send this tick's answer: the setpoint, or (Silent, lockstep) SYSTEM_TIME so that
+        simulated time goes on without commanding anything."""
+        if self._answer is None:
+            return
+        ms, sp = self._answer
+        if sp is not None:
+            self.link.attitude_target(ms, sp[0], sp[1])
+        elif self.lockstep:
+            self.link.system_time(ms)
 
     def _mocap_rate_hz(self, now: float) -> float:
         """Helicopter poses received in the last second of ground-station time."""
@@ -185,11 +198,9 @@ class Runner:
             self.out(f"[{now:8.2f}] phase {prev_phase.value} -> {self.seq.phase.value}")
         self._requests(out.requests, now)
         target, self.cs = guide(out.guidance, self.est, self.cs, self.model, self.gains, dt)
-        if target is not None:
-            self.link.attitude_target(int(now * 1000), q_wxyz_from_rotation(target.rot_cmd), target.collective)
-        elif self.lockstep:
-            # Silent: command nothing, but answer the pose so simulated time goes on
-            self.link.system_time(int(now * 1000))
+        self._answer = (int(round(now * 1000)), None if target is None else
+                        (q_wxyz_from_rotation(target.rot_cmd), target.collective))
+        self._repeat_answer()
         self.target = target
         self.link.service(now)
         self._record(now)
@@ -276,12 +287,18 @@ class Runner:
                     self.pad = pad_step(self.pad, s)
             marker = self._on_link_messages(self.link.poll(self.clock.now()))
             now = self.clock.now()
+            if not self._announced and self.link.status.sysid is not None:
+                self._announced = True
+                self.out(f"[gcs] link 127.0.0.1:{self.link.local_port} vehicle {self.link.peer} "
+                         f"mocap 127.0.0.1:{getattr(self.mocap, 'port', '?')}")
             self.link.service(now)
             if self.child is not None and self.child.poll() is not None and not self.child_died:
                 self.child_died = True
                 self.out(f"[{now:8.2f}] SITL process exited (status {self.child.returncode})")
             if self.lockstep:
-                due = marker            # one tick per simulation frame, mocap or not
+                due = marker and (self._last_tick_s is None or now > self._last_tick_s)
+                if marker and not due:
+                    self._repeat_answer()   # a repeated marker: our answer was lost, say it again
             else:
                 due = heli_new or self._last_tick_s is None or now - self._last_tick_s >= 0.02
             if self.child_died and self.lockstep:

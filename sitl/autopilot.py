@@ -105,6 +105,7 @@ class Autopilot:
         self.system_time_rate_hz = 1.0     # 0 in lockstep, where every frame ends with one
         self.stale_setpoints = 0
         self.handler_errors = 0
+        self.foreign_commands = 0
 
     # ------------------------------------------------------------------ incoming
     def _text(self, severity: int, text: str) -> None:
@@ -118,10 +119,15 @@ class Autopilot:
     def rotor_running(self) -> bool:
         return self.armed and self.interlock_high
 
+    COMMANDS = {"COMMAND_LONG", "SET_MODE", "SET_ATTITUDE_TARGET", "RC_CHANNELS_OVERRIDE", "PARAM_SET"}
+
     def handle(self, msg, t_s: float) -> None:
         kind = msg.get_type()
         target = getattr(msg, "target_system", self.sysid)
         if target not in (0, self.sysid):
+            return
+        if kind in self.COMMANDS and self.gcs_sysid is not None and msg.get_srcSystem() != self.gcs_sysid:
+            self.foreign_commands += 1     # only the owning ground station commands (as SYSID_MYGCS)
             return
         if kind == "HEARTBEAT":
             if msg.type == mavlink.MAV_TYPE_GCS and self.gcs_sysid is None:

@@ -20,6 +20,7 @@ class VehicleLink:
         self.conn = mavutil.mavlink_connection(uri, source_system=sysid, source_component=1,
                                                dialect="ardupilotmega")
         self.mav: mavlink.MAVLink = self.conn.mav          # encoder (signs when a key is set)
+        self.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
         self._rx = mavlink.MAVLink(None)                   # decoder only; see gcs/signing.py
         self._rx.robust_parsing = True
         self.verifier = None
@@ -46,7 +47,7 @@ class VehicleLink:
                 return out
             if not ready:
                 return out
-        while True:
+        for _ in range(5000):
             try:
                 data = self.conn.recv(4096)
             except (OSError, socket.error):

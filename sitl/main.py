@@ -125,7 +125,7 @@ def run(args) -> int:
             if ap.gcs_sysid is None:
                 log("lockstep: no ground station heartbeat within 60 s, exiting")
                 return 1
-        last_answer_ms = -1
+        last_answer_ms = 0          # the ground station's first answer is at >= 10 ms
         while True:
             t = world.truth.t_s
             if args.max_sim_time and t >= args.max_sim_time:
@@ -196,6 +196,9 @@ def run(args) -> int:
             "bad_packets": link.bad_packets,
             "rejected_unsigned": link.rejected_unsigned,
             "rejected_setpoints": ap.rejected_setpoints,
+            "stale_setpoints": ap.stale_setpoints,
+            "foreign_commands": ap.foreign_commands,
+            "handler_errors": ap.handler_errors,
             "mocap_dropped": mocap.dropped,
             "final_pos_ned_m": [float(v) for v in world.truth.pos_ned_m],
             "battery_v": world.battery.voltage_v,
@@ -226,15 +229,18 @@ def _capture_frame(mocap: MocapEmulator, world: World, faults: Schedule, t: floa
     mocap.capture(t, BODY_HELI, pos, world.truth.rot_ned_from_frd, frozen=frozen)
 
 
-def _handle_all(link: VehicleLink, ap: Autopilot, msgs, t: float, last_answer_ms: int) -> tuple[bool, int]:
+def _handle_all(link: VehicleLink, ap: Autopilot, msgs, t: float, last_answer_ms: int,
+                expect_ms: int | None = None) -> tuple[bool, int]:
     """Hand messages to the autopilot (unless the link is down) and spot the lockstep answer:
-    a SET_ATTITUDE_TARGET or SYSTEM_TIME from the owning ground station with a newer
-    time_boot_ms. Pacing is simulation machinery, so it survives an emulated link loss."""
+    a SET_ATTITUDE_TARGET or SYSTEM_TIME from the owning ground station stamped with this
+    frame's time (``expect_ms``; any newer stamp when None). Old, duplicated or forged-old
+    frames never count. Pacing is simulation machinery, so it survives an emulated link loss."""
     answered = False
     for m in msgs:
         kind = m.get_type()
         if (kind in ("SET_ATTITUDE_TARGET", "SYSTEM_TIME") and ap.gcs_sysid is not None
-                and m.get_srcSystem() == ap.gcs_sysid and m.time_boot_ms > last_answer_ms):
+                and m.get_srcSystem() == ap.gcs_sysid and m.time_boot_ms > last_answer_ms
+                and (expect_ms is None or m.time_boot_ms == expect_ms)):
             last_answer_ms = int(m.time_boot_ms)
             answered = True
         if not link.down:
@@ -248,17 +254,24 @@ def _handle_all(link: VehicleLink, ap: Autopilot, msgs, t: float, last_answer_ms
 
 
 def _lockstep_wait(link: VehicleLink, ap: Autopilot, t: float, last_answer_ms: int, log) -> tuple[bool, int]:
-    """Block until the ground station's answer to the pose just sent arrives; everything that
-    arrives meanwhile is handled as usual. Returns (answered, last_answer_ms)."""
-    deadline = time.monotonic() + LOCKSTEP_WAIT_S
+    """Block until the ground station's answer to this frame's marker arrives; everything that
+    arrives meanwhile is handled as usual. The marker is repeated every 0.5 s in case it or the
+    answer was lost on a flooded link (the ground station repeats its answer for a repeated
+    marker and never ticks twice on one). Returns (answered, last_answer_ms)."""
+    start = time.monotonic()
+    next_resend = start + 0.5
     while True:
-        remaining = deadline - time.monotonic()
-        if remaining <= 0:
+        now = time.monotonic()
+        if now - start >= LOCKSTEP_WAIT_S:
             log("lockstep: no answer from the ground station for 10 s, running free in real time")
             return False, last_answer_ms
-        answered, last_answer_ms = _handle_all(link, ap, link.poll(min(remaining, 0.5)), t, last_answer_ms)
+        answered, last_answer_ms = _handle_all(link, ap, link.poll(max(0.01, min(next_resend - now, 0.5))), t,
+                                               last_answer_ms, expect_ms=int(round(t * 1000)))
         if answered:
             return True, last_answer_ms
+        if time.monotonic() >= next_resend:
+            next_resend += 0.5
+            link.send(link.mav.system_time_encode(0, int(round(t * 1000))), machinery=True)
 
 
 def main(argv=None) -> int:
