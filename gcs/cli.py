@@ -86,19 +86,32 @@ def cmd_run(args) -> int:
     if embedded:
         child = _start_sitl(args, args.mission, link.local_port, mocap.port, truth_json,
                             os.path.join(tmpdir, "sitl_events.jsonl"))
-    out = (lambda s: None) if args.quiet else (lambda s: print(s, flush=True))
     from gcs.recorder import Recorder
+    from gcs.terminal import Keyboard, LiveDashboard, interactive
+    display = keyboard = None
+    if interactive() and not args.no_dashboard and not args.quiet:
+        keyboard = Keyboard()
+        display = LiveDashboard()
+    out = (lambda s: None) if (args.quiet or display is not None) else (lambda s: print(s, flush=True))
     log_dir = args.log_dir or os.path.join("logs", f"{time.strftime('%Y%m%d-%H%M%S')}-{mission.name}")
     recorder = Recorder(log_dir, epoch_us=int(time.time() * 1e6))
-    runner = Runner(mission, link, mocap, clock, args.lockstep, out=out, child=child, recorder=recorder)
+    runner = Runner(mission, link, mocap, clock, args.lockstep, out=out, child=child, recorder=recorder,
+                    operator=keyboard, display=display)
     try:
         runner.run(max_wall_s=args.max_wall_time)
     except KeyboardInterrupt:
         out("gcs: interrupted")
     finally:
+        if display is not None:
+            time.sleep(0.3)        # let the operator see the final state
+            display.close()
+        if keyboard is not None:
+            keyboard.close()
         _stop(child)
         link.close()
         mocap.close()
+    if display is not None and not args.quiet:
+        out = lambda s: print(s, flush=True)  # noqa: E731
     truth = None
     if embedded and os.path.exists(truth_json):
         truth = json.loads(Path(truth_json).read_text())
@@ -114,6 +127,26 @@ def cmd_run(args) -> int:
     out(f"outcome: {summary['outcome']} (reason {summary['abort_reason']}), sim {summary['sim_time_s']:.1f} s, "
         f"wall {summary['wall_time_s']:.1f} s")
     return EXIT_SAFE if summary["outcome"] in SAFE_OUTCOMES else EXIT_UNSAFE
+
+
+def cmd_replay(args) -> int:
+    from gcs.replay import replay
+    from gcs.terminal import LiveDashboard, interactive
+    if args.speed <= 0:
+        print("gcs replay: --speed must be positive", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    display = LiveDashboard() if interactive() and not args.no_dashboard else None
+    try:
+        n = replay(args.log_dir, args.speed, display)
+    except (OSError, ValueError, KeyError) as e:
+        print(f"gcs replay: {args.log_dir}: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        n = 0
+    finally:
+        if display is not None:
+            display.close()
+    return 0 if n else EXIT_BAD_INPUT
 
 
 def main(argv=None) -> int:
@@ -139,9 +172,15 @@ def main(argv=None) -> int:
     pl = sub.add_parser("plot", help="write the paper's figures for a recorded flight")
     pl.add_argument("log_dir")
     pl.add_argument("--out", help="output directory (default: the log directory)")
+    rp = sub.add_parser("replay", help="play a recorded flight back through the dashboard")
+    rp.add_argument("log_dir")
+    rp.add_argument("--speed", type=float, default=1.0, help="playback speed factor (1 = real time)")
+    rp.add_argument("--no-dashboard", action="store_true", help="plain lines")
     args = ap.parse_args(argv)
     if args.cmd == "run":
         return cmd_run(args)
+    if args.cmd == "replay":
+        return cmd_replay(args)
     if args.cmd == "plot":
         from gcs.plot import plot
         try:

@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import json
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from gcs.control import ControlState, Gains, VehicleModel
+from gcs.dashboard import Snapshot, plain_line
 from gcs.corridor import Corridor
 from gcs.estimator import Estimate, EstimatorConfig, PadEstimate, estimate_step, pad_step
 from gcs.flare import FlareModel
@@ -73,20 +75,9 @@ class FlightRecord:
     ticks: int = 0
 
 
-@dataclass
-class Snapshot:
-    t_s: float
-    phase: str
-    est: Estimate | None
-    target: object
-    seq: SeqState
-    corridor_margin_m: float | None
-    link: VehicleLink
-
-
 class Runner:
     def __init__(self, mission: Mission, link: VehicleLink, mocap, clock, lockstep: bool, out=print,
-                 child=None, operator=None, recorder=None):
+                 child=None, operator=None, recorder=None, display=None):
         self.mission = mission
         self.cfg, self.model, self.gains = build_config(mission)
         self.link = link
@@ -116,6 +107,13 @@ class Runner:
         self.recorder = recorder
         self._answer = None
         self._announced = False
+        self.display = display                  # a LiveDashboard, or None for plain lines
+        self._events: deque = deque(maxlen=12)
+        self._trend: deque = deque(maxlen=300)  # (alt, vx, pitch) at 10 Hz: 30 s
+        self._last_snapshot_s = -1e9
+        self._rate_marks = (0.0, 0, 0, 0)       # t, rx, tx, mocap count at the last snapshot
+        self._rates = (0.0, 0.0, 0.0)
+        self.tick_wall_s: list[float] = []      # wall time of each tick (performance figures)
         self._events_this_tick: list[str] = []
         if recorder is not None:
             recorder.write_text("mission.yaml", mission.raw_text)
@@ -132,7 +130,8 @@ class Runner:
                 self.clock.observe(m.time_boot_ms / 1000.0)
             if m.get_type() == "STATUSTEXT":
                 text = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
-                self.out(f"[vehicle] {text}")
+                if self.display is None:
+                    self.out(f"[vehicle] {text}")
                 if text.startswith("SITL: ") and ("strike" in text or "impact" in text or "crashed" in text):
                     self.crash_reported = True
         return marker
@@ -187,12 +186,14 @@ class Runner:
 
     # --------------------------------------------------------------- one tick
     def tick(self, now: float, dt: float) -> None:
+        w0 = self.clock.wall()
         abort = self.operator.abort_requested() if self.operator else False
         inp = self._inputs(now, dt, abort)
         prev_phase = self.seq.phase
         self.seq, out = step(self.seq, inp, self.cfg)
         for e in out.events:
             self.out(f"[{now:8.2f}] {e}")
+            self._events.append(f"{now:7.2f} {e}")
         self._events_this_tick = list(out.events)
         if self.seq.phase is not prev_phase:
             self.out(f"[{now:8.2f}] phase {prev_phase.value} -> {self.seq.phase.value}")
@@ -206,6 +207,12 @@ class Runner:
         self._record(now)
         self._log_tick(now)
         self.rec.ticks += 1
+        self.tick_wall_s.append(self.clock.wall() - w0)
+        if now - self._last_snapshot_s >= 0.1:
+            self._last_snapshot_s = now
+            snap = self.snapshot(now)
+            if self.display is not None:
+                self.display.show(snap)
 
     def _log_tick(self, now: float) -> None:
         if self.recorder is None:
@@ -262,6 +269,8 @@ class Runner:
     # --------------------------------------------------------------- loop
     def run(self, max_wall_s: float = 600.0) -> SeqState:
         fds = [self.mocap.fileno(), self.link.fileno()]
+        if self.operator is not None and hasattr(self.operator, "fileno"):
+            fds.append(self.operator.fileno())
         while True:
             wall = self.clock.wall()
             if wall - self.wall_start > max_wall_s:
@@ -310,6 +319,9 @@ class Runner:
                 self._progress(now)
             if self.seq.phase is Phase.DONE:
                 break
+            if self.operator is not None and self.operator.quit_requested() and self.seq.phase is Phase.PREFLIGHT:
+                self.out("operator quit before arming")
+                break
             if self.child_died and self.seq.phase is not Phase.DONE and self.lockstep:
                 # nothing more will arrive; one tick has recorded the failsafe
                 self.tick(now + 1.0, 0.01)
@@ -320,13 +332,52 @@ class Runner:
         return self.seq
 
     def _progress(self, now: float) -> None:
-        if now - self._last_progress_s < 1.0 or self.est is None:
+        if self.display is not None or now - self._last_progress_s < 1.0 or self.est is None:
             return
         self._last_progress_s = now
-        r, p, y = (math.degrees(a) for a in self.est.euler)
-        pos = self.est.pos_ned_m
-        self.out(f"[{now:8.2f}] {self.seq.phase.value:<10} pos N {pos[0]:+6.2f} E {pos[1]:+6.2f} alt {-pos[2]:5.2f} m  "
-                 f"att {r:+6.1f} {p:+6.1f} {y:+6.1f} deg  coll {getattr(self.target, 'collective', 0):.2f}")
+        self.out(plain_line(self.snapshot(now)))
+
+    def snapshot(self, now: float) -> Snapshot:
+        """Plain values for the dashboard (gcs/dashboard.py), built at most 10 times a second."""
+        st, est, tgt, ls = self.seq, self.est, self.target, self.link.status
+        t0, rx0, tx0, mc0 = self._rate_marks
+        mc = getattr(self.mocap, "received", 0) or 0
+        if now - t0 >= 0.5:
+            span = now - t0
+            self._rates = ((self.link.rx_count - rx0) / span, (self.link.tx_count - tx0) / span, (mc - mc0) / span)
+            self._rate_marks = (now, self.link.rx_count, self.link.tx_count, mc)
+        tup = (lambda v: None if v is None else tuple(float(x) for x in v))
+        pad_d = pad_a = None
+        if est is not None:
+            self._trend.append((float(-est.pos_ned_m[2]), float(est.vel_ned_m_s[0]), est.euler[1]))
+            if self.pad is not None:
+                p_td, n = touchdown_point(self.pad.center_ned_m, self.pad.pitch_rad, self.cfg)
+                pad_d = float(np.linalg.norm(est.pos_ned_m - p_td))
+                pad_a = math.radians(self._align_deg(est, n))
+        coll = None if tgt is None else float(tgt.collective)
+        tilt_sat = tgt is not None and max(abs(tgt.roll_rad), abs(tgt.pitch_rad)) >= self.gains.tilt_max_rad - 1e-6 \
+            and st.phase.value not in ("FLARE",)
+        texts = tuple(text for _, text in ls.statustext)
+        return Snapshot(
+            mission=self.mission.name, t_s=now, phase=st.phase.value, phase_t_s=now - st.t_phase_s,
+            phases=tuple((n, float(t)) for n, t in st.phases), armed=ls.armed, mode=ls.mode_name,
+            spool_pct=100.0 * ls.rpm / GOVERNED_RPM, landed_state={1: "ON_GROUND", 2: "IN_AIR"}.get(ls.landed_state, "?"),
+            pos_ned_m=tup(None if est is None else est.pos_ned_m), vel_ned_m_s=tup(None if est is None else est.vel_ned_m_s),
+            euler_rad=None if est is None else tuple(est.euler), omega_frd_rad_s=tup(None if est is None else est.omega_frd_rad_s),
+            cmd_euler_rad=None if tgt is None else (tgt.roll_rad, tgt.pitch_rad, tgt.yaw_rad), collective=coll,
+            collective_saturated=coll is not None and (coll >= 0.999 or coll <= 0.001), tilt_saturated=tilt_sat,
+            integrators_m_s=(self.cs.i_u, self.cs.i_v, self.cs.i_vz), pos_cmd_ned_m=None, vel_cmd_ned_m_s=None,
+            pad_pos_ned_m=tup(None if self.pad is None else self.pad.center_ned_m),
+            pad_pitch_rad=None if self.pad is None else self.pad.pitch_rad, pad_distance_m=pad_d, pad_alignment_rad=pad_a,
+            corridor_margin_m=None if est is None else self.cfg.corridor.margin_m(est.pos_ned_m),
+            link_rx_hz=self._rates[0], link_tx_hz=self._rates[1], link_rtt_s=self.link.rtt_s,
+            link_lost=self.link.bad_packets, heartbeat_age_s=None if ls.heartbeat_t_s is None else now - ls.heartbeat_t_s,
+            mocap_rate_hz=self._mocap_rate_hz(now), mocap_age_s=None if est is None else est.age_s(now),
+            mocap_dropouts=getattr(self.mocap, "bad", 0) or 0, mocap_rejected=0 if est is None else est.rejected,
+            statustext=texts[-8:], events=tuple(self._events),
+            trend_alt_m=tuple(a for a, _, _ in self._trend), trend_speed_m_s=tuple(v for _, v, _ in self._trend),
+            trend_pitch_rad=tuple(p for _, _, p in self._trend),
+            abort_reason=st.abort_reason.value, outcome=st.outcome)
 
     # --------------------------------------------------------------- summary
     def summary(self, sitl_truth: dict | None) -> dict:

@@ -1,0 +1,52 @@
+"""The live dashboard in a real terminal (tmux): phases change on screen, and `a` aborts."""
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+import time
+
+import pytest
+
+from procs import MISSIONS, ROOT
+
+pytestmark = [pytest.mark.integration,
+              pytest.mark.skipif(shutil.which("tmux") is None, reason="tmux not installed (.ci/run installs it)")]
+
+
+def _tmux(session: str, *args: str) -> str:
+    return subprocess.run(["tmux", "-L", session, *args], capture_output=True, text=True).stdout
+
+
+def test_dashboard_shows_phases_and_a_aborts(tmp_path):
+    session = f"gcs-test-{int(time.time() * 1000) % 10**8}"
+    summary = tmp_path / "summary.json"
+    cmd = (f"cd {ROOT} && env -u COLUMNS -u LINES {sys.executable} -m gcs.cli run --mission {MISSIONS / 'slope60.yaml'} --lockstep "
+           f"--summary-json {summary} --log-dir {tmp_path / 'log'}; sleep 30")
+    # a private server (-L) so the size is ours, whatever else runs tmux on this machine
+    subprocess.run(["tmux", "-L", session, "-f", "/dev/null", "new-session", "-d", "-s", session,
+                    "-x", "120", "-y", "40", cmd], check=True)
+    try:
+        seen, deadline = [], time.monotonic() + 120
+        while time.monotonic() < deadline and "HOVER" not in seen:
+            screen = _tmux(session, "capture-pane", "-t", session, "-p")
+            for phase in ("PREFLIGHT", "ARM", "SPOOL_UP", "TAKEOFF", "HOVER"):
+                if f"│ {phase} " in screen and phase not in seen:
+                    seen.append(phase)
+            time.sleep(0.05)
+        assert "HOVER" in seen and len(seen) >= 3, seen        # the header's phase changed on screen
+        assert "a: abort now" in screen and "corridor margin" in screen
+        size = _tmux(session, "display", "-p", "-t", session, "#{pane_width}x#{pane_height}").strip()
+        assert size == "120x40", size
+        subprocess.run(["tmux", "-L", session, "send-keys", "-t", session, "a"], check=True)
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not summary.exists():
+            time.sleep(0.2)
+        s = json.loads(summary.read_text())
+        assert s["abort_reason"] == "operator"
+        names = [p["name"] for p in s["phases"]]
+        assert "APPROACH" not in names and names[-3:] == ["LAND", "DISARM", "DONE"]
+        assert s["outcome"] == "aborted"
+    finally:
+        subprocess.run(["tmux", "-L", session, "kill-server"], capture_output=True)
