@@ -406,6 +406,10 @@ class Runner:
             "mocap": {"received": getattr(self.mocap, "received", None), "bad": getattr(self.mocap, "bad", None),
                       "rejected": None if self.est is None else self.est.rejected},
             "preflight_failure": st.preflight_failure,
+            "tick_wall_ms": None if not self.tick_wall_s else {
+                "p50": 1e3 * float(np.percentile(self.tick_wall_s, 50)),
+                "p99": 1e3 * float(np.percentile(self.tick_wall_s, 99)),
+                "max": 1e3 * float(np.max(self.tick_wall_s)), "ticks": len(self.tick_wall_s)},
             "sitl_truth": sitl_truth,
         }
         return out

@@ -358,8 +358,9 @@ class Autopilot:
             out.append(self.mav.rpm_encode(float(spool * 2600.0), 0.0))
         if self._due("SCALED_IMU", t_s, 10.0):
             acc = specific_force_frd_m_s2 if specific_force_frd_m_s2 is not None else np.zeros(3)
-            mg = [int(round(v / 9.80665 * 1000.0)) for v in acc]
-            gyro = [int(round(v * 1000.0)) for v in truth.omega_frd_rad_s]
+            i16 = lambda v: max(-32768, min(32767, int(round(v))))  # noqa: E731  (an impact is > 32 g)
+            mg = [i16(v / 9.80665 * 1000.0) for v in acc]
+            gyro = [i16(v * 1000.0) for v in truth.omega_frd_rad_s]
             out.append(self.mav.scaled_imu_encode(ms, *mg, *gyro, 0, 0, 0))
         if self.system_time_rate_hz and self._due("SYSTEM_TIME", t_s, self.system_time_rate_hz):
             out.append(self.mav.system_time_encode(0, ms))

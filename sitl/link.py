@@ -4,6 +4,7 @@ from __future__ import annotations
 import os
 import select
 import socket
+import struct
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
@@ -33,6 +34,7 @@ class VehicleLink:
         self.sent = 0
         self.down = False          # emulated link loss: nothing goes out, nothing is acted on
         self.rejected_unsigned = 0
+        self.encode_errors = 0
 
     def fileno(self) -> int:
         return self.conn.fd if self.conn.fd is not None else self.conn.port.fileno()
@@ -81,6 +83,10 @@ class VehicleLink:
             self.sent += 1
         except OSError:
             pass
+        except struct.error as e:   # a value out of its field's range must not stop the vehicle
+            self.encode_errors += 1
+            if self.encode_errors <= 5:
+                self._log(f"dropped {msg.get_type()}: {e}")
 
     def close(self) -> None:
         self.conn.close()
