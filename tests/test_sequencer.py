@@ -495,7 +495,7 @@ def test_hover_collective_in_the_config_is_the_models_trim():
 
 @pytest.mark.parametrize("yaw_deg", [0.0, 90.0])
 def test_mocap_lost_while_moving_brakes_open_loop_then_lands(yaw_deg):
-    """Flying north at 2 m/s: pitch up against the motion for |v| / a, collective raised by 1/cos(tilt)."""
+    """Flying north at 2 m/s, level: pitch up against the motion, collective raised by 1/cos(tilt)."""
     yaw = math.radians(yaw_deg)
     moving = est([2.5, 0.0, -1.5], [2.0, 0.0, 0.0], rot=Rotation.from_euler("ZYX", [yaw, 0.0, 0.0]))
     s, out = step(state(Phase.APPROACH, 0.0), inp(1.0, moving, est_fresh=False), CFG)
@@ -510,7 +510,12 @@ def test_mocap_lost_while_moving_brakes_open_loop_then_lands(yaw_deg):
     assert math.acos(-thrust_dir[2]) == pytest.approx(tilt)
     c0 = CFG.zero_thrust_collective
     assert g.collective == pytest.approx(c0 + (CFG.hover_collective - c0) / math.cos(tilt))
-    duration = 2.0 / CFG.brake_decel_m_s2
+    # the hold time comes from the pitch-response model (gcs.flare.brake_time_s): the speed
+    # extrapolated over the detection delay, ending level at -0.3 m/s; longer than |v| / a
+    from gcs.flare import brake_time_s
+    duration = s.failsafe_brake.duration_s
+    assert duration == pytest.approx(brake_time_s(2.0, 0.0, 0.0, tilt, CFG.flare_model))
+    assert duration > 2.0 / CFG.brake_decel_m_s2
     s, out = step(s, inp(1.0 + duration - 0.01, moving, est_fresh=False), CFG)
     assert out.guidance == g and out.requests == ()
     s, out = step(s, inp(1.0 + duration + 0.01, moving, est_fresh=False), CFG)
