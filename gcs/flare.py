@@ -8,14 +8,17 @@ vertical plane from the current estimate and the *measured* pad pose:
   vehicle's pitch follows the command through the onboard proportional loop (a rate demand
   ``k (theta_c - theta)``, saturated) and the rotor's first-order rate lag;
 * the rotor thrust acts along the body -z axis; gravity and a linear drag act on the CG;
-* a constant thrust is chosen, from a grid, for the rest of the flare.
+* a thrust law is chosen, from a grid, for the rest of the flare: constant thrusts, and
+  "tangential-null" laws T = kappa m g sin(a) / sin(a - theta) that cancel gravity's pull
+  down the slope while the disc is still tilted back from the pad.
 
 Each candidate is integrated until the CG crosses the *touchdown plane* (the pad surface
 lifted by the skid depth along its normal). The chosen thrust minimises a cost on the
 contact point's offset from the pad centre and on the contact speeds. During the approach
-the same prediction decides the switch: FLARE starts at the first tick at which a flare
-started *now* reaches the plane aligned (pitch error under ``align_tol_rad``) with a normal
-speed of at least ``min_normal_speed_m_s``. That is the softest touchdown still reached.
+the same prediction decides the switch (gcs/sequencer.py): FLARE starts at the first tick at
+which a flare started *now* is feasible (reaches the plane inside the plate, aligned within
+``align_tol_rad``, normal speed within [min, max], tangential speed under its limit), the
+predicted contact is within 0.15 m of the pad centre, and the approach speed is reached.
 Derivation and figures: docs/control.md, "Closed-loop flare".
 """
 from __future__ import annotations

@@ -39,7 +39,7 @@ class F:
 
 SCHEMA: dict[str, Any] = {
     "name": F("str", doc="mission name, used in logs and the summary"),
-    "start_ned_m": F("vec3", [0.0, 0.0, 0.0], unit="m", doc="take-off point; z is ignored (on the ground)"),
+    "start_ned_m": F("vec3", [0.0, 0.0, 0.0], unit="m", doc="take-off point; z = 0 starts on the ground (negative: in the air)"),
     "vehicle": {
         "mass_kg": F("float", 1.3, 0.1, 20.0, "kg", "mass used by the dynamic inversion"),
         "collective_zero_thrust": F("float", 0.2, 0.0, 0.9, "", "collective (0..1) giving zero thrust"),
@@ -78,7 +78,6 @@ SCHEMA: dict[str, Any] = {
     },
     "abort": {
         "recover_position_ned_m": F("vec3", None, unit="m", doc="recovery hover point (default: the hover point)"),
-        "climb_m_s": F("float", 1.0, 0.1, 5.0, "m/s", "vertical speed limit during the recovery"),
     },
     "gains": {
         "lambda_p": F("float", 1.2, 0.01, 20.0, "1/s", "position loop bandwidth (x, y)"),

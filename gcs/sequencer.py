@@ -4,6 +4,8 @@
         ABORT -> BONDED -> DISARM -> DONE                     (the Velcro caught: rotor down, disarm)
         ABORT -> RECOVER -> HOVER -> LAND -> DISARM -> DONE    (missed: recover in the corridor)
     hover-only missions: HOVER -> LAND -> DISARM -> DONE
+    failsafes: any flight phase -> FAILSAFE_LAND (mocap lost) | LINK_LOST (no heartbeat) -> DONE;
+               a predicted corridor breach -> ABORT (approach) or RECOVER (elsewhere)
 
 ``step(state, inputs, cfg) -> (state, output)``: the output holds the guidance for the
 control cascade this tick, the link requests to issue, and the events to log. The abort

@@ -3,7 +3,8 @@
 What a ground station sees is what it would see from ArduPilot Copter (heli frame):
 HEARTBEAT with MAV_TYPE_HELICOPTER, custom modes STABILIZE 0 / LAND 9 / GUIDED_NOGPS 20,
 COMMAND_LONG with COMMAND_ACK, the RC8 motor interlock, SET_ATTITUDE_TARGET in
-GUIDED_NOGPS with thrust used directly as collective (GUID_OPTIONS bit 3), GUID_TIMEOUT,
+GUIDED_NOGPS with thrust used directly as collective (the behaviour of GUID_OPTIONS bit 3,
+the only one emulated: the parameter is reported, not consulted), GUID_TIMEOUT,
 and the parameter protocol. The attitude law is the paper's, with its sign corrected:
 ``delta = -K vee(log(R_cmd^T R))`` (docs/control.md).
 """

@@ -27,7 +27,7 @@ BODY_PAD = 2
 class MocapNoise:
     rate_hz: float = 100.0
     pos_sigma_m: float = 0.0005        # Vicon dynamic error < 2 mm (Merriaux et al. 2017)
-    att_sigma_rad: float = 0.002       # sub-degree attitude (paper)
+    att_sigma_rad: float = 0.00175     # 0.1 deg, sub-degree attitude (paper); = the mission default
     latency_s: float = 0.008           # Vicon MX chain shutter + readout + fit + network
     dropout_prob: float = 0.0          # per-sample probability of a missed frame
 

@@ -63,7 +63,7 @@ def rotor_step(state: RotorState, u: RotorControls, omega_frd_rad_s: np.ndarray,
 
     Thrust (linear blade-element in collective pitch, heave damping Zw)::
 
-        T = s^2 T_max theta_0 / theta_max + m Zw w
+        T = s^2 T_max theta_0 / theta_max + s m |Zw| w      (w: body z velocity, down positive)
     """
     c = min(1.0, max(0.0, u.collective))
     s = spool_step(state.spool, running, p, dt_s)

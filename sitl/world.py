@@ -35,7 +35,7 @@ class Event:
 
 @dataclass(frozen=True, slots=True)
 class Battery:
-    """4S LiPo-like pack: open-circuit voltage falls with charge used, sags with current."""
+    """3S LiPo-like pack: open-circuit voltage falls with charge used, sags with current."""
     capacity_mah: float = 2200.0
     cells: int = 3
     internal_resistance_ohm: float = 0.03

@@ -17,6 +17,7 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
 FAULTS = [
     ("none", None),
     ("mocap dropout 1 s, hover", "mocap_dropout@11s:1s"),
@@ -51,14 +52,21 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     args = ap.parse_args()
-    print("| fault (slope60) | runs | ground station outcome (reason) | SITL verdict | crashes | corridor violated | worst margin (m) |")
-    print("|---|---|---|---|---|---|---|")
+    from gcs.corridor import Corridor
+    from gcs.mission import load_mission
+    c = load_mission(ROOT / "missions" / "slope60.yaml").section("corridor")
+    corridor = Corridor(c["x_min_m"], c["x_max_m"], c["half_width_start_m"], c["half_width_end_m"], c["ceiling_m"])
+    print("| fault (slope60) | runs | ground station outcome (reason) | SITL verdict | crashes | corridor violated "
+          "(seen by the GCS) | worst margin seen (m) | final position margin, truth (m) |")
+    print("|---|---|---|---|---|---|---|---|")
     for label, fault in FAULTS:
         outs, verdicts = collections.Counter(), collections.Counter()
         crashes = violated = 0
         worst = float("inf")
+        final = float("inf")
         for seed in args.seeds:
             s = run(fault, seed)
+            final = min(final, corridor.margin_m(s["sitl_truth"]["final_pos_ned_m"]))
             outs[f"{s['outcome']} ({s['abort_reason']})"] += 1
             verdicts[s["sitl_truth"]["verdict"]] += 1
             crashes += s["sitl_truth"]["verdict"] == "crashed"
@@ -67,7 +75,7 @@ def main() -> None:
                 worst = min(worst, s["corridor"]["min_margin_m"])
         fmt = lambda c: ", ".join(f"{k} ×{v}" for k, v in c.most_common())  # noqa: E731
         print(f"| {label} (`{fault or '-'}`) | {len(args.seeds)} | {fmt(outs)} | {fmt(verdicts)} | {crashes} | "
-              f"{violated} | {'-' if worst == float('inf') else f'{worst:+.2f}'} |", flush=True)
+              f"{violated} | {'-' if worst == float('inf') else f'{worst:+.2f}'} | {final:+.2f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -24,7 +24,7 @@
   </metrics>
 
   <mass_balance>
-    <!-- X-Cell 60 inertia (Gavrilets et al.) scaled by m*l^2, see docs/model.md -->
+    <!-- X-Cell 60 inertia (Gavrilets et al.) scaled by m*R^2 (R: rotor radius), see docs/model.md -->
     <ixx unit="KG*M2">0.0090</ixx>
     <iyy unit="KG*M2">0.0170</iyy>
     <izz unit="KG*M2">0.0140</izz>
