@@ -1,7 +1,8 @@
 """The operator's terminal: the live rich dashboard and the keys (a: abort now, q: abort, then
-quit once safe). The only module that touches the tty. Rendering runs in rich.live's own
-refresh thread from the latest snapshot, so a slow terminal never delays a control tick
-(docs/performance.md has the measured tick times with and without the dashboard)."""
+quit once safe). The only module that touches the tty. Rendering runs in a separate
+process fed the latest snapshot through a one-slot queue (a stale snapshot is dropped, never
+waited for), so neither rendering nor a slow terminal can hold the control loop's GIL or
+delay a tick (docs/performance.md has the measured tick times with and without it)."""
 from __future__ import annotations
 
 import os
@@ -61,20 +62,58 @@ class _Latest:
         return render(self.snapshot) if self.snapshot is not None else ""
 
 
+def _render_process(queue, refresh_hz: float) -> None:
+    """Child process: own the screen, draw the newest snapshot, exit on None."""
+    import queue as queue_mod
+    latest = _Latest()
+    with Live(latest, console=Console(), screen=True, auto_refresh=True, refresh_per_second=refresh_hz,
+              redirect_stdout=False, redirect_stderr=False):
+        while True:
+            try:
+                snap = queue.get(timeout=1.0)
+            except queue_mod.Empty:
+                continue
+            if snap is None:
+                return
+            latest.snapshot = snap
+
+
 class LiveDashboard:
     REFRESH_HZ = 12
 
     def __init__(self):
-        self._latest = _Latest()
-        self._live = Live(self._latest, console=Console(), screen=True, auto_refresh=True,
-                          refresh_per_second=self.REFRESH_HZ, redirect_stdout=False, redirect_stderr=False)
-        self._live.start()
+        import multiprocessing as mp
+        ctx = mp.get_context("spawn")
+        self._queue = ctx.Queue(maxsize=1)
+        self._proc = ctx.Process(target=_render_process, args=(self._queue, self.REFRESH_HZ), daemon=True)
+        self._proc.start()
 
     def show(self, snapshot: Snapshot) -> None:
-        self._latest.snapshot = snapshot
+        """Hand over the newest snapshot; never blocks (a full slot means one is still waiting)."""
+        import queue as queue_mod
+        try:
+            self._queue.put_nowait(snapshot)
+        except queue_mod.Full:
+            try:
+                self._queue.get_nowait()
+                self._queue.put_nowait(snapshot)
+            except (queue_mod.Empty, queue_mod.Full):
+                pass
 
     def close(self) -> None:
-        self._live.stop()
+        import queue as queue_mod
+        try:
+            while True:
+                self._queue.get_nowait()
+        except queue_mod.Empty:
+            pass
+        try:
+            self._queue.put(None, timeout=1.0)
+        except queue_mod.Full:
+            pass
+        self._proc.join(timeout=3.0)
+        if self._proc.is_alive():
+            self._proc.terminate()
 
 
 def interactive() -> bool:
