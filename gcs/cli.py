@@ -9,7 +9,6 @@ import subprocess
 import sys
 import shutil
 import tempfile
-import time
 from pathlib import Path
 
 from gcs.mission import MissionError, load_mission
@@ -45,7 +44,7 @@ def _stop(child) -> None:
 
 
 def cmd_run(args) -> int:
-    from gcs.clock import SimClock, WallClock
+    from gcs.clock import SimClock, WallClock, local_stamp, sleep_s, unix_time_s
     from gcs.link import VehicleLink
     from gcs.mocap import open_mocap
     from gcs.runner import EXIT_SAFE as SAFE_OUTCOMES, Runner, write_json
@@ -93,8 +92,8 @@ def cmd_run(args) -> int:
         keyboard = Keyboard()
         display = LiveDashboard()
     out = (lambda s: None) if (args.quiet or display is not None) else (lambda s: print(s, flush=True))
-    log_dir = args.log_dir or os.path.join("logs", f"{time.strftime('%Y%m%d-%H%M%S')}-{mission.name}")
-    recorder = Recorder(log_dir, epoch_us=int(time.time() * 1e6))
+    log_dir = args.log_dir or os.path.join("logs", f"{local_stamp()}-{mission.name}")
+    recorder = Recorder(log_dir, epoch_us=int(unix_time_s() * 1e6))
     runner = Runner(mission, link, mocap, clock, args.lockstep, out=out, child=child, recorder=recorder,
                     operator=keyboard, display=display)
     try:
@@ -103,7 +102,7 @@ def cmd_run(args) -> int:
         out("gcs: interrupted")
     finally:
         if display is not None:
-            time.sleep(0.3)        # let the operator see the final state
+            sleep_s(0.3)           # let the operator see the final state
             display.close()
         if keyboard is not None:
             keyboard.close()

@@ -1,4 +1,5 @@
-"""The ground station's one clock. Nothing else in gcs/ reads the wall clock or sleeps.
+"""The ground station's one clock. Nothing else in gcs/ reads the wall clock or sleeps
+(the signing timestamp, which MAVLink defines as UTC time, comes from here too).
 
 * ``WallClock``: seconds since start, monotonic (real links, real-time SITL).
 * ``SimClock``: lockstep simulation time, advanced by the timestamps the SITL sends
@@ -40,3 +41,22 @@ class SimClock:
     @staticmethod
     def wall() -> float:
         return time.monotonic()
+
+
+def unix_time_s() -> float:
+    """UTC seconds since 1970: log names, the tlog epoch, MAVLink signing timestamps."""
+    return time.time()
+
+
+def local_stamp() -> str:
+    """A local date-time for log directory names, e.g. 20261213-093000."""
+    return time.strftime("%Y%m%d-%H%M%S")
+
+
+def monotonic_s() -> float:
+    return time.monotonic()
+
+
+def sleep_s(seconds: float) -> None:
+    if seconds > 0:
+        time.sleep(seconds)

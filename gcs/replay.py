@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import json
 import math
-import time
 from collections import deque
 from pathlib import Path
 
+from gcs.clock import monotonic_s, sleep_s
 from gcs.dashboard import Snapshot, plain_line
 from gcs.plot import load_ticks
 
@@ -71,15 +71,13 @@ def snapshots(log_dir: str | Path, rate_hz: float = 10.0):
 
 def replay(log_dir: str | Path, speed: float = 1.0, display=None, out=print) -> int:
     """Play the flight back; ``display`` is a LiveDashboard or None for plain lines."""
-    wall0 = time.monotonic()
+    wall0 = monotonic_s()
     t0 = None
     shown = 0
     last_line = -1e9
     for t, snap in snapshots(log_dir):
         t0 = t if t0 is None else t0
-        lag = wall0 + (t - t0) / speed - time.monotonic()
-        if lag > 0:
-            time.sleep(lag)
+        sleep_s(wall0 + (t - t0) / speed - monotonic_s())
         if display is not None:
             display.show(snap)
         elif t - last_line >= 1.0 or snap.outcome is not None:

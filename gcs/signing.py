@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import hashlib
 import struct
-import time
 from pathlib import Path
+
+from gcs.clock import unix_time_s
 
 SIGNED_FLAG = 0x01
 EPOCH_2015_S = 1420070400
@@ -44,7 +45,7 @@ def load_key(path: str | Path) -> bytes:
 
 
 def now_timestamp() -> int:
-    return int((time.time() - EPOCH_2015_S) * 100_000)
+    return int((unix_time_s() - EPOCH_2015_S) * 100_000)
 
 
 def enable_signing(mav, key: bytes, link_id: int = 0) -> None:
