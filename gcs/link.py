@@ -73,6 +73,7 @@ class VehicleLink:
         self.bad_packets = 0
         self.foreign = 0
         self.rx_count = 0
+        self.rx_from_vehicle = 0
         self.tx_count = 0
         self._last_hb_sent = -1e9
         self.on_message = on_message
@@ -119,6 +120,8 @@ class VehicleLink:
                     self.foreign += 1
                     continue
                 self.rx_count += 1
+                if m.get_srcComponent() == 1:
+                    self.rx_from_vehicle += 1      # the autopilot's own messages (lockstep accounting)
                 if self.on_frame:
                     self.on_frame(m.get_msgbuf())
                 self._handle(m, now_s)

@@ -107,6 +107,8 @@ class Runner:
         self.recorder = recorder
         self._answer = None
         self._announced = False
+        self._marker_counts = (0, 0)
+        self.stragglers_timed_out = 0
         self.display = display                  # a LiveDashboard, or None for plain lines
         self._events: deque = deque(maxlen=12)
         self._trend: deque = deque(maxlen=300)  # (alt, vx, pitch) at 10 Hz: 30 s
@@ -126,6 +128,7 @@ class Runner:
         for m in msgs:
             if m.get_type() == "SYSTEM_TIME":
                 marker = True
+                self._marker_counts = (int(m.time_unix_usec) >> 32, int(m.time_unix_usec) & 0xFFFFFFFF)
             if self.lockstep and m.get_type() in ("ATTITUDE", "SYSTEM_TIME"):
                 self.clock.observe(m.time_boot_ms / 1000.0)
             if m.get_type() == "STATUSTEXT":
@@ -148,6 +151,35 @@ class Runner:
                       mocap_rate_ok=self._mocap_rate_hz(now) >= self.mocap_min_rate_hz,
                       params_ok=all(abs(s.params.get(k, math.nan) - v) < 1e-3 for k, v in VEHICLE_PARAMS.items()),
                       link_fresh=s.last_rx_t_s is not None and now - s.last_rx_t_s <= LINK_STALE_S)
+
+    def _await_stragglers(self, max_wall_s: float = 0.2) -> bool:
+        """Lockstep: before ticking, wait (briefly) until every mocap datagram and MAVLink message
+        the marker says was sent before it has arrived: loopback datagrams sent from different
+        CPUs can overtake each other. Returns True if a new helicopter pose arrived. A datagram
+        that is really lost (a flooded buffer) costs at most ``max_wall_s`` once."""
+        want_mocap, want_link = self._marker_counts
+        got_pose = False
+        deadline = self.clock.wall() + max_wall_s
+        while True:
+            # the marker itself is one of the link messages received, not one sent before it
+            missing_mocap = (want_mocap - self.mocap.received) % (1 << 32) if hasattr(self.mocap, "received") else 0
+            missing_link = (want_link - (self.link.rx_from_vehicle - 1)) % (1 << 32)
+            if (missing_mocap == 0 or missing_mocap > 1 << 31) and (missing_link == 0 or missing_link > 1 << 31):
+                return got_pose
+            if self.clock.wall() >= deadline:
+                self.stragglers_timed_out += 1
+                return got_pose
+            wait_readable([self.mocap.fileno(), self.link.fileno()], 0.005)
+            for s in self.mocap.poll(self.clock.now()):
+                self.clock.observe(s.t_s)
+                s = type(s)(s.body, s.t_s, s.pos_ned_m, s.q_wxyz, s.t_s)   # lockstep: the mocap clock is ours
+                if s.body == "heli":
+                    self.est = estimate_step(self.est, s, self.est_cfg)
+                    self._heli_rx_times.append(s.t_rx_s)
+                    got_pose = True
+                elif s.body == "pad":
+                    self.pad = pad_step(self.pad, s)
+            self._on_link_messages(self.link.poll(self.clock.now()))
 
     def _repeat_answer(self) -> None:
         """Send this tick's answer: the setpoint, or (Silent, lockstep) SYSTEM_TIME so that
@@ -199,11 +231,11 @@ class Runner:
             self.out(f"[{now:8.2f}] phase {prev_phase.value} -> {self.seq.phase.value}")
         self._requests(out.requests, now)
         target, self.cs = guide(out.guidance, self.est, self.cs, self.model, self.gains, dt)
-        self._answer = (int(round(now * 1000)), None if target is None else
-                        (q_wxyz_from_rotation(target.rot_cmd), target.collective))
+        self.link.service(now)      # heartbeat and retries before the answer: in lockstep the
+        self._answer = (int(round(now * 1000)), None if target is None else   # answer is the
+                        (q_wxyz_from_rotation(target.rot_cmd), target.collective))  # tick's last word
         self._repeat_answer()
         self.target = target
-        self.link.service(now)
         self._record(now)
         self._log_tick(now)
         self.rec.ticks += 1
@@ -285,7 +317,7 @@ class Runner:
             for s in self.mocap.poll(now):
                 if self.lockstep:
                     self.clock.observe(s.t_s)
-                    s = type(s)(s.body, s.t_s, s.pos_ned_m, s.q_wxyz, self.clock.now())
+                    s = type(s)(s.body, s.t_s, s.pos_ned_m, s.q_wxyz, s.t_s)   # lockstep: the mocap clock is ours
                 if s.body == "heli":
                     self.est = estimate_step(self.est, s, self.est_cfg)
                     heli_new = True
@@ -300,12 +332,16 @@ class Runner:
                 self._announced = True
                 self.out(f"[gcs] link 127.0.0.1:{self.link.local_port} vehicle {self.link.peer} "
                          f"mocap 127.0.0.1:{getattr(self.mocap, 'port', '?')}")
-            self.link.service(now)
+            if not self.lockstep or self._last_tick_s is None:
+                self.link.service(now)   # in lockstep, after the first tick, only ticks send
             if self.child is not None and self.child.poll() is not None and not self.child_died:
                 self.child_died = True
                 self.out(f"[{now:8.2f}] SITL process exited (status {self.child.returncode})")
             if self.lockstep:
                 due = marker and (self._last_tick_s is None or now > self._last_tick_s)
+                if due:
+                    heli_new |= self._await_stragglers()
+                    now = self.clock.now()
                 if marker and not due:
                     self._repeat_answer()   # a repeated marker: our answer was lost, say it again
             else:
@@ -402,7 +438,7 @@ class Runner:
             "flare": None if st.flare_switch_x_m is None else {
                 "switch_x_m": st.flare_switch_x_m, "predicted_contact_s": st.flare_t_contact_s},
             "link": {"rx": self.link.rx_count, "tx": self.link.tx_count, "bad_packets": self.link.bad_packets,
-                     "foreign": self.link.foreign},
+                     "foreign": self.link.foreign, "lockstep_straggler_timeouts": self.stragglers_timed_out},
             "mocap": {"received": getattr(self.mocap, "received", None), "bad": getattr(self.mocap, "bad", None),
                       "rejected": None if self.est is None else self.est.rejected},
             "preflight_failure": st.preflight_failure,

@@ -99,6 +99,7 @@ class MocapPublisher:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.addr = (host, port)
         self.mav = mavlink.MAVLink(None, srcSystem=MOCAP_SYSID, srcComponent=1)
+        self.sent = 0
         if signing_key is not None:
             enable_signing(self.mav, signing_key, link_id=1)
 
@@ -106,6 +107,7 @@ class MocapPublisher:
         msg = encode(self.mav, sample)
         try:
             self.sock.sendto(msg.pack(self.mav), self.addr)
+            self.sent += 1
         except OSError:
             pass
         self.mav.seq = (self.mav.seq + 1) % 256

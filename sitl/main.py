@@ -162,13 +162,13 @@ def run(args) -> int:
             if lockstep and frame_end:
                 # The frame marker goes last: the ground station ticks on it, having read all
                 # telemetry and mocap sent before it (docs/architecture.md, "Lockstep").
-                link.send(link.mav.system_time_encode(0, int(round(t * 1000))), machinery=True)
-                answered, last_answer_ms = _lockstep_wait(link, ap, t, last_answer_ms, log)
+                link.send(_marker(link, mocap_pub, t), machinery=True)
+                answered, last_answer_ms = _lockstep_wait(link, ap, t, last_answer_ms, log, mocap_pub)
                 if not answered:
                     lockstep = False                       # the ground station is gone: run on alone
                     wall0 = time.monotonic() - t / args.speedup
             else:
-                if step % 5 == 0:
+                if step % 5 == 0 and not lockstep:   # in lockstep everything is handled at the frame end
                     answered, last_answer_ms = _handle_all(link, ap, link.poll(0.0), t, last_answer_ms)
                     if args.lockstep and not lockstep and answered:
                         lockstep = True                    # it is back: lockstep again
@@ -253,7 +253,17 @@ def _handle_all(link: VehicleLink, ap: Autopilot, msgs, t: float, last_answer_ms
     return answered, last_answer_ms
 
 
-def _lockstep_wait(link: VehicleLink, ap: Autopilot, t: float, last_answer_ms: int, log) -> tuple[bool, int]:
+def _marker(link: VehicleLink, mocap_pub: MocapPublisher, t: float):
+    """The frame marker: SYSTEM_TIME, time_boot_ms = the frame's time, and in time_unix_usec
+    how many MAVLink messages (low 32 bits) and mocap datagrams (high 32 bits) were sent before
+    it. Loopback datagrams sent from different CPUs can overtake each other; with the counts
+    the ground station waits for the stragglers before it ticks."""
+    counts = (mocap_pub.sent & 0xFFFFFFFF) << 32 | (link.sent & 0xFFFFFFFF)
+    return link.mav.system_time_encode(counts, int(round(t * 1000)))
+
+
+def _lockstep_wait(link: VehicleLink, ap: Autopilot, t: float, last_answer_ms: int, log,
+                   mocap_pub: MocapPublisher) -> tuple[bool, int]:
     """Block until the ground station's answer to this frame's marker arrives; everything that
     arrives meanwhile is handled as usual. The marker is repeated every 0.5 s in case it or the
     answer was lost on a flooded link (the ground station repeats its answer for a repeated
@@ -271,7 +281,7 @@ def _lockstep_wait(link: VehicleLink, ap: Autopilot, t: float, last_answer_ms: i
             return True, last_answer_ms
         if time.monotonic() >= next_resend:
             next_resend += 0.5
-            link.send(link.mav.system_time_encode(0, int(round(t * 1000))), machinery=True)
+            link.send(_marker(link, mocap_pub, t), machinery=True)
 
 
 def main(argv=None) -> int:
