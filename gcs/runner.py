@@ -108,6 +108,7 @@ class Runner:
         self._answer = None
         self._announced = False
         self._marker_counts = (0, 0)
+        self._lost = (0, 0)                      # datagrams written off as lost (mocap, link)
         self.stragglers_timed_out = 0
         self.display = display                  # a LiveDashboard, or None for plain lines
         self._events: deque = deque(maxlen=12)
@@ -152,22 +153,28 @@ class Runner:
                       params_ok=all(abs(s.params.get(k, math.nan) - v) < 1e-3 for k, v in VEHICLE_PARAMS.items()),
                       link_fresh=s.last_rx_t_s is not None and now - s.last_rx_t_s <= LINK_STALE_S)
 
-    def _await_stragglers(self, max_wall_s: float = 0.2) -> bool:
+    def _await_stragglers(self, max_wall_s: float = 0.05) -> bool:
         """Lockstep: before ticking, wait (briefly) until every mocap datagram and MAVLink message
         the marker says was sent before it has arrived: loopback datagrams sent from different
         CPUs can overtake each other. Returns True if a new helicopter pose arrived. A datagram
-        that is really lost (a flooded buffer) costs at most ``max_wall_s`` once."""
+        that is really lost (a flooded buffer) costs ``max_wall_s`` once: it is then written
+        off, so that later frames do not wait for it again."""
         want_mocap, want_link = self._marker_counts
+        want_mocap -= self._lost[0]
+        want_link -= self._lost[1]
         got_pose = False
         deadline = self.clock.wall() + max_wall_s
         while True:
             # the marker itself is one of the link messages received, not one sent before it
             missing_mocap = (want_mocap - self.mocap.received) % (1 << 32) if hasattr(self.mocap, "received") else 0
             missing_link = (want_link - (self.link.rx_from_vehicle - 1)) % (1 << 32)
-            if (missing_mocap == 0 or missing_mocap > 1 << 31) and (missing_link == 0 or missing_link > 1 << 31):
+            missing_mocap = 0 if missing_mocap > 1 << 31 else missing_mocap
+            missing_link = 0 if missing_link > 1 << 31 else missing_link
+            if missing_mocap == 0 and missing_link == 0:
                 return got_pose
             if self.clock.wall() >= deadline:
                 self.stragglers_timed_out += 1
+                self._lost = (self._lost[0] + missing_mocap, self._lost[1] + missing_link)
                 return got_pose
             wait_readable([self.mocap.fileno(), self.link.fileno()], 0.005)
             for s in self.mocap.poll(self.clock.now()):
