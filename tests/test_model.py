@@ -32,13 +32,6 @@ def test_jsbsim_file_agrees_with_the_python_constants():
     assert [c.get("name") for c in root.find("ground_reactions")] == list(CONTACT_NAMES)
 
 
-def _hover_world(collective: float) -> World:
-    p = HeliParams()
-    w = World(p, None, start_ned_m=(0.0, 0.0, -5.0))
-    w.rotor = RotorState(spool=1.0)
-    return w
-
-
 def test_model_hovers_at_the_trim_collective_docs_predict():
     """docs/model.md: hover collective = (5.45 + 3) / 15 = 0.5636; JSBSim must agree."""
     p = HeliParams()
