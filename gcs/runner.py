@@ -72,7 +72,6 @@ class FlightRecord:
     hover_errors: list = field(default_factory=list)
     touchdown: dict | None = None
     prev_est: Estimate | None = None
-    ticks: int = 0
 
 
 class Runner:
@@ -245,7 +244,6 @@ class Runner:
         self.target = target
         self._record(now)
         self._log_tick(now)
-        self.rec.ticks += 1
         self.tick_wall_s.append(self.clock.wall() - w0)
         if now - self._last_snapshot_s >= 0.1:
             self._last_snapshot_s = now

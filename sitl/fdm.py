@@ -118,17 +118,9 @@ class Fdm:
         g = np.array([0.0, 0.0, truth.gravity_m_s2])
         return truth.dcm_ned_from_frd.T @ (truth.accel_ned_m_s2 - g)
 
-    def contact_wow(self) -> bool:
-        """True when any JSBSim ground contact (skid or structure point) touches the ground."""
-        f = self._f
-        return any(f[f"contact/unit[{i}]/WOW"] > 0.5 for i in range(self.n_contacts))
-
     def contacts_on_ground(self) -> list[str]:
         """Names of the JSBSim contact points touching the ground, in eolo.xml order."""
         f = self._f
         return [CONTACT_NAMES[i] for i in range(self.n_contacts) if f[f"contact/unit[{i}]/WOW"] > 0.5]
 
-
-def jsbsim_version() -> str:
-    return jsbsim.__version__
 

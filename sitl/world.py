@@ -80,7 +80,6 @@ class World:
         self.bonded_at_s: float | None = None
         self._in_pad_contact = False
         self._on_ground = True
-        self.pad_wrench = (np.zeros(3), np.zeros(3))
         self.disturbance_ned_n: np.ndarray | None = None   # injected gusts
         self.thrust_n = 0.0
 
