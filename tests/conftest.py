@@ -8,8 +8,8 @@ import os
 import pytest
 from hypothesis import settings
 
-from gcs.mission import load_mission
-from gcs.runner import build_config
+from gcs.mission.missionfile import load_mission
+from gcs.app.runner import build_config
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSIONS = ROOT / "missions"

@@ -16,7 +16,7 @@ def run_gcs(tmp_path: Path, mission: Path | str, *extra: str, timeout: float = 2
     summary = tmp_path / "summary.json"
     if summary.exists():
         summary.unlink()
-    cmd = [sys.executable, "-m", "gcs.cli", "run", "--mission", str(mission), "--no-dashboard",
+    cmd = [sys.executable, "-m", "gcs", "run", "--mission", str(mission), "--no-dashboard",
            "--summary-json", str(summary), "--log-dir", str(tmp_path / "log"), *extra]
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout, env=env)

@@ -11,10 +11,10 @@ from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from scipy.spatial.transform import Rotation
 
-from gcs.frames import dcm_from_euler, q_wxyz_from_rotation, so3_log_matrix
-from sitl.autopilot import GUIDED_NOGPS, STABILIZE, AttitudeGains, Autopilot, attitude_law
-from sitl.rotor import RotorControls, RotorState, rotor_step
-from sitl.vehicle import HeliParams
+from contract.frames import dcm_from_euler, q_wxyz_from_rotation, so3_log_matrix
+from sitl.autopilot.emulator import GUIDED_NOGPS, STABILIZE, AttitudeGains, Autopilot, attitude_law
+from sitl.physics.rotor import RotorControls, RotorState, rotor_step
+from sitl.physics.airframe import HeliParams
 
 K = AttitudeGains()
 LEVEL = dcm_from_euler(0.0, 0.0, 0.0)

@@ -24,14 +24,14 @@ def _index():
 
 def _sitl_running(mission_name: str) -> bool:
     """Is a vehicle process flying this mission file? (other tests may run their own)"""
-    out = subprocess.run(["pgrep", "-f", f"sitl.main run.*{mission_name}"], capture_output=True, text=True).stdout
+    out = subprocess.run(["pgrep", "-f", f"m sitl run.*{mission_name}"], capture_output=True, text=True).stdout
     return bool(out.split())
 
 
 @pytest.mark.parametrize("name,key,reason", _index())
 def test_broken_mission_is_refused_before_anything_starts(tmp_path, name, key, reason):
     log_dir = tmp_path / "log"
-    proc = subprocess.run([sys.executable, "-m", "gcs.cli", "run", "--mission", str(BAD / name), "--lockstep",
+    proc = subprocess.run([sys.executable, "-m", "gcs", "run", "--mission", str(BAD / name), "--lockstep",
                            "--no-dashboard", "--summary-json", str(tmp_path / "s.json"), "--log-dir", str(log_dir)],
                           cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
@@ -44,14 +44,14 @@ def test_broken_mission_is_refused_before_anything_starts(tmp_path, name, key, r
 
 
 def test_bad_inject_spec_is_bad_input(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "gcs.cli", "run", "--mission", str(ROOT / "missions" / "hover.yaml"),
+    proc = subprocess.run([sys.executable, "-m", "gcs", "run", "--mission", str(ROOT / "missions" / "hover.yaml"),
                            "--inject", "mocap_dropout@soon", "--no-dashboard"], cwd=ROOT, capture_output=True,
                           text=True, timeout=60)
     assert proc.returncode == 2 and "--inject" in proc.stderr and "KIND@START" in proc.stderr
 
 
 def test_unreadable_signing_key_is_bad_input(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "gcs.cli", "run", "--mission", str(ROOT / "missions" / "hover.yaml"),
+    proc = subprocess.run([sys.executable, "-m", "gcs", "run", "--mission", str(ROOT / "missions" / "hover.yaml"),
                            "--signing-key", str(tmp_path / "missing.key"), "--no-dashboard"], cwd=ROOT,
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and "missing.key" in proc.stderr

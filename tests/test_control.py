@@ -13,9 +13,9 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from gcs.control import (ControlState, VehicleModel, first_order, hover_cascade, planar_velocity_law,
+from gcs.control.cascade import (ControlState, VehicleModel, first_order, hover_cascade, planar_velocity_law,
                          position_law, sat, vertical_velocity_law)
-from gcs.frames import GRAVITY_M_S2
+from contract.frames import GRAVITY_M_S2
 
 from conftest import config_for
 

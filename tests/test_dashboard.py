@@ -16,7 +16,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from rich.console import Console
 
-from gcs.dashboard import BLOCKS, Snapshot, plain_line, render, render_text, sparkline
+from gcs.view.dashboard import BLOCKS, Snapshot, plain_line, render, render_text, sparkline
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
 D = math.radians

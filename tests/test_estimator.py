@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from gcs.estimator import EstimatorConfig, PoseSample, estimate_step, pad_step
-from gcs.frames import q_wxyz_from_rotation
+from gcs.estimation.estimator import EstimatorConfig, PoseSample, estimate_step, pad_step
+from contract.frames import q_wxyz_from_rotation
 
 CFG = EstimatorConfig()
 

@@ -73,14 +73,14 @@ def test_preflight_refuses_to_arm_without_the_pad_in_mocap(tmp_path):
 
 
 def _start(tmp_path, *extra):
-    cmd = [sys.executable, "-m", "gcs.cli", "run", "--mission", str(SLOPE60), "--no-dashboard",
+    cmd = [sys.executable, "-m", "gcs", "run", "--mission", str(SLOPE60), "--no-dashboard",
            "--summary-json", str(tmp_path / "summary.json"), "--log-dir", str(tmp_path / "log"), *extra]
     return subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             env=dict(os.environ, PYTHONUNBUFFERED="1"))
 
 
 def _sitl_pid(gcs_pid: int) -> int:
-    out = subprocess.run(["pgrep", "-P", str(gcs_pid), "-f", "sitl.main"], capture_output=True, text=True).stdout
+    out = subprocess.run(["pgrep", "-P", str(gcs_pid), "-f", "m sitl run"], capture_output=True, text=True).stdout
     return int(out.split()[0])
 
 

@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from gcs.estimator import PadEstimate
-from gcs.flare import FlarePlan, plan_flare, touchdown_plane
-from gcs.sequencer import glide_angle_rad, glide_z, touchdown_point
-from sitl.pad import PadGeometry
+from gcs.estimation.estimator import PadEstimate
+from gcs.control.flare import FlarePlan, plan_flare, touchdown_plane
+from gcs.mission.sequencer import glide_angle_rad, glide_z, touchdown_point
+from sitl.physics.pad import PadGeometry
 
 from conftest import config_for
 

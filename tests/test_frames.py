@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from gcs.frames import (attitude_error_frd, dcm_from_euler, euler_from_rotation, heading_from_ned,
+from contract.frames import (attitude_error_frd, dcm_from_euler, euler_from_rotation, heading_from_ned,
                         q_wxyz_from_rotation, rotation_from_euler, rotation_from_q_wxyz, so3_log,
                         so3_log_matrix, wrap_pi)
 

@@ -25,7 +25,7 @@ def test_flight_survives_100k_datagrams_per_process(tmp_path):
     code, clean, log = run_gcs(clean_dir, MISSIONS / "slope60.yaml", "--lockstep", "--seed", "3")
     assert code == 0 and clean["outcome"] == "bonded", log
 
-    cmd = [sys.executable, "-m", "gcs.cli", "run", "--mission", str(MISSIONS / "slope60.yaml"), "--lockstep",
+    cmd = [sys.executable, "-m", "gcs", "run", "--mission", str(MISSIONS / "slope60.yaml"), "--lockstep",
            "--seed", "3", "--no-dashboard", "--summary-json", str(tmp_path / "summary.json"),
            "--log-dir", str(tmp_path / "log")]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,

@@ -15,8 +15,8 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gcs.mission import SCHEMA, F, MissionError, load_mission
-from gcs.runner import build_config
+from gcs.mission.missionfile import SCHEMA, F, MissionError, load_mission
+from gcs.app.runner import build_config
 
 from conftest import BAD_MISSIONS, MISSIONS
 

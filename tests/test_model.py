@@ -7,13 +7,13 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from sitl.fdm import CONTACT_NAMES, Fdm
-from sitl.pad import PadGeometry
-from sitl.rotor import RotorControls, RotorState
-from sitl.vehicle import HeliParams
-from sitl.world import Verdict, World
+from sitl.physics.fdm import CONTACT_NAMES, Fdm
+from sitl.physics.pad import PadGeometry
+from sitl.physics.rotor import RotorControls, RotorState
+from sitl.physics.airframe import HeliParams
+from sitl.physics.world import Verdict, World
 
-XML = "sitl/aircraft/eolo/eolo.xml"
+XML = "sitl/physics/aircraft/eolo/eolo.xml"
 
 
 def test_jsbsim_file_agrees_with_the_python_constants():

@@ -8,10 +8,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gcs.frames import dcm_from_euler
-from sitl.pad import (BondLimits, ContactParams, PadGeometry, TouchdownState, alignment_rad, bond_verdict,
+from contract.frames import dcm_from_euler
+from sitl.physics.pad import (BondLimits, ContactParams, PadGeometry, TouchdownState, alignment_rad, bond_verdict,
                       pad_contacts, touchdown_state)
-from sitl.vehicle import SKIDS, HeliParams
+from sitl.physics.airframe import SKIDS, HeliParams
 
 SKID_DEPTH_M = 0.16
 POINTS = HeliParams().structure_points_frd_m()

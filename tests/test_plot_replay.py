@@ -21,7 +21,7 @@ def flight(tmp_path_factory):
 
 def test_plot_writes_the_papers_three_figures(flight, tmp_path):
     log_dir, _ = flight
-    out = subprocess.run([sys.executable, "-m", "gcs.cli", "plot", str(log_dir), "--out", str(tmp_path)],
+    out = subprocess.run([sys.executable, "-m", "gcs", "plot", str(log_dir), "--out", str(tmp_path)],
                          cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     for name in ("trajectory.png", "attitude.png", "position.png"):
@@ -32,7 +32,7 @@ def test_plot_writes_the_papers_three_figures(flight, tmp_path):
 def test_plot_side_view_draws_a_segment_every_60_ms_up_to_the_bond(flight):
     import numpy as np
 
-    from gcs.plot import SEGMENT_EVERY_S, _window, load_ticks
+    from gcs.view.plot import SEGMENT_EVERY_S, _window, load_ticks
     log_dir, s = flight
     d = load_ticks(log_dir)
     t0, t1, starts = _window(d)
@@ -47,7 +47,7 @@ def test_plot_side_view_draws_a_segment_every_60_ms_up_to_the_bond(flight):
 
 def test_replay_plays_the_flight_back_in_order(flight):
     log_dir, s = flight
-    out = subprocess.run([sys.executable, "-m", "gcs.cli", "replay", str(log_dir), "--speed", "50",
+    out = subprocess.run([sys.executable, "-m", "gcs", "replay", str(log_dir), "--speed", "50",
                           "--no-dashboard"], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     text = out.stdout
@@ -57,6 +57,6 @@ def test_replay_plays_the_flight_back_in_order(flight):
 
 
 def test_replay_of_a_missing_log_is_bad_input(tmp_path):
-    out = subprocess.run([sys.executable, "-m", "gcs.cli", "replay", str(tmp_path / "nope"), "--no-dashboard"],
+    out = subprocess.run([sys.executable, "-m", "gcs", "replay", str(tmp_path / "nope"), "--no-dashboard"],
                          cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert out.returncode == 2 and "nope" in out.stderr

@@ -8,8 +8,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sitl.rotor import RotorControls, RotorState, rotor_step, spool_step
-from sitl.vehicle import HeliParams
+from sitl.physics.rotor import RotorControls, RotorState, rotor_step, spool_step
+from sitl.physics.airframe import HeliParams
 
 P = HeliParams()
 G = 9.80665

@@ -14,8 +14,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from gcs.estimator import Estimate, PadEstimate
-from gcs.sequencer import (FLIGHT_PHASES, AbortReason, Approach, Brake, Flare, Hover, Idle, Inputs, Land,
+from gcs.estimation.estimator import Estimate, PadEstimate
+from gcs.mission.sequencer import (FLIGHT_PHASES, AbortReason, Approach, Brake, Flare, Hover, Idle, Inputs, Land,
                            OpenLoopAttitude, Phase, Request, SeqState, Silent, glide_angle_rad, looks_bonded, pitch_rate, step,
                            touchdown_point)
 
@@ -512,7 +512,7 @@ def test_mocap_lost_while_moving_brakes_open_loop_then_lands(yaw_deg):
     assert g.collective == pytest.approx(c0 + (CFG.hover_collective - c0) / math.cos(tilt))
     # the hold time comes from the pitch-response model (gcs.flare.brake_time_s): the speed
     # extrapolated over the detection delay, ending level at -0.3 m/s; longer than |v| / a
-    from gcs.flare import brake_time_s
+    from gcs.control.flare import brake_time_s
     duration = s.failsafe_brake.duration_s
     assert duration == pytest.approx(brake_time_s(2.0, 0.0, 0.0, tilt, CFG.flare_model))
     assert duration > 2.0 / CFG.brake_decel_m_s2

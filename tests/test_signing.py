@@ -13,7 +13,7 @@ import pytest
 import yaml
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gcs.signing import Verifier, enable_signing, load_key
+from contract.signing import Verifier, enable_signing, load_key
 from procs import MISSIONS, ROOT, run_gcs
 
 pytestmark = pytest.mark.integration
@@ -34,7 +34,7 @@ class FakeGcs:
     def encoder(self, key: bytes | None) -> mavlink.MAVLink:
         mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
         if key is not None:
-            enable_signing(mav, key)
+            enable_signing(mav, key, time.time)
         return mav
 
     def frame(self, mav, msg) -> bytes:
@@ -69,7 +69,7 @@ def sitl(tmp_path):
     os.chmod(key_file, 0o600)
     gcs = FakeGcs()
     events = tmp_path / "events.jsonl"
-    proc = subprocess.Popen([sys.executable, "-m", "sitl.main", "run", "--mavlink", f"udpout:127.0.0.1:{gcs.port}",
+    proc = subprocess.Popen([sys.executable, "-m", "sitl", "run", "--mavlink", f"udpout:127.0.0.1:{gcs.port}",
                              "--mocap-out", "127.0.0.1:9", "--signing-key", str(key_file), "--speedup", "4",
                              "--event-log", str(events)], cwd=ROOT, stderr=subprocess.PIPE, text=True)
     try:
@@ -85,7 +85,7 @@ def _arm(mav, arm: bool):
 
 def test_signing_rejects_unsigned_wrong_key_and_replay(sitl):
     gcs, key, events, proc = sitl
-    v = Verifier(key)
+    v = Verifier(key, time.time)
     assert not gcs.armed(v)                                  # its telemetry is signed with our key
     gcs.send(gcs.frame(gcs.encoder(None), _arm(gcs.encoder(None), True)))          # unsigned
     assert not gcs.armed(v)

@@ -37,7 +37,7 @@ FAULTS = [
 
 def run(fault: str | None, seed: int) -> dict:
     with tempfile.TemporaryDirectory() as d:
-        cmd = [sys.executable, "-m", "gcs.cli", "run", "--mission", str(ROOT / "missions" / "slope60.yaml"),
+        cmd = [sys.executable, "-m", "gcs", "run", "--mission", str(ROOT / "missions" / "slope60.yaml"),
                "--lockstep", "--no-dashboard", "--quiet", "--seed", str(seed), "--summary-json", f"{d}/s.json",
                "--log-dir", f"{d}/log"]
         if fault:
@@ -52,8 +52,8 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     args = ap.parse_args()
-    from gcs.corridor import Corridor
-    from gcs.mission import load_mission
+    from gcs.control.corridor import Corridor
+    from gcs.mission.missionfile import load_mission
     c = load_mission(ROOT / "missions" / "slope60.yaml").section("corridor")
     corridor = Corridor(c["x_min_m"], c["x_max_m"], c["half_width_start_m"], c["half_width_end_m"], c["ceiling_m"])
     print("| fault (slope60) | runs | ground station outcome (reason) | SITL verdict | crashes | corridor violated "

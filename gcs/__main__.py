@@ -1,0 +1,5 @@
+import sys
+
+from gcs.app.cli import main
+
+sys.exit(main())

@@ -1,0 +1,1 @@
+"""The application: command line, the ground station's loop and its configuration."""

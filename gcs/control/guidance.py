@@ -1,0 +1,124 @@
+"""Guidance values (what the sequencer asks for this tick) -> attitude target and collective,
+through the cascade. Pure."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from gcs.control.cascade import (AttitudeTarget, ControlState, Gains, VehicleModel, hover_cascade,
+                         planar_velocity_law, position_law, vertical_velocity_law)
+from gcs.estimation.estimator import Estimate
+from contract.frames import heading_from_ned, rotation_from_euler
+
+
+@dataclass(frozen=True, slots=True)
+class Idle:
+    collective: float
+
+
+@dataclass(frozen=True, slots=True)
+class Hover:
+    pos_ned_m: np.ndarray
+    yaw_rad: float
+    tilt_rad: float | None = None      # None: the mission's tilt limit
+
+
+@dataclass(frozen=True, slots=True)
+class Approach:
+    """Paper's approach: y, z, forward speed and yaw; z follows the glide line to the pad."""
+    y_m: float
+    z_m: float
+    vx_m_s: float
+    vz_ff_m_s: float
+    yaw_rad: float
+
+
+@dataclass(frozen=True, slots=True)
+class Flare:
+    pitch_cmd_rad: float
+    yaw_rad: float
+    y_m: float
+    z_m: float
+    thrust_n: float | None     # None: the vertical loop holds z (open loop, as the paper)
+
+
+@dataclass(frozen=True, slots=True)
+class Land:
+    pos_ned_m: np.ndarray
+    yaw_rad: float
+    descent_m_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class Brake:
+    """Abort first step: kill the horizontal velocity at up to ``tilt_rad``, hold altitude ``z_m``."""
+    z_m: float
+    yaw_rad: float
+    tilt_rad: float
+
+
+@dataclass(frozen=True, slots=True)
+class Silent:
+    """Send nothing (the vehicle flies its own failsafe)."""
+
+
+@dataclass(frozen=True, slots=True)
+class OpenLoopAttitude:
+    """A fixed attitude and collective, flown without any position feedback."""
+    roll_rad: float
+    pitch_rad: float
+    yaw_rad: float
+    collective: float
+
+
+Guidance = Idle | Hover | Approach | Flare | Land | Brake | Silent | OpenLoopAttitude
+
+
+def guide(g: Guidance, est: Estimate | None, cs: ControlState, m: VehicleModel, gains: Gains,
+          dt_s: float) -> tuple[AttitudeTarget | None, ControlState]:
+    """One control tick. Returns ``(None, state)`` for Silent guidance (send nothing)."""
+    if isinstance(g, OpenLoopAttitude):
+        rot = rotation_from_euler(g.roll_rad, g.pitch_rad, g.yaw_rad)
+        return AttitudeTarget(rot, g.collective, g.roll_rad, g.pitch_rad, g.yaw_rad), ControlState()
+    if isinstance(g, Idle) or est is None:
+        yaw = est.euler[2] if est is not None else 0.0
+        coll = g.collective if isinstance(g, Idle) else m.collective_zero_thrust
+        return AttitudeTarget(rotation_from_euler(0.0, 0.0, yaw), coll, 0.0, 0.0, yaw), ControlState()
+    roll, pitch, yaw = est.euler
+    pos, vel = est.pos_ned_m, est.vel_ned_m_s
+    if isinstance(g, Hover):
+        gh = gains if g.tilt_rad is None else replace(gains, tilt_max_rad=g.tilt_rad)
+        tgt, cs, _ = hover_cascade(pos, vel, roll, pitch, yaw, g.pos_ned_m, g.yaw_rad, cs, m, gh, dt_s)
+        return tgt, cs
+    if isinstance(g, Brake):
+        target = np.array([pos[0], pos[1], g.z_m])
+        tgt, cs, _ = hover_cascade(pos, vel, roll, pitch, yaw, target, g.yaw_rad, cs, m,
+                                   replace(gains, tilt_max_rad=g.tilt_rad), dt_s,
+                                   vel_cmd_override={"x": 0.0, "y": 0.0})
+        return tgt, cs
+    if isinstance(g, Land):
+        target = np.array([g.pos_ned_m[0], g.pos_ned_m[1], pos[2]])
+        tgt, cs, _ = hover_cascade(pos, vel, roll, pitch, yaw, target, g.yaw_rad, cs, m, gains, dt_s,
+                                   vel_cmd_override={"z": g.descent_m_s})
+        return tgt, cs
+    if isinstance(g, Approach):
+        target = np.array([pos[0], g.y_m, g.z_m])
+        tgt, cs, _ = hover_cascade(pos, vel, roll, pitch, yaw, target, g.yaw_rad, cs, m, gains, dt_s,
+                                   vel_ff_ned_m_s=np.array([0.0, 0.0, g.vz_ff_m_s]),
+                                   vel_cmd_override={"x": g.vx_m_s})
+        return tgt, cs
+    if isinstance(g, Flare):
+        # Lateral: the usual y loop gives phi. Pitch: the flare's filtered command, directly.
+        v_cmd = position_law(pos, np.array([pos[0], g.y_m, g.z_m]), gains)
+        uv = heading_from_ned(vel[:2], yaw)
+        uv_cmd = np.array([uv[0], heading_from_ned(v_cmd[:2], yaw)[1]])
+        _, phi, cs = planar_velocity_law(uv, uv_cmd, cs, m, gains, dt_s)
+        if g.thrust_n is not None:   # closed loop: the planner's thrust
+            coll = min(1.0, max(0.0, m.collective_from_thrust(g.thrust_n)))
+        else:                        # open loop (paper): the vertical loop holds z
+            coll, cs = vertical_velocity_law(float(vel[2]), float(v_cmd[2]), phi, g.pitch_cmd_rad, cs, m, gains, dt_s)
+        rot = rotation_from_euler(phi, g.pitch_cmd_rad, g.yaw_rad)
+        return AttitudeTarget(rot, coll, phi, g.pitch_cmd_rad, g.yaw_rad), cs
+    return None, cs

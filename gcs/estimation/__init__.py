@@ -1,0 +1,1 @@
+"""Estimation: poses in, the vehicle and pad state out."""

@@ -1,0 +1,106 @@
+"""Mocap poses -> state estimate (position, velocity, attitude, body rates; NED/FRD, SI). Pure.
+
+Velocity and angular rate are finite differences over the samples' own capture timestamps,
+smoothed by a first-order filter (``tau_s``). A sample that is not newer than the last one
+(repeated or out-of-order timestamp) or implies a physically impossible jump is rejected
+and counted, never fed to the controller.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from contract.frames import euler_from_rotation, rotation_from_q_wxyz
+
+
+@dataclass(frozen=True, slots=True)
+class PoseSample:
+    """One rigid-body pose from a mocap source. ``t_s`` is the capture time in the source's clock."""
+    body: str
+    t_s: float
+    pos_ned_m: np.ndarray
+    q_wxyz: np.ndarray
+    t_rx_s: float = 0.0     # when the ground station received it, in the ground station's clock
+
+
+@dataclass(frozen=True, slots=True)
+class Estimate:
+    t_s: float                  # capture time of the latest accepted sample
+    t_rx_s: float               # ground-station time it arrived
+    pos_ned_m: np.ndarray
+    vel_ned_m_s: np.ndarray
+    rot: Rotation               # R_ned_from_frd
+    omega_frd_rad_s: np.ndarray
+    n_samples: int = 1
+    rejected: int = 0
+
+    @property
+    def euler(self) -> tuple[float, float, float]:
+        return euler_from_rotation(self.rot)
+
+    def age_s(self, now_s: float) -> float:
+        return now_s - self.t_rx_s
+
+
+@dataclass(frozen=True, slots=True)
+class EstimatorConfig:
+    tau_s: float = 0.025
+    max_speed_m_s: float = 15.0      # faster than this between two samples is a glitch
+    max_rate_rad_s: float = 20.0
+
+
+def estimate_step(est: Estimate | None, s: PoseSample, cfg: EstimatorConfig = EstimatorConfig()) -> Estimate:
+    q = np.asarray(s.q_wxyz, dtype=float)
+    pos = np.asarray(s.pos_ned_m, dtype=float)
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(pos))) or abs(np.linalg.norm(q) - 1.0) > 0.01:
+        return est if est is None else replace(est, rejected=est.rejected + 1)
+    rot = rotation_from_q_wxyz(q)
+    if est is None:
+        return Estimate(s.t_s, s.t_rx_s, pos, np.zeros(3), rot, np.zeros(3))
+    dt = s.t_s - est.t_s
+    if dt <= 1e-6:
+        return replace(est, rejected=est.rejected + 1)
+    vel_raw = (pos - est.pos_ned_m) / dt
+    omega_raw = (est.rot.inv() * rot).as_rotvec() / dt
+    if dt < 0.5 and (np.linalg.norm(vel_raw) > cfg.max_speed_m_s or np.linalg.norm(omega_raw) > cfg.max_rate_rad_s):
+        return replace(est, rejected=est.rejected + 1)
+    if dt >= 0.5:   # after a long gap the old state says nothing about rates
+        vel_raw, omega_raw = np.zeros(3), np.zeros(3)
+        a = 1.0
+    else:
+        a = 1.0 - math.exp(-dt / cfg.tau_s)
+    vel = est.vel_ned_m_s + a * (vel_raw - est.vel_ned_m_s)
+    omega = est.omega_frd_rad_s + a * (omega_raw - est.omega_frd_rad_s)
+    return Estimate(s.t_s, s.t_rx_s, pos, vel, rot, omega, est.n_samples + 1, est.rejected)
+
+
+@dataclass(frozen=True, slots=True)
+class PadEstimate:
+    """Running mean of the pad's measured pose (the pad does not move)."""
+    center_ned_m: np.ndarray
+    rot: Rotation
+    n: int
+    t_rx_s: float
+
+    @property
+    def pitch_rad(self) -> float:
+        return euler_from_rotation(self.rot)[1]
+
+    @property
+    def normal_ned(self) -> np.ndarray:
+        """Outward surface normal: minus the body z axis of a vehicle sitting on it."""
+        return -self.rot.apply([0.0, 0.0, 1.0])
+
+
+def pad_step(pad: PadEstimate | None, s: PoseSample) -> PadEstimate:
+    rot = rotation_from_q_wxyz(s.q_wxyz)
+    if pad is None:
+        return PadEstimate(np.asarray(s.pos_ned_m, float), rot, 1, s.t_rx_s)
+    n = min(pad.n + 1, 200)
+    w = 1.0 / n
+    center = pad.center_ned_m + w * (np.asarray(s.pos_ned_m) - pad.center_ned_m)
+    rot_mean = pad.rot * Rotation.from_rotvec(w * (pad.rot.inv() * rot).as_rotvec())
+    return PadEstimate(center, rot_mean, n, s.t_rx_s)

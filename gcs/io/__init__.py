@@ -1,0 +1,1 @@
+"""I/O adapters: the vehicle link, mocap sources, flight logs and the one clock."""

@@ -1,0 +1,202 @@
+"""The ground station's MAVLink link to the vehicle (pymavlink): heartbeats, commands with
+ACK and retries, mode/arming/spool tracking, SET_ATTITUDE_TARGET out. No wall clock: time
+is passed in by the runner."""
+from __future__ import annotations
+
+import socket
+from collections import deque
+from dataclasses import dataclass, field
+
+from contract.ids import (AUTOPILOT_COMPID, AUX_SWITCH_HIGH, AUX_SWITCH_LOW, FORCE_DISARM_MAGIC, GCS_COMPID,
+                          GCS_SYSID, MODE_NAMES, MOTOR_INTERLOCK_AUX, RATE_IGNORE_BITS, VEHICLE_SYSID)
+from contract.mav import mavlink, mavutil
+from contract.signing import Verifier, enable_signing
+from contract.transport import Receiver
+from gcs.io.clock import unix_time_s
+
+
+@dataclass
+class PendingCommand:
+    command: int
+    params: tuple
+    t_sent_s: float
+    tries: int = 1
+
+
+@dataclass
+class VehicleStatus:
+    sysid: int | None = None
+    heartbeat_t_s: float | None = None
+    mode: int | None = None
+    armed: bool = False
+    landed_state: int = 0
+    rpm: float = 0.0
+    battery_v: float | None = None
+    battery_pct: int | None = None
+    statustext: deque = field(default_factory=lambda: deque(maxlen=12))
+    acks: dict = field(default_factory=dict)
+    attitude_target: tuple | None = None
+    params: dict = field(default_factory=dict)
+    last_rx_t_s: float | None = None
+
+    @property
+    def mode_name(self) -> str:
+        return MODE_NAMES.get(self.mode, str(self.mode))
+
+
+class VehicleLink:
+    RETRY_S = 1.0
+    MAX_TRIES = 5
+
+    def __init__(self, uri: str, target_system: int = VEHICLE_SYSID, on_message=None, signing_key: bytes | None = None):
+        self.conn = mavutil.mavlink_connection(uri, source_system=GCS_SYSID, source_component=GCS_COMPID,
+                                               dialect="ardupilotmega")
+        self.mav: mavlink.MAVLink = self.conn.mav          # encoder (signs when a key is set)
+        if hasattr(self.conn, "port") and hasattr(self.conn.port, "setsockopt"):
+            self.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+        verifier = None
+        if signing_key is not None:
+            enable_signing(self.mav, signing_key, unix_time_s)
+            verifier = Verifier(signing_key, unix_time_s)
+        self._rx = Receiver(verifier)
+        self.target = target_system
+        self.status = VehicleStatus()
+        self.pending: dict[int, PendingCommand] = {}
+        self.failed_commands: list[int] = []
+        self.foreign = 0
+        self.rx_count = 0
+        self.rx_from_vehicle = 0
+        self.tx_count = 0
+        self._last_hb_sent = -1e9
+        self.on_message = on_message
+        self.on_frame = None          # callback(msgbuf: bytes) for every frame in or out (the tlog)
+        self.rtt_s: float | None = None
+
+    @property
+    def local_port(self) -> int:
+        return self.conn.port.getsockname()[1]
+
+    @property
+    def peer(self) -> str:
+        """The vehicle's address as seen on a UDP link (host:port), if known."""
+        clients = getattr(self.conn, "clients", None) or set()
+        addr = next(iter(clients), None) or getattr(self.conn, "destination_addr", None)
+        return f"{addr[0]}:{addr[1]}" if addr else "?"
+
+    def fileno(self) -> int:
+        return self.conn.port.fileno() if hasattr(self.conn, "port") else self.conn.fd
+
+    @property
+    def bad_packets(self) -> int:
+        """Datagrams or frames dropped as garbage, or for failing the signature check."""
+        return self._rx.bad + self._rx.rejected
+
+    # ---------------------------------------------------------------- receive
+    def poll(self, now_s: float, max_datagrams: int = 5000) -> list:
+        msgs_out = []
+        for m in self._rx.drain(lambda: self.conn.recv(4096), max_datagrams):
+            if m.get_srcSystem() != self.target:
+                self.foreign += 1
+                continue
+            self.rx_count += 1
+            if m.get_srcComponent() == AUTOPILOT_COMPID:
+                self.rx_from_vehicle += 1      # the autopilot's own messages (lockstep accounting)
+            if self.on_frame:
+                self.on_frame(m.get_msgbuf())
+            self._handle(m, now_s)
+            msgs_out.append(m)
+            if self.on_message:
+                self.on_message(m)
+        return msgs_out
+
+    def _handle(self, m, now_s: float) -> None:
+        s = self.status
+        kind = m.get_type()
+        s.last_rx_t_s = now_s
+        if kind == "HEARTBEAT" and m.get_srcComponent() == AUTOPILOT_COMPID:
+            if s.sysid is None:
+                self._last_hb_sent = -1e9   # answer a new vehicle at once
+            s.sysid = m.get_srcSystem()
+            s.heartbeat_t_s = now_s
+            s.mode = m.custom_mode
+            s.armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+        elif kind == "COMMAND_ACK":
+            pend = self.pending.pop(m.command, None)
+            if pend is not None:
+                self.rtt_s = max(0.0, now_s - pend.t_sent_s)
+            s.acks[m.command] = m.result
+        elif kind == "STATUSTEXT":
+            text = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
+            s.statustext.append((now_s, text.rstrip("\x00")))
+        elif kind == "EXTENDED_SYS_STATE":
+            s.landed_state = m.landed_state
+        elif kind == "RPM":
+            s.rpm = float(m.rpm1)
+        elif kind == "SYS_STATUS":
+            s.battery_v = m.voltage_battery / 1000.0
+            s.battery_pct = m.battery_remaining
+        elif kind == "ATTITUDE_TARGET":
+            s.attitude_target = (tuple(m.q), m.thrust)
+        elif kind == "PARAM_VALUE":
+            name = m.param_id if isinstance(m.param_id, str) else m.param_id.decode(errors="replace")
+            s.params[name.rstrip("\x00")] = float(m.param_value)
+
+    # ---------------------------------------------------------------- send
+    def _send(self, msg) -> None:
+        try:
+            self.mav.send(msg)
+            self.tx_count += 1
+        except OSError:
+            return
+        if self.on_frame:
+            self.on_frame(msg.get_msgbuf())
+
+    def service(self, now_s: float) -> None:
+        """Heartbeat at 1 Hz and command retries; call once per tick."""
+        if now_s - self._last_hb_sent >= 1.0:
+            self._last_hb_sent = now_s
+            self._send(self.mav.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                                 mavlink.MAV_STATE_ACTIVE))
+        for cmd, p in list(self.pending.items()):
+            if now_s - p.t_sent_s >= self.RETRY_S:
+                if p.tries >= self.MAX_TRIES:
+                    del self.pending[cmd]
+                    self.failed_commands.append(cmd)
+                    continue
+                p.tries += 1
+                p.t_sent_s = now_s
+                self._send(self.mav.command_long_encode(self.target, AUTOPILOT_COMPID, cmd, p.tries - 1, *p.params))
+
+    def command(self, cmd: int, params: tuple, now_s: float) -> None:
+        """COMMAND_LONG with retries until COMMAND_ACK (``status.acks[cmd]`` holds the result)."""
+        params = tuple(params) + (0.0,) * (7 - len(params))
+        self.status.acks.pop(cmd, None)
+        self.pending[cmd] = PendingCommand(cmd, params, now_s)
+        self._send(self.mav.command_long_encode(self.target, AUTOPILOT_COMPID, cmd, 0, *params))
+
+    def set_mode(self, mode: int, now_s: float) -> None:
+        self.command(mavlink.MAV_CMD_DO_SET_MODE, (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode), now_s)
+
+    def arm(self, arm: bool, now_s: float, force: bool = False) -> None:
+        self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0 if arm else 0.0, float(FORCE_DISARM_MAGIC) if force else 0.0), now_s)
+
+    def motor_interlock(self, high: bool, now_s: float) -> None:
+        """ArduPilot heli motor interlock, aux function 32 (same as RC8 high/low)."""
+        self.command(mavlink.MAV_CMD_DO_AUX_FUNCTION, (float(MOTOR_INTERLOCK_AUX), float(AUX_SWITCH_HIGH if high else AUX_SWITCH_LOW)), now_s)
+
+    def attitude_target(self, time_boot_ms: int, q_wxyz, thrust: float) -> None:
+        self._send(self.mav.set_attitude_target_encode(
+            time_boot_ms & 0xFFFFFFFF, self.target, AUTOPILOT_COMPID, RATE_IGNORE_BITS, [float(v) for v in q_wxyz],
+            0.0, 0.0, 0.0, float(thrust)))
+
+    def param_set(self, name: str, value: float) -> None:
+        """PARAM_SET; the vehicle answers with PARAM_VALUE (``status.params``)."""
+        self._send(self.mav.param_set_encode(self.target, AUTOPILOT_COMPID, name.encode(), float(value),
+                                             mavlink.MAV_PARAM_TYPE_REAL32))
+
+    def system_time(self, time_boot_ms: int) -> None:
+        """SYSTEM_TIME: in lockstep, the answer to a pose when the sequencer commands nothing."""
+        self._send(self.mav.system_time_encode(0, time_boot_ms & 0xFFFFFFFF))
+
+    def close(self) -> None:
+        self.conn.close()

@@ -1,0 +1,1 @@
+"""Mission and sequencing: the mission and vehicle files, the phase machine."""

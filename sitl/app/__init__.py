@@ -1,0 +1,1 @@
+"""The SITL application: command line, world file, scheduling loop and lockstep."""

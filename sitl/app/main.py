@@ -1,0 +1,325 @@
+"""``sitl run``: the vehicle process. Owns the SITL's scheduling loop and its one clock.
+
+Per 1 ms physics step: onboard attitude loop -> rotor model -> JSBSim -> contact models;
+mocap frames are captured at the mocap rate and delivered after their latency; telemetry
+goes out at its rates. In lockstep the loop stops at the end of every 10 ms frame (the
+mocap period), after a SYSTEM_TIME frame marker, and waits for the ground station's answer
+(its SET_ATTITUDE_TARGET, or SYSTEM_TIME when it commands nothing), so simulated time advances
+only as fast as the ground station thinks and a seed fixes the whole flight.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import signal
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from gcs.mission.missionfile import MissionError, load_mission, vec
+from contract.signing import SigningKeyError, load_key
+from sitl.autopilot.emulator import Autopilot
+from contract.faults import parse_fault
+from sitl.app.faults import Schedule
+from sitl.io.link import MocapPublisher, VehicleLink
+from contract.ids import BODY_HELI, BODY_PAD
+from sitl.sensors.mocap import MocapEmulator, MocapNoise
+from sitl.physics.pad import PadGeometry
+from sitl.physics.airframe import HeliParams
+from sitl.physics.world import Verdict, World
+
+LOCKSTEP_WAIT_S = 10.0     # wall time the vehicle waits for an answer before running on
+GUST_NED_N = np.array([0.0, 5.5, 0.0])     # the injected gust: eastward, 0.43 g on 1.3 kg
+MOCAP_JUMP_NED_M = np.array([0.0, 1.5, 0.0])  # the injected mocap outlier
+
+
+class _Stop(BaseException):
+    pass
+
+
+def _build_world(mission, p: HeliParams) -> World:
+    pad = None
+    if mission is not None and mission.has_pad:
+        pd = mission.section("pad")
+        center = vec(pd["center_ned_m"]) + vec(mission.get("sim", "pad_offset_m"))
+        pad = PadGeometry(center, math.radians(pd["pitch_deg"]), pd["size_m"])
+    start = vec(mission.data["start_ned_m"]) if mission is not None else np.zeros(3)
+    yaw = math.radians(mission.get("hover", "yaw_deg")) if mission is not None else 0.0
+    return World(p, pad, start_ned_m=start, yaw_rad=yaw)
+
+
+def _noise(mission) -> MocapNoise:
+    if mission is None:
+        return MocapNoise()
+    s = mission.section("sim")
+    return MocapNoise(rate_hz=s["mocap_rate_hz"], pos_sigma_m=s["mocap_pos_sigma_m"],
+                      att_sigma_rad=math.radians(s["mocap_att_sigma_deg"]), latency_s=s["mocap_latency_s"],
+                      dropout_prob=s["mocap_dropout_prob"])
+
+
+def run(args) -> int:
+    mission = load_mission(args.world) if args.world else None
+    params = HeliParams()
+    world = _build_world(mission, params)
+    rng = np.random.default_rng(args.seed)
+    specs = list(mission.get("sim", "inject")) if mission is not None else []
+    faults = Schedule([parse_fault(x) for x in specs + list(args.inject or [])])
+    mocap = MocapEmulator(_noise(mission), rng)
+    key = load_key(args.signing_key) if args.signing_key else None
+    event_log = open(args.event_log, "a", buffering=1) if args.event_log else None
+    link = VehicleLink(args.mavlink, signing_key=key, log=lambda text: log(text, "security"))
+    host, _, port = args.mocap_out.rpartition(":")
+    mocap_pub = MocapPublisher(host or "127.0.0.1", int(port), signing_key=key)
+
+    def log(text: str, kind: str = "log") -> None:
+        rec = {"t_s": round(world.truth.t_s, 4), "kind": kind, "text": text}
+        if kind == "security":
+            print(f"sitl: {text}", file=sys.stderr, flush=True)
+        if event_log:
+            event_log.write(json.dumps(rec) + "\n")
+        if args.verbose:
+            print(f"[sitl {rec['t_s']:8.3f}] {text}", flush=True)
+
+    ap = Autopilot(link.mav, params.hover_collective, params.runup_time_s, log=lambda t: log(t, "statustext"))
+    if args.lockstep:
+        ap.system_time_rate_hz = 0.0
+
+    def stop(*_):
+        raise _Stop()
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+
+    lockstep = args.lockstep
+    parent = os.getppid()
+    orphan_since: list[float] = []
+
+    def orphan_check(step: int) -> bool:
+        """Started by a ground station that has died: fly the failsafe, then exit once safe."""
+        if not args.exit_with_parent or step % 1000 or os.getppid() == parent:
+            return False
+        if not orphan_since:
+            orphan_since.append(world.truth.t_s)
+            log("parent ground station gone: vehicle failsafe, exit once disarmed")
+        return not ap.armed or world.truth.t_s - orphan_since[0] > 120.0
+
+    dt = world.dt_s
+    steps_per_frame = max(1, int(round(mocap.period_s / dt)))
+    step = 0
+    n_events = 0
+    wall0 = time.monotonic()
+    log(f"sitl start: lockstep={args.lockstep} speedup={args.speedup} seed={args.seed} "
+        f"pad={'none' if world.pad is None else f'{math.degrees(world.pad.pitch_rad):.0f} deg'}")
+    try:
+        if args.lockstep:
+            # Do not start the clock before someone is listening.
+            deadline = time.monotonic() + 60.0
+            while ap.gcs_sysid is None and time.monotonic() < deadline:
+                for m in link.poll(0.5):
+                    ap.handle(m, 0.0)
+                ap._next_due.pop("HEARTBEAT", None)   # keep announcing while we wait
+                for m in ap.telemetry(0.0, world.truth, 0.0, world.battery, False):
+                    link.send(m)
+            if ap.gcs_sysid is None:
+                log("lockstep: no ground station heartbeat within 60 s, exiting")
+                return 1
+        last_answer_ms = 0          # the ground station's first answer is at >= 10 ms
+        while True:
+            t = world.truth.t_s
+            if args.max_sim_time and t >= args.max_sim_time:
+                break
+            tr = world.truth
+            controls = ap.controls(t, tr.dcm_ned_from_frd, tr.euler_rad, tr.vel_ned_m_s, world.on_ground)
+            world.disturbance_ned_n = GUST_NED_N if faults.active("gust", t) else None
+            world.step(controls, ap.rotor_running)
+            step += 1
+            t = world.truth.t_s
+            if faults.fire_once("battery_low", t):
+                world.battery = replace(world.battery, used_mah=0.9 * world.battery.capacity_mah)
+                log("fault: battery_low", "fault")
+            link.down = faults.active("link_loss", t)
+            if world.verdict is Verdict.CRASHED and step % 1000 == 0:
+                # keep saying so: a crash report lost on a bad link must not read as a safe end
+                link.send(link.mav.statustext_encode(2, b"SITL: crashed (rotor/tail strike or impact)"))
+            while n_events < len(world.events):
+                ev = world.events[n_events]
+                n_events += 1
+                log(ev.text, ev.kind)
+                link.send(link.mav.statustext_encode(4 if ev.kind == "crash" else 6, f"SITL: {ev.text}".encode()[:50]))
+            if step % steps_per_frame == 0:
+                _capture_frame(mocap, world, faults, t)
+            # Telemetry first, then mocap: on loopback a datagram is in the receiver's buffer when
+            # sendto returns, so the ground station, which ticks on the mocap pose, has seen all
+            # telemetry up to this step. That ordering is what makes lockstep deterministic.
+            for m in ap.telemetry(t, world.truth, world.rotor.spool, world.battery, world.bonded,
+                                  world.fdm.specific_force_frd_m_s2(world.truth)):
+                link.send(m)
+            for smp in mocap.due(t):
+                mocap_pub.send(smp)
+            frame_end = step % steps_per_frame == 0
+            if lockstep and frame_end:
+                # The frame marker goes last: the ground station ticks on it, having read all
+                # telemetry and mocap sent before it (docs/architecture.md, "Lockstep").
+                link.send(_marker(link, mocap_pub, t), machinery=True)
+                answered, last_answer_ms = _lockstep_wait(link, ap, t, last_answer_ms, log, mocap_pub)
+                if not answered:
+                    lockstep = False                       # the ground station is gone: run on alone
+                    wall0 = time.monotonic() - t / args.speedup
+            else:
+                if step % 5 == 0 and not lockstep:   # in lockstep everything is handled at the frame end
+                    answered, last_answer_ms = _handle_all(link, ap, link.poll(0.0), t, last_answer_ms)
+                    if args.lockstep and not lockstep and answered:
+                        lockstep = True                    # it is back: lockstep again
+                        log("lockstep: ground station answering again")
+                if not lockstep and step % 10 == 0:
+                    lag = wall0 + t / args.speedup - time.monotonic()
+                    if lag > 0:
+                        time.sleep(lag)
+            if orphan_check(step):
+                break
+    except _Stop:
+        log("sitl stop requested")
+    finally:
+        verdict = world.verdict
+        td = world.touchdown
+        truth = {
+            "verdict": verdict.value,
+            "sim_time_s": round(world.truth.t_s, 3),
+            "events": [{"t_s": round(e.t_s, 4), "kind": e.kind, "text": e.text} for e in world.events],
+            "touchdown": None if td is None else {
+                "normal_speed_m_s": td.normal_speed_m_s, "tangential_speed_m_s": td.tangential_speed_m_s,
+                "alignment_deg": math.degrees(td.alignment_rad), "body_rate_rad_s": td.body_rate_rad_s,
+                "pos_pad_m": [float(v) for v in td.pos_pad_m],
+            },
+            "bad_packets": link.bad_packets,
+            "rejected_unsigned": link.rejected_unsigned,
+            "rejected_setpoints": ap.rejected_setpoints,
+            "stale_setpoints": ap.stale_setpoints,
+            "foreign_commands": ap.foreign_commands,
+            "handler_errors": ap.handler_errors,
+            "mocap_dropped": mocap.dropped,
+            "final_pos_ned_m": [float(v) for v in world.truth.pos_ned_m],
+            "battery_v": world.battery.voltage_v,
+        }
+        log(f"sitl end: verdict {verdict.value}", "verdict")
+        if args.truth_json:
+            tmp = Path(args.truth_json + ".tmp")
+            tmp.write_text(json.dumps(truth, indent=1))
+            tmp.replace(args.truth_json)
+        link.close()
+        mocap_pub.close()
+        if event_log:
+            event_log.close()
+    return 0 if verdict is not Verdict.CRASHED else 1
+
+
+def _capture_frame(mocap: MocapEmulator, world: World, faults: Schedule, t: float) -> None:
+    """One mocap frame, with the scheduled faults applied."""
+    if faults.active("mocap_dropout", t):
+        mocap.dropped += 1
+        return
+    frozen = faults.active("mocap_freeze", t)
+    if world.pad is not None and not faults.active("pad_hidden", t):
+        mocap.capture(t, BODY_PAD, world.pad.center_ned_m, world.pad.rotation, frozen=frozen)
+    pos = world.truth.pos_ned_m
+    if faults.fire_once("mocap_jump", t):
+        pos = pos + MOCAP_JUMP_NED_M
+    mocap.capture(t, BODY_HELI, pos, world.truth.rot_ned_from_frd, frozen=frozen)
+
+
+def _handle_all(link: VehicleLink, ap: Autopilot, msgs, t: float, last_answer_ms: int,
+                expect_ms: int | None = None) -> tuple[bool, int]:
+    """Hand messages to the autopilot (unless the link is down) and spot the lockstep answer:
+    a SET_ATTITUDE_TARGET or SYSTEM_TIME from the owning ground station stamped with this
+    frame's time (``expect_ms``; any newer stamp when None). Old, duplicated or forged-old
+    frames never count. Pacing is simulation machinery, so it survives an emulated link loss."""
+    answered = False
+    for m in msgs:
+        kind = m.get_type()
+        if (kind in ("SET_ATTITUDE_TARGET", "SYSTEM_TIME") and ap.gcs_sysid is not None
+                and m.get_srcSystem() == ap.gcs_sysid and m.time_boot_ms > last_answer_ms
+                and (expect_ms is None or m.time_boot_ms == expect_ms)):
+            last_answer_ms = int(m.time_boot_ms)
+            answered = True
+        if not link.down:
+            try:
+                ap.handle(m, t)
+            except Exception as e:  # a message we cannot act on must never stop the vehicle
+                ap.handler_errors += 1
+                if ap.handler_errors <= 5:
+                    print(f"sitl: dropped {kind}: {type(e).__name__}: {e}", file=sys.stderr)
+    return answered, last_answer_ms
+
+
+def _marker(link: VehicleLink, mocap_pub: MocapPublisher, t: float):
+    """The frame marker: SYSTEM_TIME, time_boot_ms = the frame's time, and in time_unix_usec
+    how many MAVLink messages (low 32 bits) and mocap datagrams (high 32 bits) were sent before
+    it. Loopback datagrams sent from different CPUs can overtake each other; with the counts
+    the ground station waits for the stragglers before it ticks."""
+    counts = (mocap_pub.sent & 0xFFFFFFFF) << 32 | (link.sent & 0xFFFFFFFF)
+    return link.mav.system_time_encode(counts, int(round(t * 1000)))
+
+
+def _lockstep_wait(link: VehicleLink, ap: Autopilot, t: float, last_answer_ms: int, log,
+                   mocap_pub: MocapPublisher) -> tuple[bool, int]:
+    """Block until the ground station's answer to this frame's marker arrives; everything that
+    arrives meanwhile is handled as usual. The marker is repeated every 0.5 s in case it or the
+    answer was lost on a flooded link (the ground station repeats its answer for a repeated
+    marker and never ticks twice on one). Returns (answered, last_answer_ms)."""
+    start = time.monotonic()
+    next_resend = start + 0.5
+    while True:
+        now = time.monotonic()
+        if now - start >= LOCKSTEP_WAIT_S:
+            log("lockstep: no answer from the ground station for 10 s, running free in real time")
+            return False, last_answer_ms
+        answered, last_answer_ms = _handle_all(link, ap, link.poll(max(0.01, min(next_resend - now, 0.5))), t,
+                                               last_answer_ms, expect_ms=int(round(t * 1000)))
+        if answered:
+            return True, last_answer_ms
+        if time.monotonic() >= next_resend:
+            next_resend += 0.5
+            link.send(_marker(link, mocap_pub, t), machinery=True)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="sitl", description="JSBSim helicopter SITL speaking MAVLink")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("run", help="run the vehicle")
+    r.add_argument("--mavlink", default="udpout:127.0.0.1:14550", help="MAVLink URI (pymavlink syntax)")
+    r.add_argument("--mocap-out", default="127.0.0.1:14570", help="host:port to send ATT_POS_MOCAP to")
+    r.add_argument("--world", help="mission YAML whose pad/start/sim sections describe the world")
+    r.add_argument("--lockstep", action="store_true", help="advance only when the ground station answers")
+    r.add_argument("--speedup", type=float, default=1.0, help="real-time factor when not in lockstep")
+    r.add_argument("--seed", type=int, default=0, help="seed for every noise source")
+    r.add_argument("--max-sim-time", type=float, default=0.0, help="stop after this many simulated seconds")
+    r.add_argument("--event-log", help="append JSON-lines events here")
+    r.add_argument("--truth-json", help="write the SITL's verdict here on exit")
+    r.add_argument("--inject", action="append", metavar="KIND@T[:D]",
+                   help="inject a fault, e.g. mocap_dropout@12.5s:0.5s (repeatable; docs/reliability.md)")
+    r.add_argument("--exit-with-parent", action="store_true",
+                   help="when the parent process dies, fly the failsafe and exit once disarmed")
+    r.add_argument("--signing-key", metavar="FILE",
+                   help="MAVLink 2 signing: sign everything, ignore unsigned/wrongly signed/replayed input")
+    r.add_argument("-v", "--verbose", action="store_true")
+    args = ap.parse_args(argv)
+    if args.speedup <= 0:
+        ap.error("--speedup must be positive")
+    for spec in args.inject or []:
+        try:
+            parse_fault(spec)
+        except ValueError as e:
+            ap.error(f"--inject: {e}")
+    try:
+        return run(args)
+    except (MissionError, SigningKeyError) as e:
+        print(f"sitl: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

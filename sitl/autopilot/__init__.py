@@ -1,0 +1,1 @@
+"""Emulation of the onboard autopilot (ArduPilot traditional helicopter)."""

@@ -1,0 +1,364 @@
+"""The emulated onboard autopilot: ArduPilot traditional-helicopter conventions.
+
+What a ground station sees is what it would see from ArduPilot Copter (heli frame):
+HEARTBEAT with MAV_TYPE_HELICOPTER, custom modes STABILIZE 0 / LAND 9 / GUIDED_NOGPS 20,
+COMMAND_LONG with COMMAND_ACK, the RC8 motor interlock, SET_ATTITUDE_TARGET in
+GUIDED_NOGPS with thrust used directly as collective (the behaviour of GUID_OPTIONS bit 3,
+the only one emulated: the parameter is reported, not consulted), GUID_TIMEOUT,
+and the parameter protocol. The attitude law is the paper's, with its sign corrected:
+``delta = -K vee(log(R_cmd^T R))`` (docs/control.md).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from contract.frames import dcm_from_euler, q_wxyz_from_rotation, rotation_from_q_wxyz, so3_log_matrix
+from contract.ids import (ATTITUDE_IGNORE_BIT as _ATTITUDE_IGNORE, FORCE_DISARM_MAGIC, GUIDED_NOGPS, LAND,
+                          MODE_NAMES, MOTOR_INTERLOCK_AUX, RATE_IGNORE_BITS as _RATE_BITS, STABILIZE,
+                          THRUST_IGNORE_BIT as _THRUST_IGNORE)
+from contract.mav import mavlink
+from sitl.physics.rotor import RotorControls
+
+_Q_NORM_TOL = 1e-3
+
+
+@dataclass(frozen=True, slots=True)
+class AttitudeGains:
+    """Proportional cyclic/rudder gains per radian of attitude error (paper's k_phi, k_theta, k_psi)."""
+    k_roll: float = 3.0
+    k_pitch: float = 3.0
+    k_yaw: float = 1.5
+
+
+def attitude_law(dcm_cmd: np.ndarray, dcm: np.ndarray, g: AttitudeGains) -> tuple[float, float, float]:
+    """Paper eq. for delta_roll/pitch/rud with the sign corrected.
+
+    ``eps = vee(log(R_cmd^T R))`` is how far the body is rotated past the command, in body
+    axes; driving R towards R_cmd needs cyclic *against* it, so ``delta = -k eps``. The
+    paper prints ``+k eps``, which is positive feedback. Damping comes from the rotor
+    (Bell-Hillier bar) and the yaw gyro, as in the paper.
+    """
+    eps = so3_log_matrix(dcm_cmd.T @ dcm)
+    clip = lambda v: max(-1.0, min(1.0, v))  # noqa: E731
+    return clip(-g.k_roll * eps[0]), clip(-g.k_pitch * eps[1]), clip(-g.k_yaw * eps[2])
+
+
+@dataclass(frozen=True, slots=True)
+class Setpoint:
+    t_s: float
+    dcm_cmd: np.ndarray      # R_ned_from_frd commanded
+    thrust: float
+    q_wxyz: np.ndarray
+
+
+DEFAULT_PARAMS = {
+    "SYSID_THISMAV": 1.0,
+    "FRAME_CLASS": 6.0,          # helicopter
+    "GUID_OPTIONS": 8.0,         # bit 3: SET_ATTITUDE_TARGET thrust is collective
+    "GUID_TIMEOUT": 3.0,
+    "H_RSC_RUNUP_TIME": 3.0,
+    "RC8_OPTION": 32.0,          # motor interlock
+    "ATC_ANG_RLL_P": AttitudeGains().k_roll,
+    "ATC_ANG_PIT_P": AttitudeGains().k_pitch,
+    "ATC_ANG_YAW_P": AttitudeGains().k_yaw,
+    "LAND_SPEED": 0.5,
+    "ATC_HOVR_ROL_TRM": 300.0,   # centidegrees, ArduPilot heli hover roll trim (default 250)
+    "BATT_LOW_VOLT": 10.5,
+}
+
+
+class Autopilot:
+    """Vehicle-side MAVLink state machine. ``handle()`` consumes decoded messages; ``controls()``
+    produces the servo demands for the current truth; ``telemetry()`` the due outgoing messages."""
+
+    def __init__(self, mav: mavlink.MAVLink, hover_collective: float, runup_time_s: float,
+                 log=lambda text: None):
+        self.mav = mav
+        self.sysid = mav.srcSystem
+        self.mode = STABILIZE
+        self.armed = False
+        self.interlock_high = False
+        self.setpoint: Setpoint | None = None
+        self.hover_collective = hover_collective
+        self.params = dict(DEFAULT_PARAMS)
+        self.params["H_RSC_RUNUP_TIME"] = runup_time_s
+        self.rc_override = {3: 1000}
+        self.rejected_setpoints = 0
+        self.accepted_setpoints = 0
+        self.landed = True
+        self._landed_since_s: float | None = None
+        self._timed_out = False
+        self._log = log
+        self._outbox: list = []
+        self._next_due: dict[str, float] = {}
+        self.last_controls = RotorControls()
+        self.gains = AttitudeGains()
+        self.gcs_sysid: int | None = None
+        self.last_setpoint_ms: int | None = None
+        self.system_time_rate_hz = 1.0     # 0 in lockstep, where every frame ends with one
+        self.stale_setpoints = 0
+        self.handler_errors = 0
+        self.foreign_commands = 0
+
+    # ------------------------------------------------------------------ incoming
+    def _text(self, severity: int, text: str) -> None:
+        self._outbox.append(self.mav.statustext_encode(severity, text.encode()[:50]))
+        self._log(text)
+
+    def _ack(self, command: int, result: int) -> None:
+        self._outbox.append(self.mav.command_ack_encode(command, result))
+
+    @property
+    def rotor_running(self) -> bool:
+        return self.armed and self.interlock_high
+
+    COMMANDS = {"COMMAND_LONG", "SET_MODE", "SET_ATTITUDE_TARGET", "RC_CHANNELS_OVERRIDE", "PARAM_SET"}
+
+    def handle(self, msg, t_s: float) -> None:
+        kind = msg.get_type()
+        target = getattr(msg, "target_system", self.sysid)
+        if target not in (0, self.sysid):
+            return
+        if kind in self.COMMANDS and self.gcs_sysid is not None and msg.get_srcSystem() != self.gcs_sysid:
+            self.foreign_commands += 1     # only the owning ground station commands (as SYSID_MYGCS)
+            return
+        if kind == "HEARTBEAT":
+            if msg.type == mavlink.MAV_TYPE_GCS and self.gcs_sysid is None:
+                self.gcs_sysid = msg.get_srcSystem()   # the first ground station owns the vehicle
+        elif kind == "COMMAND_LONG":
+            self._command(msg, t_s)
+        elif kind == "SET_MODE":
+            self._set_mode(int(msg.custom_mode), None)
+        elif kind == "SET_ATTITUDE_TARGET":
+            self._setpoint(msg, t_s)
+        elif kind == "RC_CHANNELS_OVERRIDE":
+            for ch in range(1, 9):
+                v = getattr(msg, f"chan{ch}_raw")
+                if v not in (0, 65535):
+                    self.rc_override[ch] = v
+            if 8 in self.rc_override:
+                self._set_interlock(self.rc_override[8] > 1800)
+        elif kind == "PARAM_REQUEST_LIST":
+            for i, (name, value) in enumerate(self.params.items()):
+                self._outbox.append(self._param_value(name, value, i))
+        elif kind == "PARAM_REQUEST_READ":
+            name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode()
+            names = list(self.params)
+            if msg.param_index >= 0 and msg.param_index < len(names):
+                name = names[msg.param_index]
+            if name in self.params:
+                self._outbox.append(self._param_value(name, self.params[name], names.index(name)))
+        elif kind == "PARAM_SET":
+            name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode()
+            if name in self.params and math.isfinite(msg.param_value):
+                self.params[name] = float(msg.param_value)
+                self.gains = AttitudeGains(self.params["ATC_ANG_RLL_P"], self.params["ATC_ANG_PIT_P"],
+                                           self.params["ATC_ANG_YAW_P"])
+                self._outbox.append(self._param_value(name, self.params[name], list(self.params).index(name)))
+
+    def _param_value(self, name: str, value: float, index: int):
+        return self.mav.param_value_encode(name.encode(), float(value),
+                                           mavlink.MAV_PARAM_TYPE_REAL32, len(self.params), index)
+
+    def _command(self, msg, t_s: float) -> None:
+        cmd = msg.command
+        if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+            if msg.param1 > 0.5:
+                self._arm(t_s)
+            else:
+                self._disarm(force=int(msg.param2) == FORCE_DISARM_MAGIC)
+        elif cmd == mavlink.MAV_CMD_DO_SET_MODE:
+            self._set_mode(int(msg.param2), cmd)
+        elif cmd == mavlink.MAV_CMD_DO_AUX_FUNCTION:
+            if int(msg.param1) == MOTOR_INTERLOCK_AUX:
+                self._set_interlock(int(msg.param2) == 2)
+                self._ack(cmd, mavlink.MAV_RESULT_ACCEPTED)
+            else:
+                self._ack(cmd, mavlink.MAV_RESULT_UNSUPPORTED)
+        elif cmd in (mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAV_CMD_REQUEST_MESSAGE):
+            self._ack(cmd, mavlink.MAV_RESULT_ACCEPTED)
+        else:
+            self._ack(cmd, mavlink.MAV_RESULT_UNSUPPORTED)
+
+    def _arm(self, t_s: float) -> None:
+        cmd = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+        if self.armed:
+            self._ack(cmd, mavlink.MAV_RESULT_ACCEPTED)
+            return
+        if self.interlock_high:
+            self._text(mavlink.MAV_SEVERITY_CRITICAL, "PreArm: Motor Interlock Enabled")
+            self._ack(cmd, mavlink.MAV_RESULT_FAILED)
+            return
+        self.armed = True
+        self._text(mavlink.MAV_SEVERITY_INFO, "Arming motors")
+        self._ack(cmd, mavlink.MAV_RESULT_ACCEPTED)
+
+    def _disarm(self, force: bool) -> None:
+        cmd = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+        if self.armed and not self.landed and not force:
+            self._text(mavlink.MAV_SEVERITY_CRITICAL, "Disarm: vehicle is flying")
+            self._ack(cmd, mavlink.MAV_RESULT_DENIED)
+            return
+        if self.armed:
+            self._text(mavlink.MAV_SEVERITY_INFO, "Disarming motors")
+        self.armed = False
+        self._ack(cmd, mavlink.MAV_RESULT_ACCEPTED)
+
+    def _set_mode(self, mode: int, cmd: int | None) -> None:
+        if mode not in MODE_NAMES:
+            if cmd is not None:
+                self._ack(cmd, mavlink.MAV_RESULT_DENIED)
+            return
+        if mode != self.mode:
+            self._text(mavlink.MAV_SEVERITY_INFO, f"Mode {MODE_NAMES[mode]}")
+        self.mode = mode
+        self._timed_out = False
+        if cmd is not None:
+            self._ack(cmd, mavlink.MAV_RESULT_ACCEPTED)
+
+    def _set_interlock(self, high: bool) -> None:
+        if high != self.interlock_high:
+            self._text(mavlink.MAV_SEVERITY_INFO, "RC8: MotorInterlock HIGH" if high else "RC8: MotorInterlock LOW")
+            if high and self.armed:
+                self._text(mavlink.MAV_SEVERITY_INFO, "RSC: rotor run-up started")
+        self.interlock_high = high
+
+    def _setpoint(self, msg, t_s: float) -> None:
+        """ArduPilot's GUIDED_NOGPS rules: attitude and thrust both required, unit quaternion,
+        body-rate bits all-or-nothing, finite values, thrust in [0, 1]."""
+        q = np.array(msg.q, dtype=float)
+        mask = int(msg.type_mask)
+        ok = (np.all(np.isfinite(q)) and math.isfinite(msg.thrust)
+              and abs(float(np.linalg.norm(q)) - 1.0) <= _Q_NORM_TOL
+              and not (mask & _ATTITUDE_IGNORE) and not (mask & _THRUST_IGNORE)
+              and (mask & _RATE_BITS) in (0, _RATE_BITS)
+              and 0.0 <= msg.thrust <= 1.0)
+        if not ok:
+            self.rejected_setpoints += 1
+            return
+        ms = int(msg.time_boot_ms)
+        if self.last_setpoint_ms is not None and 0 <= self.last_setpoint_ms - ms < 2 ** 31:
+            self.stale_setpoints += 1      # duplicate or out of order: never acted on
+            return
+        self.last_setpoint_ms = ms
+        self.last_accepted_setpoint_t_s = t_s
+        if self.mode != GUIDED_NOGPS:
+            return
+        self.accepted_setpoints += 1
+        if self._timed_out:
+            self._text(mavlink.MAV_SEVERITY_INFO, "Guided: setpoints resumed")
+            self._timed_out = False
+        self.setpoint = Setpoint(t_s, rotation_from_q_wxyz(q).as_matrix(), float(msg.thrust), q)
+
+    # ------------------------------------------------------------------ control
+    def controls(self, t_s: float, dcm: np.ndarray, euler_rad, vel_ned_m_s: np.ndarray,
+                 on_ground: bool) -> RotorControls:
+        """Servo demands for this 1 ms step; ``dcm`` is R_ned_from_frd, ``euler_rad`` (roll, pitch, yaw)."""
+        self._update_landed(t_s, on_ground, vel_ned_m_s)
+        yaw = euler_rad[2]
+        # "level" includes the hover roll trim that cancels the tail rotor's side force, as
+        # ArduPilot's ATC_HOVR_ROL_TRM does; without it a levelled heli drifts sideways
+        level = dcm_from_euler(math.radians(self.params["ATC_HOVR_ROL_TRM"] / 100.0), 0.0, yaw)
+        if self.mode == GUIDED_NOGPS:
+            sp = self.setpoint
+            fresh = sp is not None and t_s - sp.t_s <= self.params["GUID_TIMEOUT"]
+            if fresh:
+                rot_cmd, collective = sp.dcm_cmd, sp.thrust
+            else:
+                if not self._timed_out and sp is not None:
+                    self._text(mavlink.MAV_SEVERITY_WARNING, "Guided: setpoint timeout, levelling and descending")
+                    self._timed_out = True
+                rot_cmd, collective = level, self._descend_collective(vel_ned_m_s, on_ground)
+                self._disarm_if_landed(t_s)
+        elif self.mode == LAND:
+            rot_cmd, collective = level, self._descend_collective(vel_ned_m_s, on_ground)
+            self._disarm_if_landed(t_s)
+        else:  # STABILIZE: RC sticks, neutral unless overridden
+            rc = lambda ch, d=1500: self.rc_override.get(ch, d)  # noqa: E731
+            roll = (rc(1) - 1500) / 500.0 * math.radians(45.0)
+            pitch = -(rc(2) - 1500) / 500.0 * math.radians(45.0)
+            rot_cmd = dcm_from_euler(roll, pitch, yaw)
+            collective = min(1.0, max(0.0, (rc(3, 1000) - 1000) / 1000.0))
+        roll_c, pitch_c, rud = attitude_law(rot_cmd, dcm, self.gains)
+        if on_ground and collective < self.hover_collective * 0.8:
+            roll_c, pitch_c, rud = 0.0, 0.0, 0.0   # no cyclic fighting the skids
+        self.last_rot_cmd = rot_cmd
+        self.last_controls = RotorControls(collective, roll_c, pitch_c, rud)
+        return self.last_controls
+
+    def _disarm_if_landed(self, t_s: float) -> None:
+        """LAND and the setpoint-timeout descent disarm one second after touchdown."""
+        if self.armed and self.landed and self._landed_since_s is not None and t_s - self._landed_since_s > 1.0:
+            self._text(mavlink.MAV_SEVERITY_INFO, "Land complete, disarming")
+            self.armed = False
+
+    def _descend_collective(self, vel_ned_m_s: np.ndarray, on_ground: bool) -> float:
+        """Climb-rate hold at -LAND_SPEED from the vehicle's own velocity estimate."""
+        if on_ground:
+            return 0.2
+        err = float(vel_ned_m_s[2]) - self.params["LAND_SPEED"]
+        return min(1.0, max(0.0, self.hover_collective + 0.08 * err))
+
+    def _update_landed(self, t_s: float, on_ground: bool, vel_ned_m_s: np.ndarray) -> None:
+        still = on_ground and float(np.linalg.norm(vel_ned_m_s)) < 0.3
+        if still:
+            if self._landed_since_s is None:
+                self._landed_since_s = t_s
+            self.landed = t_s - self._landed_since_s > 0.5
+        else:
+            self._landed_since_s = None
+            self.landed = False
+
+    # ------------------------------------------------------------------ outgoing
+    def _due(self, name: str, t_s: float, rate_hz: float) -> bool:
+        nxt = self._next_due.get(name, 0.0)
+        if t_s + 1e-9 >= nxt:
+            self._next_due[name] = max(nxt + 1.0 / rate_hz, t_s)
+            return True
+        return False
+
+    def telemetry(self, t_s: float, truth, spool: float, battery, world_bonded: bool,
+                  specific_force_frd_m_s2: np.ndarray | None = None) -> list:
+        """Messages due at ``t_s``; the accelerometer (SCALED_IMU) reads ``specific_force``,
+        which is 1 g upwards while the vehicle is held by the Velcro."""
+        out, self._outbox = self._outbox, []
+        ms = int(round(t_s * 1000))
+        if self._due("HEARTBEAT", t_s, 1.0):
+            base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
+            status = mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
+            out.append(self.mav.heartbeat_encode(mavlink.MAV_TYPE_HELICOPTER, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                                                 base, self.mode, status))
+        if self._due("SYS_STATUS", t_s, 2.0):
+            out.append(self.mav.sys_status_encode(0, 0, 0, 0, int(battery.voltage_v * 1000),
+                                                  int(battery.current_a * 100), battery.remaining_pct,
+                                                  0, 0, 0, 0, 0, 0))
+        if self._due("ATTITUDE", t_s, 25.0):
+            roll, pitch, yaw = (float(v) for v in truth.euler_rad)
+            p, q, r = (float(v) for v in truth.omega_frd_rad_s)
+            out.append(self.mav.attitude_encode(ms, roll, pitch, yaw, p, q, r))
+            qw = q_wxyz_from_rotation(truth.rot_ned_from_frd)
+            out.append(self.mav.attitude_quaternion_encode(ms, *(float(v) for v in qw), p, q, r))
+            pos, vel = truth.pos_ned_m, truth.vel_ned_m_s
+            out.append(self.mav.local_position_ned_encode(ms, *(float(v) for v in pos), *(float(v) for v in vel)))
+        if self._due("ATTITUDE_TARGET", t_s, 10.0):
+            q_cmd = q_wxyz_from_rotation(Rotation.from_matrix(getattr(self, "last_rot_cmd", truth.dcm_ned_from_frd)))
+            out.append(self.mav.attitude_target_encode(ms, _RATE_BITS, [float(v) for v in q_cmd], 0, 0, 0,
+                                                       float(self.last_controls.collective)))
+        if self._due("EXTENDED_SYS_STATE", t_s, 2.0):
+            landed = mavlink.MAV_LANDED_STATE_ON_GROUND if (self.landed or world_bonded) else mavlink.MAV_LANDED_STATE_IN_AIR
+            out.append(self.mav.extended_sys_state_encode(mavlink.MAV_VTOL_STATE_UNDEFINED, landed))
+        if self._due("RPM", t_s, 5.0):
+            out.append(self.mav.rpm_encode(float(spool * 2600.0), 0.0))
+        if self._due("SCALED_IMU", t_s, 10.0):
+            acc = specific_force_frd_m_s2 if specific_force_frd_m_s2 is not None else np.zeros(3)
+            i16 = lambda v: max(-32768, min(32767, int(round(v))))  # noqa: E731  (an impact is > 32 g)
+            mg = [i16(v / 9.80665 * 1000.0) for v in acc]
+            gyro = [i16(v * 1000.0) for v in truth.omega_frd_rad_s]
+            out.append(self.mav.scaled_imu_encode(ms, *mg, *gyro, 0, 0, 0))
+        if self.system_time_rate_hz and self._due("SYSTEM_TIME", t_s, self.system_time_rate_hz):
+            out.append(self.mav.system_time_encode(0, ms))
+        return out

@@ -1,0 +1,1 @@
+"""The SITL's MAVLink and mocap endpoints."""

@@ -1,0 +1,108 @@
+"""The SITL's MAVLink endpoints (pymavlink): the vehicle link and the mocap publisher."""
+from __future__ import annotations
+
+import select
+import socket
+import struct
+import time
+
+from contract.ids import AUTOPILOT_COMPID, MOCAP_SYSID, VEHICLE_SYSID
+from contract.mav import mavlink, mavutil
+from contract.mocap_wire import encode
+from contract.signing import Verifier, enable_signing
+from contract.transport import Receiver
+from sitl.sensors.mocap import PoseSample
+
+unix_time_s = time.time      # the SITL's UTC clock, for signing timestamps only
+
+
+class VehicleLink:
+    """MAVLink 2 link of the vehicle (system 1, component 1). Garbage is dropped and counted."""
+
+    def __init__(self, uri: str, sysid: int = VEHICLE_SYSID, signing_key: bytes | None = None, log=None):
+        self.conn = mavutil.mavlink_connection(uri, source_system=sysid, source_component=AUTOPILOT_COMPID,
+                                               dialect="ardupilotmega")
+        self.mav: mavlink.MAVLink = self.conn.mav          # encoder (signs when a key is set)
+        self.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+        self._log = log or (lambda text: None)
+        verifier = None
+        if signing_key is not None:
+            enable_signing(self.mav, signing_key, unix_time_s)
+            verifier = Verifier(signing_key, unix_time_s)
+        self._rx = Receiver(verifier, on_reject=self._rejected)
+        self.sent = 0
+        self.down = False          # emulated link loss: nothing goes out, nothing is acted on
+        self.encode_errors = 0
+
+    @property
+    def bad_packets(self) -> int:
+        return self._rx.bad
+
+    @property
+    def rejected_unsigned(self) -> int:
+        return self._rx.rejected
+
+    @property
+    def received(self) -> int:
+        return self._rx.accepted
+
+    def _rejected(self, m, why: str) -> None:
+        n = self._rx.rejected
+        if n <= 20 or n % 1000 == 0:
+            self._log(f"signing: ignored {m.get_type()} from {m.get_srcSystem()}/"
+                      f"{m.get_srcComponent()}: {why} (total {n})")
+
+    def fileno(self) -> int:
+        return self.conn.fd if self.conn.fd is not None else self.conn.port.fileno()
+
+    def poll(self, timeout_s: float = 0.0) -> list:
+        """All complete messages available now (waiting up to ``timeout_s`` for the first)."""
+        if timeout_s > 0:
+            try:
+                ready, _, _ = select.select([self.fileno()], [], [], timeout_s)
+            except (OSError, ValueError):
+                return []
+            if not ready:
+                return []
+        return self._rx.drain(lambda: self.conn.recv(4096))
+
+    def send(self, msg, machinery: bool = False) -> None:
+        """Send one message. ``machinery`` (the lockstep frame marker) ignores an emulated link loss."""
+        if self.down and not machinery:
+            return
+        try:
+            self.conn.mav.send(msg)
+            self.sent += 1
+        except OSError:
+            pass
+        except struct.error as e:   # a value out of its field's range must not stop the vehicle
+            self.encode_errors += 1
+            if self.encode_errors <= 5:
+                self._log(f"dropped {msg.get_type()}: {e}")
+
+    def close(self) -> None:
+        self.conn.close()
+
+
+class MocapPublisher:
+    """Sends ATT_POS_MOCAP datagrams to the ground station's mocap port."""
+
+    def __init__(self, host: str, port: int, signing_key: bytes | None = None):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.addr = (host, port)
+        self.mav = mavlink.MAVLink(None, srcSystem=MOCAP_SYSID, srcComponent=1)
+        self.sent = 0
+        if signing_key is not None:
+            enable_signing(self.mav, signing_key, unix_time_s, link_id=1)
+
+    def send(self, sample: PoseSample) -> None:
+        msg = encode(self.mav, sample.body, sample.t_capture_s, sample.pos_ned_m, sample.q_wxyz)
+        try:
+            self.sock.sendto(msg.pack(self.mav), self.addr)
+            self.sent += 1
+        except OSError:
+            pass
+        self.mav.seq = (self.mav.seq + 1) % 256
+
+    def close(self) -> None:
+        self.sock.close()

@@ -1,0 +1,1 @@
+"""Physics: airframe constants, rotor, JSBSim, pad contact, the world step."""

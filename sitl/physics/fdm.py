@@ -1,0 +1,126 @@
+"""JSBSim, behind one small class. The only module that imports jsbsim or sees imperial units."""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+os.environ.setdefault("JSBSIM_DEBUG", "0")   # read when jsbsim loads: no banner on stdout
+import jsbsim  # noqa: E402
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from contract.frames import dcm_from_euler
+
+FT_M = 0.3048
+LBF_N = 4.4482216152605
+LBFFT_NM = LBF_N * FT_M
+_WGS84_A_M = 6378137.0
+_WGS84_E2 = 6.69437999014e-3
+_ROOT = Path(__file__).resolve().parent
+CONTACT_NAMES = ("SKID_LF", "SKID_RF", "SKID_LA", "SKID_RA", "ROTOR_HEAD", "ROTOR_FWD",
+                 "ROTOR_AFT", "ROTOR_LEFT", "ROTOR_RIGHT", "TAIL")
+
+
+@dataclass(frozen=True, slots=True)
+class Truth:
+    """Simulation truth at time ``t_s``: NED position of the CG, NED velocity, attitude
+    (``dcm_ned_from_frd``, 3x3, and ZYX Euler angles), FRD body rates."""
+    t_s: float
+    pos_ned_m: np.ndarray
+    vel_ned_m_s: np.ndarray
+    dcm_ned_from_frd: np.ndarray
+    euler_rad: tuple[float, float, float]   # roll, pitch, yaw
+    omega_frd_rad_s: np.ndarray
+    accel_ned_m_s2: np.ndarray
+    gravity_m_s2: float
+
+    @property
+    def rot_ned_from_frd(self) -> Rotation:
+        """SciPy view of the attitude, for the non-hot paths (mocap, telemetry)."""
+        return Rotation.from_matrix(self.dcm_ned_from_frd)
+
+
+class Fdm:
+    """A JSBSim instance of the Eolo Pro at a local NED origin, stepping at ``dt_s``."""
+
+    def __init__(self, dt_s: float = 0.001, origin_lat_deg: float = 33.7756,
+                 origin_lon_deg: float = -84.3963, start_ned_m=(0.0, 0.0, -0.17),
+                 yaw_rad: float = 0.0):
+        self.dt_s = dt_s
+        jsbsim.FGJSBBase().debug_lvl = 0   # no start-up banner on stdout
+        self._f = jsbsim.FGFDMExec(str(_ROOT), None)
+        self._f.set_debug_level(0)
+        self._f.set_aircraft_path("aircraft")
+        if not self._f.load_model("eolo"):
+            raise RuntimeError("JSBSim could not load sitl/physics/aircraft/eolo/eolo.xml")
+        self._f.set_dt(dt_s)
+        lat0 = math.radians(origin_lat_deg)
+        self._lat0, self._lon0 = lat0, math.radians(origin_lon_deg)
+        s2 = math.sin(lat0) ** 2
+        self._r_north = _WGS84_A_M * (1 - _WGS84_E2) / (1 - _WGS84_E2 * s2) ** 1.5
+        self._r_east = _WGS84_A_M / math.sqrt(1 - _WGS84_E2 * s2) * math.cos(lat0)
+        n, e, d = (float(v) for v in start_ned_m)
+        f = self._f
+        f["ic/terrain-elevation-ft"] = 0.0
+        f["ic/lat-geod-rad"] = lat0 + n / self._r_north
+        f["ic/long-gc-rad"] = self._lon0 + e / self._r_east
+        f["ic/h-agl-ft"] = -d / FT_M
+        f["ic/psi-true-rad"] = yaw_rad
+        f["ic/u-fps"] = 0.0
+        f["ic/v-fps"] = 0.0
+        f["ic/w-fps"] = 0.0
+        f.run_ic()
+        self.n_contacts = len(CONTACT_NAMES)
+        self._prev_vel = np.zeros(3)
+        self._accel = np.zeros(3)
+
+    def set_wrench(self, force_frd_n: np.ndarray, moment_frd_nm: np.ndarray) -> None:
+        f = self._f
+        f["external_reactions/fx/magnitude"] = float(force_frd_n[0]) / LBF_N
+        f["external_reactions/fy/magnitude"] = float(force_frd_n[1]) / LBF_N
+        f["external_reactions/fz/magnitude"] = float(force_frd_n[2]) / LBF_N
+        f["external_reactions/mx/magnitude-lbsft"] = float(moment_frd_nm[0]) / LBFFT_NM
+        f["external_reactions/my/magnitude-lbsft"] = float(moment_frd_nm[1]) / LBFFT_NM
+        f["external_reactions/mz/magnitude-lbsft"] = float(moment_frd_nm[2]) / LBFFT_NM
+
+    def set_hold_down(self, held: bool) -> None:
+        """``forces/hold-down``: JSBSim freezes the vehicle (the Velcro bond)."""
+        self._f["forces/hold-down"] = 1.0 if held else 0.0
+
+    def step(self) -> None:
+        self._f.run()
+        vel = self._vel()
+        self._accel = (vel - self._prev_vel) / self.dt_s
+        self._prev_vel = vel
+
+    def _vel(self) -> np.ndarray:
+        f = self._f
+        return np.array([f["velocities/v-north-fps"], f["velocities/v-east-fps"],
+                         f["velocities/v-down-fps"]]) * FT_M
+
+    def truth(self) -> Truth:
+        f = self._f
+        pos = np.array([
+            (f["position/lat-geod-rad"] - self._lat0) * self._r_north,
+            (f["position/long-gc-rad"] - self._lon0) * self._r_east,
+            -(f["position/h-agl-ft"] * FT_M),
+        ])
+        euler = (f["attitude/phi-rad"], f["attitude/theta-rad"], f["attitude/psi-rad"])
+        omega = np.array([f["velocities/p-rad_sec"], f["velocities/q-rad_sec"], f["velocities/r-rad_sec"]])
+        return Truth(t_s=float(f["simulation/sim-time-sec"]), pos_ned_m=pos, vel_ned_m_s=self._vel(),
+                     dcm_ned_from_frd=dcm_from_euler(*euler), euler_rad=euler, omega_frd_rad_s=omega, accel_ned_m_s2=self._accel.copy(),
+                     gravity_m_s2=float(f["accelerations/gravity-ft_sec2"]) * FT_M)
+
+    def specific_force_frd_m_s2(self, truth: Truth) -> np.ndarray:
+        """What an accelerometer reads: R^T (a - g). While held down a = 0, so it reads -g (1 g up)."""
+        g = np.array([0.0, 0.0, truth.gravity_m_s2])
+        return truth.dcm_ned_from_frd.T @ (truth.accel_ned_m_s2 - g)
+
+    def contacts_on_ground(self) -> list[str]:
+        """Names of the JSBSim contact points touching the ground, in eolo.xml order."""
+        f = self._f
+        return [CONTACT_NAMES[i] for i in range(self.n_contacts) if f[f"contact/unit[{i}]/WOW"] > 0.5]
+
+

@@ -1,0 +1,158 @@
+"""The inclined Velcro landing pad: geometry, penalty contact and the bond rule. Pure functions.
+
+Pad frame: the plate is square (``size_m``), centred at ``center_ned_m``, pitched by
+``pitch_rad`` about the east axis so that its surface faces an aircraft approaching
+from the south (flying north, +x). Its outward normal is
+``n = (-sin a, 0, -cos a)`` (NED): straight up for a flat pad, facing south for a wall.
+A vehicle sits on it with body pitch ``+a`` (nose up) and its body z axis along ``-n``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from contract.frames import rotation_from_euler
+
+
+@dataclass(frozen=True, slots=True)
+class PadGeometry:
+    center_ned_m: np.ndarray
+    pitch_rad: float
+    size_m: float = 1.2
+
+    @property
+    def normal_ned(self) -> np.ndarray:
+        a = self.pitch_rad
+        return np.array([-math.sin(a), 0.0, -math.cos(a)])
+
+    @property
+    def upslope_ned(self) -> np.ndarray:
+        """Unit vector in the plate, pointing up the slope (away from the approach for a wall)."""
+        a = self.pitch_rad
+        return np.array([math.cos(a), 0.0, -math.sin(a)])
+
+    @property
+    def lateral_ned(self) -> np.ndarray:
+        return np.array([0.0, 1.0, 0.0])
+
+    @property
+    def rotation(self) -> Rotation:
+        """Attitude of a vehicle sitting on the pad with heading north: R_ned_from_frd."""
+        return rotation_from_euler(0.0, self.pitch_rad, 0.0)
+
+    def to_pad(self, p_ned: np.ndarray) -> np.ndarray:
+        """(upslope, lateral, height above surface) of a point, metres."""
+        d = np.asarray(p_ned) - self.center_ned_m
+        return np.array([d @ self.upslope_ned, d @ self.lateral_ned, d @ self.normal_ned])
+
+
+@dataclass(frozen=True, slots=True)
+class BondLimits:
+    """The Velcro rule: a touchdown inside all of these bonds (docs/model.md, "Pad contact")."""
+    normal_speed_m_s: float = 1.5
+    tangential_speed_m_s: float = 1.0
+    body_rate_rad_s: float = 2.5
+    alignment_rad: float = math.radians(12.0)
+    skids_in_contact: int = 2
+
+
+@dataclass(frozen=True, slots=True)
+class ContactParams:
+    stiffness_n_m: float = 3000.0
+    damping_n_s_m: float = 40.0
+    friction: float = 0.6
+    crash_normal_speed_m_s: float = 3.0
+
+
+@dataclass(frozen=True, slots=True)
+class PointContact:
+    name: str
+    depth_m: float           # penetration, positive inside the plate
+    normal_speed_m_s: float  # towards the plate, positive closing
+    tangential_speed_m_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class TouchdownState:
+    normal_speed_m_s: float
+    tangential_speed_m_s: float
+    body_rate_rad_s: float
+    alignment_rad: float
+    skids_in_contact: int
+    pos_pad_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+
+def alignment_rad(pad: PadGeometry, dcm_ned_from_frd: np.ndarray) -> float:
+    """Angle between the body z axis and the pad's inward normal -n."""
+    z_body = dcm_ned_from_frd[:, 2]
+    return float(math.acos(max(-1.0, min(1.0, float(-pad.normal_ned @ z_body)))))
+
+
+def pad_contacts(pad: PadGeometry, pos_ned_m, vel_ned_m_s, dcm: np.ndarray, omega_frd_rad_s,
+                 points_frd_m: dict[str, np.ndarray], p: ContactParams
+                 ) -> tuple[np.ndarray, np.ndarray, list[PointContact]]:
+    """Penalty contact of the named body points against the plate (vectorised over points).
+
+    Returns ``(force_frd_n, moment_frd_nm, contacts)`` about the CG. A point touches when it
+    is behind the surface by less than 0.1 m (the plate's thickness budget) and inside the
+    plate's square. Normal force: spring-damper, pushing only; friction: Coulomb, smoothed
+    near zero slip.
+    """
+    names = list(points_frd_m)
+    r_frd = np.array([points_frd_m[k] for k in names])            # (N, 3)
+    r_ned = r_frd @ dcm.T
+    d = np.asarray(pos_ned_m) + r_ned - pad.center_ned_m
+    n, up, lat = pad.normal_ned, pad.upslope_ned, pad.lateral_ned
+    h, s_up, s_lat = d @ n, d @ up, d @ lat
+    half = 0.5 * pad.size_m
+    touching = (h < 0.0) & (h > -0.1) & (np.abs(s_up) <= half) & (np.abs(s_lat) <= half)
+    if not touching.any():
+        return np.zeros(3), np.zeros(3), []
+    idx = np.nonzero(touching)[0]
+    omega_ned = dcm @ np.asarray(omega_frd_rad_s)
+    v_pt = np.asarray(vel_ned_m_s) + np.cross(omega_ned, r_ned[idx])
+    v_n = v_pt @ n
+    v_t = v_pt - v_n[:, None] * n
+    fn = np.maximum(0.0, p.stiffness_n_m * (-h[idx]) - p.damping_n_s_m * v_n)
+    vt_mag = np.linalg.norm(v_t, axis=1)
+    f_fric = np.minimum(p.friction * fn, 50.0 * vt_mag) / np.maximum(vt_mag, 1e-9)
+    f_ned = fn[:, None] * n - f_fric[:, None] * v_t
+    f_frd = f_ned @ dcm
+    moment = np.cross(r_frd[idx], f_frd).sum(axis=0)
+    contacts = [PointContact(names[i], float(-h[i]), float(-v_n[j]), float(vt_mag[j])) for j, i in enumerate(idx)]
+    return f_frd.sum(axis=0), moment, contacts
+
+
+def touchdown_state(pad: PadGeometry, pos_ned_m, vel_ned_m_s, dcm: np.ndarray, omega_frd_rad_s,
+                    contacts: list[PointContact], skid_names) -> TouchdownState:
+    n = pad.normal_ned
+    v = np.asarray(vel_ned_m_s)
+    v_n = float(-(v @ n))
+    v_t = float(np.linalg.norm(v + v_n * n))
+    return TouchdownState(
+        normal_speed_m_s=v_n,
+        tangential_speed_m_s=v_t,
+        body_rate_rad_s=float(np.linalg.norm(omega_frd_rad_s)),
+        alignment_rad=alignment_rad(pad, dcm),
+        skids_in_contact=sum(1 for c in contacts if c.name in skid_names),
+        pos_pad_m=pad.to_pad(pos_ned_m),
+    )
+
+
+def bond_verdict(td: TouchdownState, lim: BondLimits) -> list[str]:
+    """Reasons the Velcro does *not* bond; an empty list means it bonds."""
+    why = []
+    if td.skids_in_contact < lim.skids_in_contact:
+        why.append(f"skids {td.skids_in_contact}/{lim.skids_in_contact}")
+    if td.normal_speed_m_s > lim.normal_speed_m_s:
+        why.append(f"normal speed {td.normal_speed_m_s:.2f} m/s")
+    if td.tangential_speed_m_s > lim.tangential_speed_m_s:
+        why.append(f"tangential speed {td.tangential_speed_m_s:.2f} m/s")
+    if td.body_rate_rad_s > lim.body_rate_rad_s:
+        why.append(f"body rate {td.body_rate_rad_s:.2f} rad/s")
+    if td.alignment_rad > lim.alignment_rad:
+        why.append(f"alignment {math.degrees(td.alignment_rad):.1f} deg")
+    return why

@@ -1,0 +1,1 @@
+"""Sensor emulation: the motion-capture system."""
