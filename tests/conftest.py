@@ -9,7 +9,7 @@ import pytest
 from hypothesis import settings
 
 from gcs.mission.missionfile import load_mission
-from gcs.app.runner import build_config
+from gcs.app.config import build_config
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSIONS = ROOT / "missions"
@@ -24,7 +24,8 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "seeded"))
 
 def config_for(name: str):
     """(SequencerConfig, VehicleModel, Gains) exactly as the ground station builds them."""
-    return build_config(load_mission(MISSIONS / f"{name}.yaml"))
+    c = build_config(load_mission(MISSIONS / f"{name}.yaml"))
+    return c.seq, c.model, c.gains
 
 
 @pytest.fixture(scope="session")

@@ -16,7 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gcs.mission.missionfile import SCHEMA, F, MissionError, load_mission
-from gcs.app.runner import build_config
+from gcs.app.config import build_config
 
 from conftest import BAD_MISSIONS, MISSIONS
 
@@ -91,7 +91,8 @@ def test_every_shipped_mission_loads_and_builds(path):
     raw = yaml.safe_load(path.read_text())
     assert m.file == str(path) and m.raw_text == path.read_text()
     assert m.has_pad == ("pad" in raw)
-    cfg, model, gains = build_config(m)
+    c = build_config(m)
+    cfg, model, gains = c.seq, c.model, c.gains
     assert cfg.has_pad == m.has_pad
     assert cfg.corridor.margin_m(cfg.hover_pos_ned_m) >= 0.0
     assert cfg.corridor.margin_m(cfg.recover_pos_ned_m) >= 0.0

@@ -47,6 +47,7 @@ def cmd_run(args) -> int:
     from gcs.io.clock import SimClock, WallClock, local_stamp, sleep_s, unix_time_s
     from gcs.io.link import VehicleLink
     from gcs.io.mocap import open_mocap
+    from gcs.app.config import build_config
     from gcs.app.runner import EXIT_SAFE as SAFE_OUTCOMES, Runner, write_json
 
     try:
@@ -94,7 +95,7 @@ def cmd_run(args) -> int:
     out = (lambda s: None) if (args.quiet or display is not None) else (lambda s: print(s, flush=True))
     log_dir = args.log_dir or os.path.join("logs", f"{local_stamp()}-{mission.name}")
     recorder = Recorder(log_dir, epoch_us=int(unix_time_s() * 1e6))
-    runner = Runner(mission, link, mocap, clock, args.lockstep, out=out, child=child, recorder=recorder,
+    runner = Runner(build_config(mission), link, mocap, clock, args.lockstep, out=out, child=child, recorder=recorder,
                     operator=keyboard, display=display)
     try:
         runner.run(max_wall_s=args.max_wall_time)

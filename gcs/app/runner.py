@@ -9,63 +9,22 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from gcs.control.cascade import ControlState, Gains, VehicleModel
+from gcs.app.config import StationConfig
+from gcs.control.cascade import ControlState
 from gcs.view.dashboard import Snapshot, plain_line
-from gcs.control.corridor import Corridor
 from gcs.estimation.estimator import Estimate, EstimatorConfig, PadEstimate, estimate_step, pad_step
-from gcs.control.flare import FlareModel
 from contract.frames import q_wxyz_from_rotation
 from gcs.control.guidance import guide
 from contract.ids import GUIDED_NOGPS, LAND
 from gcs.io.link import VehicleLink
-from gcs.mission.missionfile import Mission, vec
 from gcs.io.mocap import wait_readable
-from gcs.mission.sequencer import Inputs, Phase, Request, SeqState, SequencerConfig, step, touchdown_point
-
-SKID_DEPTH_M = 0.16           # CG to skid plane, docs/model.md
-GOVERNED_RPM = 2600.0
-LINK_STALE_S = 0.3            # no vehicle telemetry for this long: do not start or continue a landing
-# Vehicle parameters set and verified before arming. GUID_TIMEOUT 0.5 s (ArduPilot default 3 s):
-# a vehicle that stops hearing us mid-approach must level within half a second, not hold a
-# nose-down approach attitude for three.
-VEHICLE_PARAMS = {"GUID_TIMEOUT": 0.5}
-
-
-def build_config(mission: Mission) -> tuple[SequencerConfig, VehicleModel, Gains]:
-    v, g, lim = mission.section("vehicle"), mission.section("gains"), mission.section("limits")
-    model = VehicleModel(v["mass_kg"], v["collective_zero_thrust"], v["thrust_per_collective_n"],
-                         v["drag_u_n_s2_m2"], v["drag_v_n_s2_m2"], v["heave_damping_n_s_m"])
-    gains = Gains(g["lambda_p"], g["lambda_z"], g["v_max_m_s"], g["vz_max_m_s"], g["lambda_u"], g["lambda_v"],
-                  g["ki_u"], g["ki_v"], g["lambda_vz"], g["ki_vz"], math.radians(lim["tilt_max_deg"]),
-                  lim["integrator_max_m_s"])
-    hv, c, ap, fl, ab = (mission.section(k) for k in ("hover", "corridor", "approach", "flare", "abort"))
-    pad = mission.section("pad")
-    hover = vec(hv["position_ned_m"])
-    thrust_max = v["thrust_per_collective_n"] * (1.0 - v["collective_zero_thrust"])
-    cfg = SequencerConfig(
-        hover_pos_ned_m=hover, hover_yaw_rad=math.radians(hv["yaw_deg"]), hold_s=hv["hold_s"],
-        tolerance_m=hv["tolerance_m"],
-        recover_pos_ned_m=vec(ab["recover_position_ned_m"]) if ab["recover_position_ned_m"] is not None else hover,
-        corridor=Corridor(c["x_min_m"], c["x_max_m"], c["half_width_start_m"], c["half_width_end_m"], c["ceiling_m"]),
-        pad_nominal_center_ned_m=None if pad is None else vec(pad["center_ned_m"]),
-        pad_nominal_pitch_rad=None if pad is None else math.radians(pad["pitch_deg"]),
-        approach_speed_m_s=ap["speed_m_s"], x_switch_m=ap["x_switch_m"],
-        closed_loop_flare=fl["mode"] == "closed_loop", flare_tau_s=fl["pitch_time_constant_s"],
-        flare_max_s=fl["max_duration_s"],
-        flare_model=FlareModel(v["mass_kg"], thrust_max, fl["pitch_time_constant_s"]),
-        skid_depth_m=SKID_DEPTH_M, zero_thrust_collective=v["collective_zero_thrust"],
-        takeoff_timeout_s=lim["takeoff_timeout_s"],
-        preflight_timeout_s=lim["preflight_timeout_s"],
-        hover_collective=model.collective_from_thrust(v["mass_kg"] * 9.80665),
-        glide_rad=None if ap["glide_deg"] is None else math.radians(ap["glide_deg"]),
-    )
-    return cfg, model, gains
-
+from gcs.mission.sequencer import Inputs, Phase, Request, SeqState, step, touchdown_point
 
 @dataclass
 class FlightRecord:
@@ -76,10 +35,10 @@ class FlightRecord:
 
 
 class Runner:
-    def __init__(self, mission: Mission, link: VehicleLink, mocap, clock, lockstep: bool, out=print,
+    def __init__(self, config: StationConfig, link: VehicleLink, mocap, clock, lockstep: bool, out=print,
                  child=None, operator=None, recorder=None, display=None):
-        self.mission = mission
-        self.cfg, self.model, self.gains = build_config(mission)
+        self.config = config
+        self.cfg, self.model, self.gains = config.seq, config.model, config.gains
         self.link = link
         self.mocap = mocap
         self.clock = clock
@@ -94,9 +53,6 @@ class Runner:
         self.rec = FlightRecord()
         self.crash_reported = False
         self.child_died = False
-        self.mocap_timeout_s = mission.get("limits", "mocap_timeout_s")
-        self.mocap_min_rate_hz = mission.get("limits", "mocap_min_rate_hz")
-        self.battery_reserve_v = mission.get("limits", "battery_reserve_v")
         self._heli_rx_times: list[float] = []
         self.est_cfg = EstimatorConfig()
         self._last_tick_s = None
@@ -119,7 +75,7 @@ class Runner:
         self.tick_wall_s: list[float] = []      # wall time of each tick (performance figures)
         self._events_this_tick: list[str] = []
         if recorder is not None:
-            recorder.write_text("mission.yaml", mission.raw_text)
+            recorder.write_text("mission.yaml", config.mission_text)
             link.on_frame = lambda buf: recorder.mavlink(buf, self.clock.now())
 
     # --------------------------------------------------------------- inputs
@@ -142,16 +98,16 @@ class Runner:
 
     def _inputs(self, now: float, dt: float, operator_abort: bool) -> Inputs:
         s = self.link.status
-        fresh = self.est is not None and self.est.age_s(now) <= self.mocap_timeout_s
+        fresh = self.est is not None and self.est.age_s(now) <= self.config.mocap_timeout_s
         link_ok = s.heartbeat_t_s is not None and now - s.heartbeat_t_s <= self.cfg.link_timeout_s and not self.child_died
         return Inputs(t_s=now, est=self.est, est_fresh=fresh, pad=self.pad, link_ok=link_ok, armed=s.armed,
-                      guided=s.mode == GUIDED_NOGPS, spool_ok=s.rpm >= 0.97 * GOVERNED_RPM,
+                      guided=s.mode == GUIDED_NOGPS, spool_ok=s.rpm >= 0.97 * self.config.governed_rpm,
                       landed=s.landed_state == 1, operator_abort=operator_abort,
                       crash_reported=self.crash_reported,
-                      battery_low=s.battery_v is not None and s.battery_v < self.battery_reserve_v, dt_s=dt,
-                      mocap_rate_ok=self._mocap_rate_hz(now) >= self.mocap_min_rate_hz,
-                      params_ok=all(abs(s.params.get(k, math.nan) - v) < 1e-3 for k, v in VEHICLE_PARAMS.items()),
-                      link_fresh=s.last_rx_t_s is not None and now - s.last_rx_t_s <= LINK_STALE_S)
+                      battery_low=s.battery_v is not None and s.battery_v < self.config.battery_reserve_v, dt_s=dt,
+                      mocap_rate_ok=self._mocap_rate_hz(now) >= self.config.mocap_min_rate_hz,
+                      params_ok=all(abs(s.params.get(k, math.nan) - v) < 1e-3 for k, v in self.config.vehicle_params.items()),
+                      link_fresh=s.last_rx_t_s is not None and now - s.last_rx_t_s <= self.config.link_stale_s)
 
     def _await_stragglers(self, max_wall_s: float = 0.05) -> bool:
         """Lockstep: before ticking, wait (briefly) until every mocap datagram and MAVLink message
@@ -220,7 +176,7 @@ class Runner:
             elif r is Request.INTERLOCK_LOW:
                 self.link.motor_interlock(False, now)
             elif r is Request.SET_PARAMS:
-                for name, value in VEHICLE_PARAMS.items():
+                for name, value in self.config.vehicle_params.items():
                     self.link.param_set(name, value)
 
     # --------------------------------------------------------------- one tick
@@ -401,9 +357,9 @@ class Runner:
             and st.phase.value not in ("FLARE",)
         texts = tuple(text for _, text in ls.statustext)
         return Snapshot(
-            mission=self.mission.name, t_s=now, phase=st.phase.value, phase_t_s=now - st.t_phase_s,
+            mission=self.config.mission_name, t_s=now, phase=st.phase.value, phase_t_s=now - st.t_phase_s,
             phases=tuple((n, float(t)) for n, t in st.phases), armed=ls.armed, mode=ls.mode_name,
-            spool_pct=100.0 * ls.rpm / GOVERNED_RPM, landed_state={1: "ON_GROUND", 2: "IN_AIR"}.get(ls.landed_state, "?"),
+            spool_pct=100.0 * ls.rpm / self.config.governed_rpm, landed_state={1: "ON_GROUND", 2: "IN_AIR"}.get(ls.landed_state, "?"),
             pos_ned_m=tup(None if est is None else est.pos_ned_m), vel_ned_m_s=tup(None if est is None else est.vel_ned_m_s),
             euler_rad=None if est is None else tuple(est.euler), omega_frd_rad_s=tup(None if est is None else est.omega_frd_rad_s),
             cmd_euler_rad=None if tgt is None else (tgt.roll_rad, tgt.pitch_rad, tgt.yaw_rad), collective=coll,
@@ -427,7 +383,7 @@ class Runner:
         hov = self.rec.hover_errors
         margin = st.corridor_min_margin_m
         out = {
-            "mission": self.mission.name,
+            "mission": self.config.mission_name,
             "outcome": st.outcome or ("failsafe" if st.phase is not Phase.DONE else "aborted"),
             "abort_reason": st.abort_reason.value,
             "sim_time_s": round(self.clock.now(), 3),
@@ -458,7 +414,6 @@ class Runner:
 
 
 def write_json(path: str, data: dict) -> None:
-    import os
     tmp = f"{path}.tmp"
     with open(tmp, "w") as f:
         json.dump(data, f, indent=2)

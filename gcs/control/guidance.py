@@ -2,7 +2,6 @@
 through the cascade. Pure."""
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, replace
 
 import numpy as np

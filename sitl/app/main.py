@@ -21,19 +21,19 @@ from pathlib import Path
 
 import numpy as np
 
-from gcs.mission.missionfile import MissionError, load_mission, vec
+from gcs.mission.missionfile import MissionError, load_mission
 from contract.signing import SigningKeyError, load_key
 from sitl.autopilot.emulator import Autopilot
 from contract.faults import parse_fault
 from sitl.app.faults import Schedule
+from sitl.app.lockstep import handle_all, lockstep_wait, marker
+from sitl.app.worldfile import build_world, mocap_noise
 from sitl.io.link import MocapPublisher, VehicleLink
 from contract.ids import BODY_HELI, BODY_PAD
-from sitl.sensors.mocap import MocapEmulator, MocapNoise
-from sitl.physics.pad import PadGeometry
+from sitl.sensors.mocap import MocapEmulator
 from sitl.physics.airframe import HeliParams
 from sitl.physics.world import Verdict, World
 
-LOCKSTEP_WAIT_S = 10.0     # wall time the vehicle waits for an answer before running on
 GUST_NED_N = np.array([0.0, 5.5, 0.0])     # the injected gust: eastward, 0.43 g on 1.3 kg
 MOCAP_JUMP_NED_M = np.array([0.0, 1.5, 0.0])  # the injected mocap outlier
 
@@ -42,34 +42,14 @@ class _Stop(BaseException):
     pass
 
 
-def _build_world(mission, p: HeliParams) -> World:
-    pad = None
-    if mission is not None and mission.has_pad:
-        pd = mission.section("pad")
-        center = vec(pd["center_ned_m"]) + vec(mission.get("sim", "pad_offset_m"))
-        pad = PadGeometry(center, math.radians(pd["pitch_deg"]), pd["size_m"])
-    start = vec(mission.data["start_ned_m"]) if mission is not None else np.zeros(3)
-    yaw = math.radians(mission.get("hover", "yaw_deg")) if mission is not None else 0.0
-    return World(p, pad, start_ned_m=start, yaw_rad=yaw)
-
-
-def _noise(mission) -> MocapNoise:
-    if mission is None:
-        return MocapNoise()
-    s = mission.section("sim")
-    return MocapNoise(rate_hz=s["mocap_rate_hz"], pos_sigma_m=s["mocap_pos_sigma_m"],
-                      att_sigma_rad=math.radians(s["mocap_att_sigma_deg"]), latency_s=s["mocap_latency_s"],
-                      dropout_prob=s["mocap_dropout_prob"])
-
-
 def run(args) -> int:
     mission = load_mission(args.world) if args.world else None
     params = HeliParams()
-    world = _build_world(mission, params)
+    world = build_world(mission, params)
     rng = np.random.default_rng(args.seed)
     specs = list(mission.get("sim", "inject")) if mission is not None else []
     faults = Schedule([parse_fault(x) for x in specs + list(args.inject or [])])
-    mocap = MocapEmulator(_noise(mission), rng)
+    mocap = MocapEmulator(mocap_noise(mission), rng)
     key = load_key(args.signing_key) if args.signing_key else None
     event_log = open(args.event_log, "a", buffering=1) if args.event_log else None
     link = VehicleLink(args.mavlink, signing_key=key, log=lambda text: log(text, "security"))
@@ -164,14 +144,14 @@ def run(args) -> int:
             if lockstep and frame_end:
                 # The frame marker goes last: the ground station ticks on it, having read all
                 # telemetry and mocap sent before it (docs/architecture.md, "Lockstep").
-                link.send(_marker(link, mocap_pub, t), machinery=True)
-                answered, last_answer_ms = _lockstep_wait(link, ap, t, last_answer_ms, log, mocap_pub)
+                link.send(marker(link, mocap_pub, t), machinery=True)
+                answered, last_answer_ms = lockstep_wait(link, ap, t, last_answer_ms, log, mocap_pub)
                 if not answered:
                     lockstep = False                       # the ground station is gone: run on alone
                     wall0 = time.monotonic() - t / args.speedup
             else:
                 if step % 5 == 0 and not lockstep:   # in lockstep everything is handled at the frame end
-                    answered, last_answer_ms = _handle_all(link, ap, link.poll(0.0), t, last_answer_ms)
+                    answered, last_answer_ms = handle_all(link, ap, link.poll(0.0), t, last_answer_ms)
                     if args.lockstep and not lockstep and answered:
                         lockstep = True                    # it is back: lockstep again
                         log("lockstep: ground station answering again")
@@ -229,61 +209,6 @@ def _capture_frame(mocap: MocapEmulator, world: World, faults: Schedule, t: floa
     if faults.fire_once("mocap_jump", t):
         pos = pos + MOCAP_JUMP_NED_M
     mocap.capture(t, BODY_HELI, pos, world.truth.rot_ned_from_frd, frozen=frozen)
-
-
-def _handle_all(link: VehicleLink, ap: Autopilot, msgs, t: float, last_answer_ms: int,
-                expect_ms: int | None = None) -> tuple[bool, int]:
-    """Hand messages to the autopilot (unless the link is down) and spot the lockstep answer:
-    a SET_ATTITUDE_TARGET or SYSTEM_TIME from the owning ground station stamped with this
-    frame's time (``expect_ms``; any newer stamp when None). Old, duplicated or forged-old
-    frames never count. Pacing is simulation machinery, so it survives an emulated link loss."""
-    answered = False
-    for m in msgs:
-        kind = m.get_type()
-        if (kind in ("SET_ATTITUDE_TARGET", "SYSTEM_TIME") and ap.gcs_sysid is not None
-                and m.get_srcSystem() == ap.gcs_sysid and m.time_boot_ms > last_answer_ms
-                and (expect_ms is None or m.time_boot_ms == expect_ms)):
-            last_answer_ms = int(m.time_boot_ms)
-            answered = True
-        if not link.down:
-            try:
-                ap.handle(m, t)
-            except Exception as e:  # a message we cannot act on must never stop the vehicle
-                ap.handler_errors += 1
-                if ap.handler_errors <= 5:
-                    print(f"sitl: dropped {kind}: {type(e).__name__}: {e}", file=sys.stderr)
-    return answered, last_answer_ms
-
-
-def _marker(link: VehicleLink, mocap_pub: MocapPublisher, t: float):
-    """The frame marker: SYSTEM_TIME, time_boot_ms = the frame's time, and in time_unix_usec
-    how many MAVLink messages (low 32 bits) and mocap datagrams (high 32 bits) were sent before
-    it. Loopback datagrams sent from different CPUs can overtake each other; with the counts
-    the ground station waits for the stragglers before it ticks."""
-    counts = (mocap_pub.sent & 0xFFFFFFFF) << 32 | (link.sent & 0xFFFFFFFF)
-    return link.mav.system_time_encode(counts, int(round(t * 1000)))
-
-
-def _lockstep_wait(link: VehicleLink, ap: Autopilot, t: float, last_answer_ms: int, log,
-                   mocap_pub: MocapPublisher) -> tuple[bool, int]:
-    """Block until the ground station's answer to this frame's marker arrives; everything that
-    arrives meanwhile is handled as usual. The marker is repeated every 0.5 s in case it or the
-    answer was lost on a flooded link (the ground station repeats its answer for a repeated
-    marker and never ticks twice on one). Returns (answered, last_answer_ms)."""
-    start = time.monotonic()
-    next_resend = start + 0.5
-    while True:
-        now = time.monotonic()
-        if now - start >= LOCKSTEP_WAIT_S:
-            log("lockstep: no answer from the ground station for 10 s, running free in real time")
-            return False, last_answer_ms
-        answered, last_answer_ms = _handle_all(link, ap, link.poll(max(0.01, min(next_resend - now, 0.5))), t,
-                                               last_answer_ms, expect_ms=int(round(t * 1000)))
-        if answered:
-            return True, last_answer_ms
-        if time.monotonic() >= next_resend:
-            next_resend += 0.5
-            link.send(_marker(link, mocap_pub, t), machinery=True)
 
 
 def main(argv=None) -> int:
