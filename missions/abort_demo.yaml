@@ -1,7 +1,9 @@
 # The paper's aborted run, on purpose: an open-loop flare (fixed x_switch, fixed pitch step,
 # altitude held) aimed at where the mission says the pad is, while the real pad stands
-# 0.8 m further away. The landing is missed; the abort must recover inside the corridor.
+# 0.8 m further away (worlds/abort_demo.yaml: fly it with --world worlds/abort_demo.yaml).
+# The landing is missed; the abort must recover inside the corridor.
 name: abort_demo
+vehicle: ../vehicles/eolo-pro.yaml   # the helicopter flown (docs/missions.md)
 start_ned_m: [0.0, 0.0, 0.0]
 hover:
   position_ned_m: [2.0, 0.0, -2.64]
@@ -25,5 +27,3 @@ flare:
   max_duration_s: 0.8
 abort:
   recover_position_ned_m: [2.5, 0.0, -1.5]
-sim:
-  pad_offset_m: [0.8, 0.0, 0.0]

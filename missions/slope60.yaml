@@ -1,5 +1,6 @@
 # The paper's hardest case: a 1.2 m Velcro pad pitched 60 deg, closed-loop flare.
 name: slope60
+vehicle: ../vehicles/eolo-pro.yaml   # the helicopter flown (docs/missions.md)
 start_ned_m: [0.0, 0.0, 0.0]
 hover:
   position_ned_m: [2.0, 0.0, -2.64]   # on the glide line through the touchdown point

@@ -1,5 +1,6 @@
 # Landing on a 1.2 m Velcro pad pitched 75 deg, closed-loop flare.
 name: slope75
+vehicle: ../vehicles/eolo-pro.yaml   # the helicopter flown (docs/missions.md)
 start_ned_m: [0.0, 0.0, 0.0]
 hover:
   position_ned_m: [2.0, 0.0, -1.97]   # on the approach line through the touchdown point

@@ -24,7 +24,8 @@ def _index():
 
 def _sitl_running(mission_name: str) -> bool:
     """Is a vehicle process flying this mission file? (other tests may run their own)"""
-    out = subprocess.run(["pgrep", "-f", f"m sitl run.*{mission_name}"], capture_output=True, text=True).stdout
+    stem = Path(mission_name).stem        # the embedded SITL's files live in a gcs-<stem>-* folder
+    out = subprocess.run(["pgrep", "-f", f"m sitl run.*gcs-{stem}-"], capture_output=True, text=True).stdout
     return bool(out.split())
 
 

@@ -8,7 +8,7 @@ import math
 import pytest
 import yaml
 
-from procs import MISSIONS, run_gcs
+from procs import MISSIONS, ROOT, run_gcs
 
 pytestmark = pytest.mark.integration
 
@@ -51,7 +51,7 @@ def test_slope_missions_bond(gcs, name, pitch):
 
 
 def test_abort_demo_misses_and_recovers_inside_corridor(gcs):
-    code, s, log = gcs(MISSIONS / "abort_demo.yaml", "--lockstep")
+    code, s, log = gcs(MISSIONS / "abort_demo.yaml", "--lockstep", "--world", str(ROOT / "worlds" / "abort_demo.yaml"))
     assert code == 0, log
     assert s["outcome"] == "aborted"
     assert s["corridor"]["violated"] is False
@@ -64,12 +64,12 @@ def test_abort_demo_misses_and_recovers_inside_corridor(gcs):
 @pytest.mark.parametrize("offset", [[0.2, 0.0, 0.0], [0.0, 0.2, 0.0], [0.0, 0.0, -0.2]])
 def test_displaced_pad_is_still_hit_at_60_degrees(gcs, tmp_path, offset):
     """The mission says one place, mocap sees another: the closed-loop flare follows mocap."""
-    m = yaml.safe_load((MISSIONS / "slope60.yaml").read_text())
-    m["name"] = "slope60_displaced"
-    m["sim"] = {"pad_offset_m": offset}
-    path = tmp_path / "displaced.yaml"
-    path.write_text(yaml.safe_dump(m))
-    code, s, log = gcs(path, "--lockstep")
+    w = yaml.safe_load((ROOT / "worlds" / "slope60.yaml").read_text())
+    w["name"] = "slope60_displaced"
+    w["pad"]["center_ned_m"] = [c + d for c, d in zip(w["pad"]["center_ned_m"], offset)]
+    world = tmp_path / "displaced.yaml"
+    world.write_text(yaml.safe_dump(w))
+    code, s, log = gcs(MISSIONS / "slope60.yaml", "--lockstep", "--world", str(world))
     assert code == 0, log
     assert s["outcome"] == "bonded", log
     pos = s["sitl_truth"]["touchdown"]["pos_pad_m"]
@@ -90,7 +90,8 @@ def test_lockstep_is_repeatable_for_a_seed(gcs, tmp_path):
 
 def test_broken_mission_exits_2_and_starts_nothing(gcs, tmp_path):
     bad = tmp_path / "bad.yaml"
-    bad.write_text("name: x\nhover:\n  position_ned_m: [0, 0, -1.5]\n  hold_s: -3\n")
+    bad.write_text(f"name: x\nvehicle: {ROOT / 'vehicles' / 'eolo-pro.yaml'}\n"
+                   "hover:\n  position_ned_m: [0, 0, -1.5]\n  hold_s: -3\n")
     code, s, log = gcs(bad, "--lockstep", timeout=30)
     assert code == 2
     assert s is None

@@ -1,4 +1,4 @@
-"""gcs/mission.py: every shipped mission loads; every broken one is refused with file, key and reason.
+"""gcs/mission/missionfile.py: every shipped mission loads; every broken one is refused with file, key and reason.
 
 The corpus of broken missions is tests/missions_bad/*.yaml; tests/missions_bad/index.tsv says, for
 each file, which key the error must name and a fragment of the reason.
@@ -33,7 +33,8 @@ def _index() -> dict[str, tuple[str, str]]:
 
 
 INDEX = _index()
-MINIMAL = "name: t\nhover:\n  position_ned_m: [0.0, 0.0, -1.5]\n"
+VEHICLE = MISSIONS.parent / "vehicles" / "eolo-pro.yaml"
+MINIMAL = f"name: t\nvehicle: {VEHICLE}\nhover:\n  position_ned_m: [0.0, 0.0, -1.5]\n"
 
 
 def _load_text(text: str, name: str = "m.yaml"):
@@ -103,7 +104,7 @@ def test_defaults_are_filled_in_and_the_mission_is_immutable():
     m = load_mission(MISSIONS / "hover.yaml")
     assert not m.has_pad and m.section("pad") is None
     assert m.get("gains", "lambda_p") == SCHEMA["gains"]["lambda_p"].default
-    assert m.get("vehicle", "mass_kg") == SCHEMA["vehicle"]["mass_kg"].default
+    assert m.vehicle.mass_kg == 1.3 and m.vehicle.file.endswith("vehicles/eolo-pro.yaml")
     assert m.get("hover", "position_ned_m") == (0.0, 0.0, -1.5)
     assert m.get("approach", "x_switch_m") is None
     assert isinstance(m.data, MappingProxyType) and isinstance(m.section("hover"), MappingProxyType)
@@ -144,7 +145,7 @@ def test_schema_defaults_are_valid(key, f: F):
 
 
 # gains and the limits that no cross-field check uses: any in-range value must load
-FREE = [(k, f) for k, f in FLOAT_FIELDS if k.startswith(("gains.", "sim.", "limits.", "approach.glide"))]
+FREE = [(k, f) for k, f in FLOAT_FIELDS if k.startswith(("gains.", "limits.", "approach.glide"))]
 
 
 @settings(max_examples=60, deadline=None)
@@ -184,21 +185,28 @@ def test_corridor_boundaries(text, key):
         assert info.value.key == key
 
 
-def test_thrust_margin_boundary():
-    """Full collective must give at least 1.05 x the weight."""
-    weight = 1.3 * 9.80665
-    k_ok = 1.06 * weight / 0.8
-    k_bad = 1.04 * weight / 0.8
-    _load_text(MINIMAL + f"vehicle:\n  thrust_per_collective_n: {k_ok}\n")
-    with pytest.raises(MissionError) as info:
-        _load_text(MINIMAL + f"vehicle:\n  thrust_per_collective_n: {k_bad}\n")
-    assert info.value.key == "vehicle.thrust_per_collective_n"
+def test_no_world_truth_in_a_mission():
+    """Every key of a world file that is not also a mission key is refused, naming the world file's job."""
+    from contract.schema import MISSION_KEYS, WORLD_KEYS
+    for key in sorted(WORLD_KEYS - MISSION_KEYS) + ["sim"]:
+        with pytest.raises(MissionError) as info:
+            _load_text(MINIMAL + f"{key}: {{}}\n")
+        assert info.value.key == key and "world" in info.value.reason
+
+
+def test_vehicle_path_is_relative_to_the_mission_file(tmp_path):
+    (tmp_path / "v").mkdir()
+    (tmp_path / "v" / "heli.yaml").write_text(VEHICLE.read_text().replace("mass_kg: 1.3", "mass_kg: 1.35"))
+    (tmp_path / "m").mkdir()
+    (tmp_path / "m" / "m.yaml").write_text(MINIMAL.replace(str(VEHICLE), "../v/heli.yaml"))
+    m = load_mission(tmp_path / "m" / "m.yaml")
+    assert m.vehicle.mass_kg == 1.35 and build_config(m).model.mass_kg == 1.35
 
 
 def test_pad_lower_edge_exactly_on_the_ground_is_allowed():
     a = math.radians(60.0)
     z = -0.5 * 1.2 * math.sin(a) - 1e-9
-    text = ("name: t\nhover:\n  position_ned_m: [2.0, 0.0, -2.0]\n"
+    text = (f"name: t\nvehicle: {VEHICLE}\nhover:\n  position_ned_m: [2.0, 0.0, -2.0]\n"
             f"pad:\n  center_ned_m: [4.5, 0.0, {z!r}]\n  pitch_deg: 60\n")
     assert _load_text(text).has_pad
     with pytest.raises(MissionError) as info:

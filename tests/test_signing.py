@@ -120,6 +120,7 @@ def test_ground_station_with_the_wrong_key_cannot_fly_the_vehicle(tmp_path):
     b.write_text("key two")
     m = yaml.safe_load((MISSIONS / "hover.yaml").read_text())
     m["limits"] = {"preflight_timeout_s": 4.0}
+    m["vehicle"] = str(MISSIONS.parent / "vehicles" / "eolo-pro.yaml")     # the copy lives elsewhere
     mission = tmp_path / "hover_short_preflight.yaml"
     mission.write_text(yaml.safe_dump(m))
     code, s, log = run_gcs(tmp_path, mission, "--signing-key", str(a), "--sitl-signing-key", str(b), timeout=120)

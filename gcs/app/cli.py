@@ -16,10 +16,24 @@ from gcs.mission.missionfile import MissionError, load_mission
 EXIT_SAFE, EXIT_UNSAFE, EXIT_BAD_INPUT = 0, 1, 2
 
 
-def _start_sitl(args, mission_path: str, mav_port: int, mocap_port: int, truth_json: str, event_log: str):
+def _world_args(args, mission) -> list[str]:
+    """How the embedded SITL learns its world. With ``--world`` the file goes to the SITL
+    untouched: the ground station never opens it. Without, the default world: the nominal
+    airframe, the pad where the mission's survey says and the helicopter at the mission's start."""
+    if args.world:
+        return ["--world", args.world]
+    out = []
+    if mission.has_pad:
+        pad = mission.section("pad")
+        out += ["--pad", ",".join(repr(float(v)) for v in (*pad["center_ned_m"], pad["pitch_deg"], pad["size_m"]))]
+    start = (*mission.data["start_ned_m"], mission.get("hover", "yaw_deg"))
+    return out + ["--start", ",".join(repr(float(v)) for v in start)]
+
+
+def _start_sitl(args, mission, mav_port: int, mocap_port: int, truth_json: str, event_log: str):
     cmd = [sys.executable, "-m", "sitl", "run",
            "--mavlink", f"udpout:127.0.0.1:{mav_port}", "--mocap-out", f"127.0.0.1:{mocap_port}",
-           "--world", mission_path, "--seed", str(args.seed), "--truth-json", truth_json,
+           *_world_args(args, mission), "--seed", str(args.seed), "--truth-json", truth_json,
            "--event-log", event_log, "--exit-with-parent"]
     for spec in args.inject or []:
         cmd += ["--inject", spec]
@@ -58,6 +72,10 @@ def cmd_run(args) -> int:
     if args.lockstep and args.connect:
         print("gcs: --lockstep needs the embedded SITL (no --connect)", file=sys.stderr)
         return EXIT_BAD_INPUT
+    if args.world and args.connect:
+        print("gcs: --world describes the embedded SITL's world (no --connect: start `sitl run --world` yourself)",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
     from contract.faults import parse_fault
     for spec in args.inject or []:
         try:
@@ -81,10 +99,10 @@ def cmd_run(args) -> int:
         print(f"gcs: cannot open link/mocap: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
     child = None
-    tmpdir = tempfile.mkdtemp(prefix="gcs-")
+    tmpdir = tempfile.mkdtemp(prefix=f"gcs-{Path(args.mission).stem}-")   # names the SITL command line too
     truth_json = os.path.join(tmpdir, "sitl_truth.json")
     if embedded:
-        child = _start_sitl(args, args.mission, link.local_port, mocap.port, truth_json,
+        child = _start_sitl(args, mission, link.local_port, mocap.port, truth_json,
                             os.path.join(tmpdir, "sitl_events.jsonl"))
     from gcs.io.recorder import Recorder
     from gcs.view.terminal import Keyboard, LiveDashboard, interactive
@@ -112,6 +130,10 @@ def cmd_run(args) -> int:
         mocap.close()
     if display is not None and not args.quiet:
         out = lambda s: print(s, flush=True)  # noqa: E731
+    if child is not None and child.returncode == EXIT_BAD_INPUT and "ARM" not in {n for n, _ in runner.seq.phases}:
+        print("gcs: the SITL refused its input (its message is above); nothing was flown", file=sys.stderr)
+        shutil.rmtree(tmpdir, ignore_errors=True)
+        return EXIT_BAD_INPUT
     truth = None
     if embedded and os.path.exists(truth_json):
         truth = json.loads(Path(truth_json).read_text())
@@ -154,6 +176,10 @@ def main(argv=None) -> int:
     sub = ap.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("run", help="fly a mission")
     r.add_argument("--mission", required=True, help="mission YAML file")
+    r.add_argument("--world", metavar="FILE",
+                   help="world file for the embedded SITL (worlds/*.yaml): the truth the ground station does not "
+                        "know; it is handed to the SITL unread (default: pad and start as the mission says, "
+                        "nominal airframe)")
     r.add_argument("--connect", help="vehicle MAVLink URI (udpin:, udpout:, serial device); default: start the SITL")
     r.add_argument("--mocap", help="mocap URI (mavlink-udp://HOST:PORT, vicon://HOST, ...)")
     r.add_argument("--lockstep", action="store_true", help="embedded SITL in lockstep (fast, repeatable)")

@@ -4,21 +4,15 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from types import MappingProxyType
 
+from contract.frames import GRAVITY_M_S2
 from gcs.control.cascade import Gains, VehicleModel
 from gcs.control.corridor import Corridor
 from gcs.control.flare import FlareModel
 from gcs.mission.missionfile import Mission, vec
 from gcs.mission.sequencer import SequencerConfig
 
-SKID_DEPTH_M = 0.16           # CG to skid plane, docs/model.md
-GOVERNED_RPM = 2600.0
 LINK_STALE_S = 0.3            # no vehicle telemetry for this long: do not start or continue a landing
-# Vehicle parameters set and verified before arming. GUID_TIMEOUT 0.5 s (ArduPilot default 3 s):
-# a vehicle that stops hearing us mid-approach must level within half a second, not hold a
-# nose-down approach attitude for three.
-VEHICLE_PARAMS = MappingProxyType({"GUID_TIMEOUT": 0.5})
 
 
 @dataclass(frozen=True, slots=True)
@@ -37,16 +31,15 @@ class StationConfig:
 
 
 def build_config(mission: Mission) -> StationConfig:
-    v, g, lim = mission.section("vehicle"), mission.section("gains"), mission.section("limits")
-    model = VehicleModel(v["mass_kg"], v["collective_zero_thrust"], v["thrust_per_collective_n"],
-                         v["drag_u_n_s2_m2"], v["drag_v_n_s2_m2"], v["heave_damping_n_s_m"])
+    v, g, lim = mission.vehicle, mission.section("gains"), mission.section("limits")
+    model = VehicleModel(v.mass_kg, v.collective_zero_thrust, v.thrust_per_collective_n,
+                         v.drag_u_n_s2_m2, v.drag_v_n_s2_m2, v.heave_damping_n_s_m)
     gains = Gains(g["lambda_p"], g["lambda_z"], g["v_max_m_s"], g["vz_max_m_s"], g["lambda_u"], g["lambda_v"],
                   g["ki_u"], g["ki_v"], g["lambda_vz"], g["ki_vz"], math.radians(lim["tilt_max_deg"]),
                   lim["integrator_max_m_s"])
     hv, c, ap, fl, ab = (mission.section(k) for k in ("hover", "corridor", "approach", "flare", "abort"))
     pad = mission.section("pad")
     hover = vec(hv["position_ned_m"])
-    thrust_max = v["thrust_per_collective_n"] * (1.0 - v["collective_zero_thrust"])
     cfg = SequencerConfig(
         hover_pos_ned_m=hover, hover_yaw_rad=math.radians(hv["yaw_deg"]), hold_s=hv["hold_s"],
         tolerance_m=hv["tolerance_m"],
@@ -57,14 +50,15 @@ def build_config(mission: Mission) -> StationConfig:
         approach_speed_m_s=ap["speed_m_s"], x_switch_m=ap["x_switch_m"],
         closed_loop_flare=fl["mode"] == "closed_loop", flare_tau_s=fl["pitch_time_constant_s"],
         flare_max_s=fl["max_duration_s"],
-        flare_model=FlareModel(v["mass_kg"], thrust_max, fl["pitch_time_constant_s"]),
-        skid_depth_m=SKID_DEPTH_M, zero_thrust_collective=v["collective_zero_thrust"],
+        flare_model=FlareModel(v.mass_kg, v.thrust_max_n, fl["pitch_time_constant_s"], v.attitude_gain_per_s,
+                               v.rate_lag_s, v.pitch_rate_max_rad_s, v.drag_per_s),
+        skid_depth_m=v.skid_depth_m, zero_thrust_collective=v.collective_zero_thrust,
         takeoff_timeout_s=lim["takeoff_timeout_s"],
         preflight_timeout_s=lim["preflight_timeout_s"],
-        hover_collective=model.collective_from_thrust(v["mass_kg"] * 9.80665),
+        hover_collective=model.collective_from_thrust(v.mass_kg * GRAVITY_M_S2),
         glide_rad=None if ap["glide_deg"] is None else math.radians(ap["glide_deg"]),
     )
     return StationConfig(mission_name=mission.name, mission_text=mission.raw_text, seq=cfg, model=model, gains=gains,
-                         vehicle_params=VEHICLE_PARAMS, governed_rpm=GOVERNED_RPM, link_stale_s=LINK_STALE_S,
+                         vehicle_params=v.autopilot_params, governed_rpm=v.governed_rpm, link_stale_s=LINK_STALE_S,
                          mocap_timeout_s=lim["mocap_timeout_s"], mocap_min_rate_hz=lim["mocap_min_rate_hz"],
                          battery_reserve_v=lim["battery_reserve_v"])

@@ -35,11 +35,12 @@ from contract.frames import GRAVITY_M_S2
 class FlareModel:
     mass_kg: float
     thrust_max_n: float
-    pitch_filter_tau_s: float          # the paper's theta_d low-pass
-    attitude_gain_per_s: float = 12.5  # onboard P loop: k_theta * flap-per-cyclic / tau_flap (docs/control.md)
-    rate_lag_s: float = 0.05           # tip-path-plane lag between cyclic and body rate (docs/model.md)
-    pitch_rate_max_rad_s: float = 4.5  # rotor + bar rate authority, from the step response
-    drag_per_s: float = 0.1
+    pitch_filter_tau_s: float          # the paper's theta_d low-pass (the mission's flare)
+    # the vehicle's pitch response, from its vehicle file (attitude_response)
+    attitude_gain_per_s: float         # rate demand per radian of attitude error
+    rate_lag_s: float                  # lag between rate demand and body rate
+    pitch_rate_max_rad_s: float        # rate authority
+    drag_per_s: float
     dt_s: float = 0.01
     horizon_s: float = 1.6
     n_thrust: int = 33

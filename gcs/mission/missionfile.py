@@ -1,5 +1,11 @@
 """Mission files: YAML in, a validated, immutable ``Mission`` out.
 
+A mission is what an operator knows: the hover point, the surveyed pad pose, the corridor,
+the approach, flare and abort, the gains and limits, and the vehicle file of the helicopter
+flown (gcs/mission/vehiclefile.py). What is *true* of the world (where the pad really is, the
+real airframe, mocap noise, faults) is the SITL's world file, which the ground station never
+reads; a world key in a mission is refused.
+
 Every key, its unit and its default are listed in ``SCHEMA`` below and documented in
 docs/missions.md. A bad file raises :class:`MissionError` naming the file, the key and the
 reason; nothing downstream (no process, no arming) starts before a mission has loaded.
@@ -13,41 +19,19 @@ from types import MappingProxyType
 from typing import Any
 
 import numpy as np
-import yaml
+
+from contract.schema import WORLD_KEYS, F, FileError, check_section, freeze, load_yaml
+from gcs.mission.vehiclefile import Vehicle, load_vehicle
 
 
-class MissionError(ValueError):
-    def __init__(self, file: str, key: str, reason: str):
-        self.file, self.key, self.reason = file, key, reason
-        super().__init__(f"{file}: {key}: {reason}")
-
-
-@dataclass(frozen=True, slots=True)
-class F:
-    """One schema field: kind is 'float', 'int', 'str', 'bool', 'vec3' or a tuple of allowed strings."""
-    kind: Any
-    default: Any = ...
-    lo: float | None = None
-    hi: float | None = None
-    unit: str = ""
-    doc: str = ""
-
-    @property
-    def required(self) -> bool:
-        return self.default is ...
+class MissionError(FileError):
+    """A mission (or the vehicle file it names) that cannot be flown: ``file: key: reason``."""
 
 
 SCHEMA: dict[str, Any] = {
     "name": F("str", doc="mission name, used in logs and the summary"),
     "start_ned_m": F("vec3", [0.0, 0.0, 0.0], unit="m", doc="take-off point; z = 0 starts on the ground (negative: in the air)"),
-    "vehicle": {
-        "mass_kg": F("float", 1.3, 0.1, 20.0, "kg", "mass used by the dynamic inversion"),
-        "collective_zero_thrust": F("float", 0.2, 0.0, 0.9, "", "collective (0..1) giving zero thrust"),
-        "thrust_per_collective_n": F("float", 35.06, 1.0, 1000.0, "N", "k_coll: thrust per unit collective above zero thrust"),
-        "drag_u_n_s2_m2": F("float", 0.012, 0.0, 10.0, "N s^2/m^2", "k_du: forward drag |u|u coefficient"),
-        "drag_v_n_s2_m2": F("float", 0.036, 0.0, 10.0, "N s^2/m^2", "k_dv: lateral drag |v|v coefficient"),
-        "heave_damping_n_s_m": F("float", 0.78, 0.0, 100.0, "N s/m", "k_zdot: vertical damping"),
-    },
+    "vehicle": F("str", doc="path of the vehicle file (vehicles/*.yaml), relative to the mission file"),
     "hover": {
         "position_ned_m": F("vec3", unit="m", doc="hover point, NED; z negative is up"),
         "yaw_deg": F("float", 0.0, -180.0, 180.0, "deg", "heading while hovering"),
@@ -100,89 +84,16 @@ SCHEMA: dict[str, Any] = {
         "mocap_min_rate_hz": F("float", 50.0, 1.0, 1000.0, "Hz", "preflight: the vehicle pose must arrive at least this often"),
         "battery_reserve_v": F("float", 10.8, 0.0, 100.0, "V", "no landing attempt, and abort, below this battery voltage"),
     },
-    "sim": {
-        "pad_offset_m": F("vec3", [0.0, 0.0, 0.0], unit="m", doc="where the real pad is, relative to pad.center_ned_m (SITL only)"),
-        "mocap_rate_hz": F("float", 100.0, 10.0, 1000.0, "Hz", "mocap frame rate"),
-        "mocap_pos_sigma_m": F("float", 0.0005, 0.0, 0.1, "m", "mocap position noise (1 sigma)"),
-        "mocap_att_sigma_deg": F("float", 0.1, 0.0, 10.0, "deg", "mocap attitude noise (1 sigma)"),
-        "mocap_latency_s": F("float", 0.008, 0.0, 0.5, "s", "mocap latency"),
-        "mocap_dropout_prob": F("float", 0.0, 0.0, 0.5, "", "probability that a frame is lost"),
-        "inject": F("faults", [], doc="faults to inject, each KIND@START[:DURATION] (docs/reliability.md)"),
-    },
 }
 
 OPTIONAL_SECTIONS = ("pad",)
 
 
-def _check(file: str, key: str, f: F, value: Any) -> Any:
-    if value is None and f.default is None:
-        return None
-    if isinstance(f.kind, tuple):
-        if value not in f.kind:
-            raise MissionError(file, key, f"must be one of {', '.join(f.kind)} (got {value!r})")
-        return value
-    if f.kind == "str":
-        if not isinstance(value, str) or not value:
-            raise MissionError(file, key, f"must be a non-empty string (got {value!r})")
-        return value
-    if f.kind == "faults":
-        from contract.faults import parse_fault   # the one parser of fault specs
-        if not isinstance(value, list):
-            raise MissionError(file, key, f"must be a list of KIND@START[:DURATION] strings (got {value!r})")
-        for i, spec in enumerate(value):
-            try:
-                parse_fault(str(spec))
-            except ValueError as e:
-                raise MissionError(file, f"{key}[{i}]", str(e)) from None
-        return tuple(str(v) for v in value)
-    if f.kind == "bool":
-        if not isinstance(value, bool):
-            raise MissionError(file, key, f"must be true or false (got {value!r})")
-        return value
-    if f.kind == "vec3":
-        if not isinstance(value, (list, tuple)) or len(value) != 3:
-            raise MissionError(file, key, f"must be a list of 3 numbers [north, east, down] in {f.unit} (got {value!r})")
-        out = []
-        for i, v in enumerate(value):
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise MissionError(file, f"{key}[{i}]", f"must be a finite number (got {v!r})")
-            out.append(float(v))
-        return tuple(out)
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise MissionError(file, key, f"must be a number in {f.unit or 'no unit'} (got {value!r})")
-    value = float(value) if f.kind == "float" else value
-    if not math.isfinite(value):
-        raise MissionError(file, key, f"must be finite (got {value!r})")
-    if f.lo is not None and value < f.lo:
-        raise MissionError(file, key, f"must be >= {f.lo:g} {f.unit}".rstrip() + f" (got {value:g})")
-    if f.hi is not None and value > f.hi:
-        raise MissionError(file, key, f"must be <= {f.hi:g} {f.unit}".rstrip() + f" (got {value:g})")
-    return value
-
-
-def _section(file: str, prefix: str, spec: dict, data: Any) -> dict:
-    if data is None:
-        data = {}
-    if not isinstance(data, dict):
-        raise MissionError(file, prefix.rstrip(".") or "<top>", f"must be a mapping (got {type(data).__name__})")
-    unknown = sorted(set(data) - set(spec))
-    if unknown:
-        raise MissionError(file, f"{prefix}{unknown[0]}", f"unknown key (allowed: {', '.join(sorted(spec))})")
-    out = {}
-    for key, f in spec.items():
-        full = f"{prefix}{key}"
-        if isinstance(f, dict):
-            if key in OPTIONAL_SECTIONS and key not in data:
-                out[key] = None
-                continue
-            out[key] = _section(file, f"{full}.", f, data.get(key))
-        elif key in data:
-            out[key] = _check(file, full, f, data[key])
-        elif f.required:
-            raise MissionError(file, full, f"missing required key ({f.doc})")
-        else:
-            out[key] = tuple(f.default) if isinstance(f.default, list) else f.default
-    return out
+_WORLD_ONLY = sorted(WORLD_KEYS - set(SCHEMA))
+ELSEWHERE = MappingProxyType({k: "is a world key: the truth of a simulated world goes in a world file for the SITL "
+                                 "(worlds/*.yaml, `gcs run --world`); the ground station never reads it" for k in _WORLD_ONLY} |
+                             {"sim": "is a world key (the old `sim` section): put it in a world file for the SITL "
+                                     "(worlds/*.yaml, `gcs run --world`); the ground station never reads it"})
 
 
 @dataclass(frozen=True, slots=True)
@@ -190,6 +101,7 @@ class Mission:
     file: str
     raw_text: str
     data: MappingProxyType
+    vehicle: Vehicle
 
     @property
     def name(self) -> str:
@@ -206,20 +118,11 @@ class Mission:
         return self.data["pad"] is not None
 
 
-def _freeze(d: dict) -> MappingProxyType:
-    return MappingProxyType({k: _freeze(v) if isinstance(v, dict) else v for k, v in d.items()})
-
-
 def _physics(file: str, d: dict) -> None:
     """Cross-field checks: things that are each in range but impossible together."""
     c = d["corridor"]
     if c["x_max_m"] <= c["x_min_m"]:
         raise MissionError(file, "corridor.x_max_m", "must be greater than corridor.x_min_m")
-    v = d["vehicle"]
-    t_max = v["thrust_per_collective_n"] * (1.0 - v["collective_zero_thrust"])
-    if t_max < 1.05 * v["mass_kg"] * 9.80665:
-        raise MissionError(file, "vehicle.thrust_per_collective_n",
-                           f"full collective gives {t_max:.1f} N, less than the weight; the vehicle cannot hover")
 
     def inside(p, key, margin=0.0):
         x, y, z = p
@@ -252,20 +155,24 @@ def _physics(file: str, d: dict) -> None:
 def load_mission(path: str | Path) -> Mission:
     file = str(path)
     try:
-        text = Path(path).read_text()
-    except OSError as e:
-        raise MissionError(file, "<file>", f"cannot read: {e.strerror or e}") from None
-    try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "<yaml>"
-        raise MissionError(file, where, f"YAML syntax error: {getattr(e, 'problem', e)}") from None
-    if not isinstance(raw, dict):
-        raise MissionError(file, "<top>", "a mission must be a YAML mapping")
-    d = _section(file, "", SCHEMA, raw)
+        text, raw = load_yaml(path, "mission")
+        if isinstance(raw.get("vehicle"), dict):
+            raise MissionError(file, "vehicle", "must be the path of a vehicle file (e.g. ../vehicles/eolo-pro.yaml); "
+                                                "the vehicle's constants live in that file")
+        d = check_section(file, "", SCHEMA, raw, OPTIONAL_SECTIONS, ELSEWHERE)
+    except FileError as e:
+        raise MissionError(e.file, e.key, e.reason) from None
     _physics(file, d)
-    return Mission(file=file, raw_text=text, data=_freeze(d))
+    vpath = Path(d["vehicle"])
+    if not vpath.is_absolute():
+        vpath = Path(path).parent / vpath
+    try:
+        vehicle = load_vehicle(vpath)
+    except FileError as e:
+        if e.key == "<file>":
+            raise MissionError(file, "vehicle", f"vehicle file {vpath}: {e.reason}") from None
+        raise MissionError(e.file, e.key, f"{e.reason} (the vehicle file of {file})") from None
+    return Mission(file=file, raw_text=text, data=freeze(d), vehicle=vehicle)
 
 
 def vec(v) -> np.ndarray:

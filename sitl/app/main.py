@@ -21,17 +21,16 @@ from pathlib import Path
 
 import numpy as np
 
-from gcs.mission.missionfile import MissionError, load_mission
 from contract.signing import SigningKeyError, load_key
 from sitl.autopilot.emulator import Autopilot
 from contract.faults import parse_fault
 from sitl.app.faults import Schedule
 from sitl.app.lockstep import handle_all, lockstep_wait, marker
-from sitl.app.worldfile import build_world, mocap_noise
+from sitl.app.worldfile import WorldError, build_world, load_world, with_overrides
 from sitl.io.link import MocapPublisher, VehicleLink
 from contract.ids import BODY_HELI, BODY_PAD
 from sitl.sensors.mocap import MocapEmulator
-from sitl.physics.airframe import HeliParams
+from sitl.physics.pad import PadGeometry
 from sitl.physics.world import Verdict, World
 
 GUST_NED_N = np.array([0.0, 5.5, 0.0])     # the injected gust: eastward, 0.43 g on 1.3 kg
@@ -43,13 +42,13 @@ class _Stop(BaseException):
 
 
 def run(args) -> int:
-    mission = load_mission(args.world) if args.world else None
-    params = HeliParams()
-    world = build_world(mission, params)
+    spec = with_overrides(load_world(args.world), pad=args.pad, start_ned_m=args.start and args.start[:3],
+                          start_yaw_rad=args.start and args.start[3])
+    params = spec.airframe
+    world = build_world(spec)
     rng = np.random.default_rng(args.seed)
-    specs = list(mission.get("sim", "inject")) if mission is not None else []
-    faults = Schedule([parse_fault(x) for x in specs + list(args.inject or [])])
-    mocap = MocapEmulator(mocap_noise(mission), rng)
+    faults = Schedule([parse_fault(x) for x in list(spec.faults) + list(args.inject or [])])
+    mocap = MocapEmulator(spec.mocap, rng)
     key = load_key(args.signing_key) if args.signing_key else None
     event_log = open(args.event_log, "a", buffering=1) if args.event_log else None
     link = VehicleLink(args.mavlink, signing_key=key, log=lambda text: log(text, "security"))
@@ -168,6 +167,7 @@ def run(args) -> int:
         td = world.touchdown
         truth = {
             "verdict": verdict.value,
+            "world": spec.name,
             "sim_time_s": round(world.truth.t_s, 3),
             "events": [{"t_s": round(e.t_s, 4), "kind": e.kind, "text": e.text} for e in world.events],
             "touchdown": None if td is None else {
@@ -211,13 +211,41 @@ def _capture_frame(mocap: MocapEmulator, world: World, faults: Schedule, t: floa
     mocap.capture(t, BODY_HELI, pos, world.truth.rot_ned_from_frd, frozen=frozen)
 
 
+def _floats(text: str, n_min: int, n_max: int, form: str) -> list[float]:
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        vals = []
+    if not n_min <= len(vals) <= n_max or not all(math.isfinite(v) for v in vals):
+        raise argparse.ArgumentTypeError(f"{text!r} is not {form}")
+    return vals
+
+
+def _pad_arg(text: str) -> PadGeometry:
+    v = _floats(text, 4, 5, "N,E,D,PITCH_DEG[,SIZE_M]")
+    if not 0.0 <= v[3] <= 90.0:
+        raise argparse.ArgumentTypeError(f"pad pitch {v[3]:g} deg is outside [0, 90]")
+    return PadGeometry(np.array(v[:3]), math.radians(v[3]), *v[4:5])
+
+
+def _start_arg(text: str) -> tuple[float, float, float, float]:
+    v = _floats(text, 3, 4, "N,E,D[,YAW_DEG]")
+    return v[0], v[1], v[2], math.radians(v[3] if len(v) == 4 else 0.0)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="sitl", description="JSBSim helicopter SITL speaking MAVLink")
     sub = ap.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("run", help="run the vehicle")
     r.add_argument("--mavlink", default="udpout:127.0.0.1:14550", help="MAVLink URI (pymavlink syntax)")
     r.add_argument("--mocap-out", default="127.0.0.1:14570", help="host:port to send ATT_POS_MOCAP to")
-    r.add_argument("--world", help="mission YAML whose pad/start/sim sections describe the world")
+    r.add_argument("--world", metavar="FILE",
+                   help="world file (worlds/*.yaml): true airframe, pad, start, mocap noise, faults "
+                        "(default: the nominal airframe, no pad, start at the origin)")
+    r.add_argument("--pad", type=_pad_arg, metavar="N,E,D,PITCH_DEG[,SIZE_M]",
+                   help="put the pad here instead of where the world file says (NED m, pitch deg)")
+    r.add_argument("--start", type=_start_arg, metavar="N,E,D[,YAW_DEG]",
+                   help="start the helicopter here instead of where the world file says")
     r.add_argument("--lockstep", action="store_true", help="advance only when the ground station answers")
     r.add_argument("--speedup", type=float, default=1.0, help="real-time factor when not in lockstep")
     r.add_argument("--seed", type=int, default=0, help="seed for every noise source")
@@ -241,7 +269,7 @@ def main(argv=None) -> int:
             ap.error(f"--inject: {e}")
     try:
         return run(args)
-    except (MissionError, SigningKeyError) as e:
+    except (WorldError, SigningKeyError) as e:
         print(f"sitl: {e}", file=sys.stderr)
         return 2
 

@@ -1,32 +1,130 @@
-"""The world the SITL simulates, from its world file."""
+"""World files: what is true of the simulated world (``worlds/*.yaml``).
+
+The true airframe (every field of sitl/physics/airframe.py's ``HeliParams``, overridable),
+where the pad really is, where the helicopter really starts, the mocap system's noise model
+and the faults to inject. The ground station never reads this file: it flies from its
+mission and vehicle files and from what the vehicle and the mocap tell it. A mission key in
+a world file is refused, naming the file it belongs in.
+"""
 from __future__ import annotations
 
+import dataclasses
 import math
+from dataclasses import dataclass
+from pathlib import Path
+from types import MappingProxyType
 
 import numpy as np
 
-from gcs.mission.missionfile import vec
+from contract.schema import MISSION_KEYS, F, FileError, check_section, load_yaml
 from sitl.physics.airframe import HeliParams
 from sitl.physics.pad import PadGeometry
 from sitl.physics.world import World
 from sitl.sensors.mocap import MocapNoise
 
 
-def build_world(mission, p: HeliParams) -> World:
-    pad = None
-    if mission is not None and mission.has_pad:
-        pd = mission.section("pad")
-        center = vec(pd["center_ned_m"]) + vec(mission.get("sim", "pad_offset_m"))
-        pad = PadGeometry(center, math.radians(pd["pitch_deg"]), pd["size_m"])
-    start = vec(mission.data["start_ned_m"]) if mission is not None else np.zeros(3)
-    yaw = math.radians(mission.get("hover", "yaw_deg")) if mission is not None else 0.0
-    return World(p, pad, start_ned_m=start, yaw_rad=yaw)
+class WorldError(FileError):
+    """A world file that cannot be simulated: ``file: key: reason``."""
 
 
-def mocap_noise(mission) -> MocapNoise:
-    if mission is None:
-        return MocapNoise()
-    s = mission.section("sim")
-    return MocapNoise(rate_hz=s["mocap_rate_hz"], pos_sigma_m=s["mocap_pos_sigma_m"],
-                      att_sigma_rad=math.radians(s["mocap_att_sigma_deg"]), latency_s=s["mocap_latency_s"],
-                      dropout_prob=s["mocap_dropout_prob"])
+def _unit(name: str) -> str:
+    for suffix, unit in (("_kg_m2", "kg m^2"), ("_rad_s", "rad/s"), ("_n_per_rad_s", "N s/rad"), ("_n_per_rad", "N/rad"),
+                         ("_per_s2", "1/s^2"), ("_per_s", "1/s"), ("_rad_per_m_s", "rad s/m"), ("_n_s_m", "N s/m"),
+                         ("_n_m", "N/m"), ("_kg", "kg"), ("_m2", "m^2"), ("_rad", "rad"), ("_m", "m"), ("_n", "N"),
+                         ("_w", "W"), ("_s", "s")):
+        if name.endswith(suffix):
+            return unit
+    return ""
+
+
+def _airframe_schema() -> dict:
+    """One key per HeliParams field, its default the nominal airframe's."""
+    out = {}
+    for f in dataclasses.fields(HeliParams):
+        default = getattr(HeliParams(), f.name)
+        if isinstance(default, tuple):
+            out[f.name] = F("vec3", list(default), unit=_unit(f.name))
+        else:
+            out[f.name] = F("float", default, lo=None if default < 0 else 0.0, unit=_unit(f.name))
+    return out
+
+
+_NOISE = MocapNoise()
+SCHEMA = MappingProxyType({
+    "name": F("str", "world", doc="world name, in the SITL's log"),
+    "start_ned_m": F("vec3", [0.0, 0.0, 0.0], unit="m", doc="where the helicopter really stands at start (z <= 0: on the ground)"),
+    "start_yaw_deg": F("float", 0.0, -180.0, 180.0, "deg", "its heading at start"),
+    "pad": {
+        "center_ned_m": F("vec3", unit="m", doc="where the pad's centre really is, NED"),
+        "pitch_deg": F("float", lo=0.0, hi=90.0, unit="deg", doc="its real pitch, facing south (the approach flies north)"),
+        "size_m": F("float", 1.2, 0.3, 5.0, "m", "side of the square plate"),
+    },
+    "airframe": _airframe_schema(),
+    "mocap": {
+        "rate_hz": F("float", _NOISE.rate_hz, 10.0, 1000.0, "Hz", "mocap frame rate"),
+        "pos_sigma_m": F("float", _NOISE.pos_sigma_m, 0.0, 0.1, "m", "position noise (1 sigma)"),
+        "att_sigma_deg": F("float", 0.1, 0.0, 10.0, "deg", "attitude noise (1 sigma)"),
+        "latency_s": F("float", _NOISE.latency_s, 0.0, 0.5, "s", "capture to delivery"),
+        "dropout_prob": F("float", _NOISE.dropout_prob, 0.0, 0.5, "", "probability that a frame is lost"),
+    },
+    "faults": F("faults", [], doc="faults to inject, each KIND@START[:DURATION] (docs/reliability.md)"),
+})
+
+_MISSION_ONLY = sorted(MISSION_KEYS - set(SCHEMA))
+ELSEWHERE = MappingProxyType(
+    {k: "is a mission key: the SITL reads only the world; what the operator knows goes in the mission "
+        "(`gcs run --mission`)" for k in _MISSION_ONLY}
+    | {"sim": "is the old mission `sim` section: in a world file its keys are mocap.*, faults and pad.center_ned_m"})
+
+
+@dataclass(frozen=True, slots=True)
+class WorldSpec:
+    file: str
+    name: str
+    start_ned_m: np.ndarray
+    start_yaw_rad: float
+    pad: PadGeometry | None
+    airframe: HeliParams
+    mocap: MocapNoise
+    faults: tuple[str, ...]
+
+
+def parse_world(file: str, raw: dict) -> WorldSpec:
+    try:
+        d = check_section(file, "", SCHEMA, raw, optional_sections=("pad",), elsewhere=ELSEWHERE)
+    except FileError as e:
+        raise WorldError(e.file, e.key, e.reason) from None
+    pd = d["pad"]
+    pad = None if pd is None else PadGeometry(np.array(pd["center_ned_m"]), math.radians(pd["pitch_deg"]), pd["size_m"])
+    airframe = HeliParams(**d["airframe"])
+    if airframe.thrust_max_n < 1.05 * airframe.mass_kg * 9.80665:
+        raise WorldError(file, "airframe.thrust_to_weight", "the airframe cannot hover")
+    m = d["mocap"]
+    noise = MocapNoise(rate_hz=m["rate_hz"], pos_sigma_m=m["pos_sigma_m"], att_sigma_rad=math.radians(m["att_sigma_deg"]),
+                       latency_s=m["latency_s"], dropout_prob=m["dropout_prob"])
+    return WorldSpec(file, d["name"], np.array(d["start_ned_m"]), math.radians(d["start_yaw_deg"]), pad, airframe,
+                     noise, d["faults"])
+
+
+def load_world(path: str | Path | None) -> WorldSpec:
+    """The world in ``path``; None gives the default world (nominal airframe, no pad, start at the origin)."""
+    if path is None:
+        return parse_world("<default world>", {})
+    try:
+        _, raw = load_yaml(path, "world file")
+    except FileError as e:
+        raise WorldError(e.file, e.key, e.reason) from None
+    return parse_world(str(path), raw)
+
+
+def with_overrides(w: WorldSpec, pad: PadGeometry | None = None, start_ned_m=None,
+                   start_yaw_rad: float | None = None) -> WorldSpec:
+    """The world with the pad or the start given on the command line instead."""
+    return dataclasses.replace(
+        w, pad=pad if pad is not None else w.pad,
+        start_ned_m=w.start_ned_m if start_ned_m is None else np.asarray(start_ned_m, dtype=float),
+        start_yaw_rad=w.start_yaw_rad if start_yaw_rad is None else start_yaw_rad)
+
+
+def build_world(w: WorldSpec) -> World:
+    return World(w.airframe, w.pad, start_ned_m=w.start_ned_m, yaw_rad=w.start_yaw_rad)

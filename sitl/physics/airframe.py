@@ -40,6 +40,14 @@ class HeliParams:
     drag_area_frd_m2: tuple[float, float, float] = (0.02, 0.06, 0.08)  # flat-plate estimates
     runup_time_s: float = 3.0                # ArduPilot H_RSC_RUNUP_TIME-like, estimate
     spooldown_time_s: float = 2.0
+    skid_half_length_m: float = 0.15         # skid ends ahead of / behind the CG (0.30 m skids)
+    skid_half_track_m: float = 0.09          # 0.18 m track
+    skid_depth_m: float = 0.16               # skid plane below the CG
+    tail_length_m: float = 0.55              # CG to the tail tip (structure point)
+    contact_spring_n_m: float = 1500.0       # JSBSim structure contacts: stiffness per point
+    contact_damping_n_s_m: float = 40.0      # and damping per point
+    static_friction: float = 0.8
+    dynamic_friction: float = 0.5
 
     @property
     def disk_area_m2(self) -> float:
@@ -66,19 +74,19 @@ class HeliParams:
 
     def structure_points_frd_m(self) -> dict[str, np.ndarray]:
         """Named body points used by the contact models (FRD, metres from the CG)."""
-        h = self.hub_height_m
-        r = self.rotor_radius_m
+        h, r = self.hub_height_m, self.rotor_radius_m
+        sx, sy, sz = self.skid_half_length_m, self.skid_half_track_m, self.skid_depth_m
         return {
-            "SKID_LF": np.array([0.15, -0.09, 0.16]),
-            "SKID_RF": np.array([0.15, 0.09, 0.16]),
-            "SKID_LA": np.array([-0.15, -0.09, 0.16]),
-            "SKID_RA": np.array([-0.15, 0.09, 0.16]),
+            "SKID_LF": np.array([sx, -sy, sz]),
+            "SKID_RF": np.array([sx, sy, sz]),
+            "SKID_LA": np.array([-sx, -sy, sz]),
+            "SKID_RA": np.array([-sx, sy, sz]),
             "ROTOR_HEAD": np.array([0.0, 0.0, -h]),
             "ROTOR_FWD": np.array([r, 0.0, -h]),
             "ROTOR_AFT": np.array([-r, 0.0, -h]),
             "ROTOR_LEFT": np.array([0.0, -r, -h]),
             "ROTOR_RIGHT": np.array([0.0, r, -h]),
-            "TAIL": np.array([-0.55, 0.0, 0.0]),
+            "TAIL": np.array([-self.tail_length_m, 0.0, 0.0]),
         }
 
 

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import math
 import os
+import tempfile
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -12,6 +14,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from contract.frames import dcm_from_euler
+from sitl.physics.airframe import HeliParams
 
 FT_M = 0.3048
 LBF_N = 4.4482216152605
@@ -19,6 +22,7 @@ LBFFT_NM = LBF_N * FT_M
 _WGS84_A_M = 6378137.0
 _WGS84_E2 = 6.69437999014e-3
 _ROOT = Path(__file__).resolve().parent
+_TEMPLATE = _ROOT / "aircraft" / "eolo" / "eolo.xml"
 CONTACT_NAMES = ("SKID_LF", "SKID_RF", "SKID_LA", "SKID_RA", "ROTOR_HEAD", "ROTOR_FWD",
                  "ROTOR_AFT", "ROTOR_LEFT", "ROTOR_RIGHT", "TAIL")
 
@@ -42,19 +46,44 @@ class Truth:
         return Rotation.from_matrix(self.dcm_ned_from_frd)
 
 
-class Fdm:
-    """A JSBSim instance of the Eolo Pro at a local NED origin, stepping at ``dt_s``."""
+def aircraft_xml(p: HeliParams) -> str:
+    """The JSBSim aircraft file for airframe ``p``: the shipped eolo.xml with its mass, inertia
+    and contact points (positions, stiffness, damping, friction) taken from ``p``. JSBSim's
+    structural frame is x aft, y right, z up; FRD is x forward, y right, z down."""
+    root = ET.parse(_TEMPLATE).getroot()
+    mb = root.find("mass_balance")
+    mb.find("emptywt").text = repr(p.mass_kg)
+    for axis, value in zip(("ixx", "iyy", "izz"), p.inertia_kg_m2):
+        mb.find(axis).text = repr(float(value))
+    points = p.structure_points_frd_m()
+    for c in root.find("ground_reactions"):
+        x, y, z = points[c.get("name")]
+        loc = c.find("location")
+        for k, v in zip(("x", "y", "z"), (-x, y, -z)):
+            loc.find(k).text = repr(float(v))
+        c.find("spring_coeff").text = repr(p.contact_spring_n_m)
+        c.find("damping_coeff").text = repr(p.contact_damping_n_s_m)
+        c.find("static_friction").text = repr(p.static_friction)
+        c.find("dynamic_friction").text = repr(p.dynamic_friction)
+    return ET.tostring(root, encoding="unicode")
 
-    def __init__(self, dt_s: float = 0.001, origin_lat_deg: float = 33.7756,
+
+class Fdm:
+    """A JSBSim instance of airframe ``params`` at a local NED origin, stepping at ``dt_s``."""
+
+    def __init__(self, params: HeliParams = HeliParams(), dt_s: float = 0.001, origin_lat_deg: float = 33.7756,
                  origin_lon_deg: float = -84.3963, start_ned_m=(0.0, 0.0, -0.17),
                  yaw_rad: float = 0.0):
         self.dt_s = dt_s
         jsbsim.FGJSBBase().debug_lvl = 0   # no start-up banner on stdout
-        self._f = jsbsim.FGFDMExec(str(_ROOT), None)
-        self._f.set_debug_level(0)
-        self._f.set_aircraft_path("aircraft")
-        if not self._f.load_model("eolo"):
-            raise RuntimeError("JSBSim could not load sitl/physics/aircraft/eolo/eolo.xml")
+        with tempfile.TemporaryDirectory(prefix="sitl-jsbsim-") as root:
+            (Path(root) / "aircraft" / "eolo").mkdir(parents=True)
+            (Path(root) / "aircraft" / "eolo" / "eolo.xml").write_text(aircraft_xml(params))
+            self._f = jsbsim.FGFDMExec(root, None)
+            self._f.set_debug_level(0)
+            self._f.set_aircraft_path("aircraft")
+            if not self._f.load_model("eolo"):
+                raise RuntimeError("JSBSim could not load the aircraft file written from the airframe")
         self._f.set_dt(dt_s)
         lat0 = math.radians(origin_lat_deg)
         self._lat0, self._lon0 = lat0, math.radians(origin_lon_deg)

@@ -64,11 +64,10 @@ class World:
         self.pad = pad
         self.bond_limits = bond
         self.contact_params = contact
-        skid_depth = params.structure_points_frd_m()["SKID_LF"][2]
         start = np.array(start_ned_m, dtype=float)
-        weight_compression_m = params.mass_kg * 9.80665 / (4 * 1500.0)   # eolo.xml skid springs
-        start[2] = min(start[2], 0.0) - skid_depth + weight_compression_m
-        self.fdm = Fdm(dt_s=dt_s, start_ned_m=start, yaw_rad=yaw_rad)
+        weight_compression_m = params.mass_kg * 9.80665 / (4 * params.contact_spring_n_m)   # skid springs
+        start[2] = min(start[2], 0.0) - params.skid_depth_m + weight_compression_m
+        self.fdm = Fdm(params, dt_s=dt_s, start_ned_m=start, yaw_rad=yaw_rad)
         self.dt_s = dt_s
         self.rotor = RotorState()
         self.battery = Battery()

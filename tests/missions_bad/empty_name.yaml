@@ -1,3 +1,4 @@
 name: ""
+vehicle: ../../vehicles/eolo-pro.yaml
 hover:
   position_ned_m: [0.0, 0.0, -1.5]

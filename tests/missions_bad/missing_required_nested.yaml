@@ -1,3 +1,4 @@
 name: no_hover_point
+vehicle: ../../vehicles/eolo-pro.yaml
 hover:
   hold_s: 3

@@ -1,5 +1,5 @@
-name: heavy
-vehicle:
-  mass_kg: 50
+name: long_hold
+vehicle: ../../vehicles/eolo-pro.yaml
 hover:
   position_ned_m: [0.0, 0.0, -1.5]
+  hold_s: 1000

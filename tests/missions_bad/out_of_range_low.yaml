@@ -1,4 +1,5 @@
 name: zero_tolerance
+vehicle: ../../vehicles/eolo-pro.yaml
 hover:
   position_ned_m: [0.0, 0.0, -1.5]
   tolerance_m: 0.0

@@ -1,4 +1,5 @@
 name: bad
+vehicle: ../../vehicles/eolo-pro.yaml
 hover:
   position_ned_m: [2.0, 0.0, -2.64]
   hold_s: 3

@@ -1,4 +1,5 @@
 name: unknown_top
+vehicle: ../../vehicles/eolo-pro.yaml
 hover:
   position_ned_m: [0.0, 0.0, -1.5]
 colour: red

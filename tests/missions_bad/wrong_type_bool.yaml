@@ -1,5 +1,5 @@
 name: wrong_type_bool
-vehicle:
-  mass_kg: true
+vehicle: ../../vehicles/eolo-pro.yaml
 hover:
   position_ned_m: [0.0, 0.0, -1.5]
+  hold_s: true

@@ -1,4 +1,5 @@
 name: wrong_type
+vehicle: ../../vehicles/eolo-pro.yaml
 hover:
   position_ned_m: [0.0, 0.0, -1.5]
   hold_s: "ten seconds"

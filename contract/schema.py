@@ -1,0 +1,163 @@
+"""The grammar of the project's YAML files (mission, vehicle, world): typed keys with units,
+defaults and ranges, and errors that name the file, the key and the reason.
+
+Both sides read files in this grammar: the ground station its mission and vehicle files, the
+SITL its world file. Each side owns its own schema; this module owns only how a schema is
+written and checked. The top-level sections of each kind of file are listed here too, so that
+either side can tell a user who put a key in the wrong kind of file where it belongs.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+import yaml
+
+from contract.faults import parse_fault
+
+# Top-level keys of each kind of file (for "this key belongs in a <kind> file" messages).
+MISSION_KEYS = frozenset({"name", "vehicle", "start_ned_m", "hover", "pad", "corridor", "approach", "flare",
+                          "abort", "gains", "limits"})
+WORLD_KEYS = frozenset({"name", "start_ned_m", "start_yaw_deg", "pad", "airframe", "mocap", "faults"})
+VEHICLE_KEYS = frozenset({"name", "mass_kg", "skid_depth_m", "collective", "drag", "rotor", "attitude_response",
+                          "autopilot_params"})
+
+
+class FileError(ValueError):
+    """A file that cannot be used: ``file: key: reason``."""
+
+    def __init__(self, file: str, key: str, reason: str):
+        self.file, self.key, self.reason = file, key, reason
+        super().__init__(f"{file}: {key}: {reason}")
+
+
+@dataclass(frozen=True, slots=True)
+class F:
+    """One schema field. ``kind``: 'float', 'int', 'str', 'bool', 'vec3', 'faults', 'params'
+    (a mapping of names to numbers) or a tuple of allowed strings."""
+    kind: Any
+    default: Any = ...
+    lo: float | None = None
+    hi: float | None = None
+    unit: str = ""
+    doc: str = ""
+
+    @property
+    def required(self) -> bool:
+        return self.default is ...
+
+
+def _number(file: str, key: str, f: F, value: Any) -> Any:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise FileError(file, key, f"must be a number in {f.unit or 'no unit'} (got {value!r})")
+    if f.kind == "int" and not isinstance(value, int):
+        raise FileError(file, key, f"must be a whole number (got {value!r})")
+    value = float(value) if f.kind == "float" else value
+    if not math.isfinite(value):
+        raise FileError(file, key, f"must be finite (got {value!r})")
+    if f.lo is not None and value < f.lo:
+        raise FileError(file, key, f"must be >= {f.lo:g} {f.unit}".rstrip() + f" (got {value:g})")
+    if f.hi is not None and value > f.hi:
+        raise FileError(file, key, f"must be <= {f.hi:g} {f.unit}".rstrip() + f" (got {value:g})")
+    return value
+
+
+def check_value(file: str, key: str, f: F, value: Any) -> Any:
+    if value is None and f.default is None:
+        return None
+    if isinstance(f.kind, tuple):
+        if value not in f.kind:
+            raise FileError(file, key, f"must be one of {', '.join(f.kind)} (got {value!r})")
+        return value
+    if f.kind == "str":
+        if not isinstance(value, str) or not value:
+            raise FileError(file, key, f"must be a non-empty string (got {value!r})")
+        return value
+    if f.kind == "faults":
+        if not isinstance(value, list):
+            raise FileError(file, key, f"must be a list of KIND@START[:DURATION] strings (got {value!r})")
+        for i, spec in enumerate(value):
+            try:
+                parse_fault(str(spec))
+            except ValueError as e:
+                raise FileError(file, f"{key}[{i}]", str(e)) from None
+        return tuple(str(v) for v in value)
+    if f.kind == "params":
+        if not isinstance(value, dict):
+            raise FileError(file, key, f"must be a mapping of parameter names to numbers (got {value!r})")
+        out = {}
+        for name, v in value.items():
+            if not isinstance(name, str) or not name:
+                raise FileError(file, key, f"parameter names must be strings (got {name!r})")
+            out[name] = float(_number(file, f"{key}.{name}", F("float"), v))
+        return MappingProxyType(out)
+    if f.kind == "bool":
+        if not isinstance(value, bool):
+            raise FileError(file, key, f"must be true or false (got {value!r})")
+        return value
+    if f.kind == "vec3":
+        if not isinstance(value, (list, tuple)) or len(value) != 3:
+            raise FileError(file, key, f"must be a list of 3 numbers in {f.unit or 'no unit'} (got {value!r})")
+        out = []
+        for i, v in enumerate(value):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise FileError(file, f"{key}[{i}]", f"must be a finite number (got {v!r})")
+            out.append(float(v))
+        return tuple(out)
+    return _number(file, key, f, value)
+
+
+def check_section(file: str, prefix: str, spec: dict, data: Any, optional_sections=(),
+                  elsewhere: dict[str, str] | None = None) -> dict:
+    """Validate ``data`` against ``spec`` (nested dicts are sections). ``elsewhere`` maps a
+    top-level key that belongs in another kind of file to that kind, for the error message."""
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise FileError(file, prefix.rstrip(".") or "<top>", f"must be a mapping (got {type(data).__name__})")
+    unknown = sorted(set(data) - set(spec))
+    for key in unknown:
+        if elsewhere and key in elsewhere:
+            raise FileError(file, f"{prefix}{key}", elsewhere[key])
+    if unknown:
+        raise FileError(file, f"{prefix}{unknown[0]}", f"unknown key (allowed: {', '.join(sorted(spec))})")
+    out = {}
+    for key, f in spec.items():
+        full = f"{prefix}{key}"
+        if isinstance(f, dict):
+            if key in optional_sections and key not in data:
+                out[key] = None
+                continue
+            out[key] = check_section(file, f"{full}.", f, data.get(key))
+        elif key in data:
+            out[key] = check_value(file, full, f, data[key])
+        elif f.required:
+            raise FileError(file, full, f"missing required key ({f.doc})")
+        else:
+            out[key] = tuple(f.default) if isinstance(f.default, list) else f.default
+    return out
+
+
+def freeze(d: dict) -> MappingProxyType:
+    return MappingProxyType({k: freeze(v) if isinstance(v, dict) else v for k, v in d.items()})
+
+
+def load_yaml(path: str | Path, what: str) -> tuple[str, dict]:
+    """(text, mapping) of a YAML file; ``what`` names the kind of file in errors."""
+    file = str(path)
+    try:
+        text = Path(path).read_text()
+    except OSError as e:
+        raise FileError(file, "<file>", f"cannot read: {e.strerror or e}") from None
+    try:
+        raw = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "<yaml>"
+        raise FileError(file, where, f"YAML syntax error: {getattr(e, 'problem', e)}") from None
+    if not isinstance(raw, dict):
+        raise FileError(file, "<top>", f"a {what} must be a YAML mapping")
+    return text, raw

@@ -1,0 +1,20 @@
+# a parameter value that is not a number
+name: Robbe Eolo Pro
+mass_kg: 1.3
+skid_depth_m: 0.16
+collective:
+  zero_thrust: 0.2
+  thrust_per_unit_n: 35.06
+drag:
+  u_n_s2_m2: 0.012
+  v_n_s2_m2: 0.036
+  heave_damping_n_s_m: 0.78
+rotor:
+  governed_rpm: 2600
+attitude_response:
+  gain_per_s: 12.5
+  rate_lag_s: 0.05
+  pitch_rate_max_rad_s: 4.5
+  drag_per_s: 0.1
+autopilot_params:
+  GUID_TIMEOUT: half a second

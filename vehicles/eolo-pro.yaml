@@ -1,0 +1,25 @@
+# Robbe Eolo Pro, as the ground station knows it: the nominal helicopter of the paper.
+# Sources and reasoning for every number: docs/model.md ("The vehicle file").
+# The SITL's default airframe (sitl/physics/airframe.py) has the same values; a world file
+# can make the simulated helicopter differ from this description.
+name: Robbe Eolo Pro
+mass_kg: 1.3                  # paper: all-up weight 1300 g
+skid_depth_m: 0.16            # CG to the skid plane (skids 0.16 m below the CG)
+collective:
+  zero_thrust: 0.2            # collective at 0 deg blade pitch: -3..12 deg over 0..1
+  thrust_per_unit_n: 35.06    # T_max / (1 - zero_thrust), T_max = 2.2 m g = 28.05 N
+drag:
+  u_n_s2_m2: 0.012            # 0.5 rho Cd A, forward flat plate 0.02 m^2
+  v_n_s2_m2: 0.036            # lateral flat plate 0.06 m^2
+  heave_damping_n_s_m: 0.78   # -Z_w m = 0.6 /s x 1.3 kg
+rotor:
+  governed_rpm: 2600          # 450-class electric head speed
+attitude_response:            # what the flare planner assumes of the pitch response
+  gain_per_s: 12.5            # onboard P loop: k_theta x flap per cyclic / tau_flap
+  rate_lag_s: 0.05            # tip-path-plane lag between cyclic and body rate
+  pitch_rate_max_rad_s: 4.5   # rotor + bar rate authority, from the step response
+  drag_per_s: 0.1             # linear drag in the flare prediction
+autopilot_params:
+  # A vehicle that stops hearing the ground station mid-approach must level within half a
+  # second, not hold a nose-down approach attitude for ArduPilot's default 3 s.
+  GUID_TIMEOUT: 0.5
