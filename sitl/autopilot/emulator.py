@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from types import MappingProxyType
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -55,7 +56,7 @@ class Setpoint:
     q_wxyz: np.ndarray
 
 
-DEFAULT_PARAMS = {
+DEFAULT_PARAMS = MappingProxyType({
     "SYSID_THISMAV": 1.0,
     "FRAME_CLASS": 6.0,          # helicopter
     "GUID_OPTIONS": 8.0,         # bit 3: SET_ATTITUDE_TARGET thrust is collective
@@ -68,7 +69,7 @@ DEFAULT_PARAMS = {
     "LAND_SPEED": 0.5,
     "ATC_HOVR_ROL_TRM": 300.0,   # centidegrees, ArduPilot heli hover roll trim (default 250)
     "BATT_LOW_VOLT": 10.5,
-}
+})
 
 
 class Autopilot:
@@ -103,6 +104,8 @@ class Autopilot:
         self.stale_setpoints = 0
         self.handler_errors = 0
         self.foreign_commands = 0
+        self.last_accepted_setpoint_t_s: float | None = None
+        self.last_rot_cmd: np.ndarray | None = None      # the attitude the loop last flew to (ATTITUDE_TARGET)
 
     # ------------------------------------------------------------------ incoming
     def _text(self, severity: int, text: str) -> None:
@@ -345,7 +348,7 @@ class Autopilot:
             pos, vel = truth.pos_ned_m, truth.vel_ned_m_s
             out.append(self.mav.local_position_ned_encode(ms, *(float(v) for v in pos), *(float(v) for v in vel)))
         if self._due("ATTITUDE_TARGET", t_s, 10.0):
-            q_cmd = q_wxyz_from_rotation(Rotation.from_matrix(getattr(self, "last_rot_cmd", truth.dcm_ned_from_frd)))
+            q_cmd = q_wxyz_from_rotation(Rotation.from_matrix(truth.dcm_ned_from_frd if self.last_rot_cmd is None else self.last_rot_cmd))
             out.append(self.mav.attitude_target_encode(ms, _RATE_BITS, [float(v) for v in q_cmd], 0, 0, 0,
                                                        float(self.last_controls.collective)))
         if self._due("EXTENDED_SYS_STATE", t_s, 2.0):
