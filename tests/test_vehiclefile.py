@@ -43,7 +43,7 @@ def test_no_vehicle_constant_has_a_default_in_the_ground_station():
     def fields(spec):
         for f in spec.values():
             yield from (fields(f) if isinstance(f, dict) else [f])
-    assert all(f.required for f in fields(SCHEMA) if f.kind != "params")
+    assert all(f.required for f in fields(SCHEMA))
 
 
 def test_every_vehicle_constant_reaches_the_configuration(tmp_path):

@@ -114,3 +114,4 @@ def test_a_world_the_sitl_refuses_is_bad_input_and_nothing_flies(tmp_path):
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert "bad.yaml: hover: is a mission key" in proc.stderr
     assert "Arming" not in proc.stdout
+    assert not (tmp_path / "log").exists()

@@ -132,6 +132,8 @@ def cmd_run(args) -> int:
         out = lambda s: print(s, flush=True)  # noqa: E731
     if child is not None and child.returncode == EXIT_BAD_INPUT and "ARM" not in {n for n, _ in runner.seq.phases}:
         print("gcs: the SITL refused its input (its message is above); nothing was flown", file=sys.stderr)
+        recorder.close()
+        shutil.rmtree(log_dir, ignore_errors=True)      # nothing flew: no flight log
         shutil.rmtree(tmpdir, ignore_errors=True)
         return EXIT_BAD_INPUT
     truth = None

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
 
-from contract.schema import F, FileError, check_section, load_yaml
+from contract.schema import VEHICLE_KEYS, WORLD_KEYS, F, FileError, check_section, load_yaml
 
 GRAVITY_M_S2 = 9.80665
 
@@ -40,8 +40,14 @@ SCHEMA = MappingProxyType({
         "pitch_rate_max_rad_s": F("float", lo=0.1, hi=20.0, unit="rad/s", doc="pitch-rate authority"),
         "drag_per_s": F("float", lo=0.0, hi=10.0, unit="1/s", doc="linear drag the flare planner assumes"),
     },
-    "autopilot_params": F("params", {}, doc="parameters set on the autopilot and verified before arming"),
+    "autopilot_params": F("params", doc="parameters set on the autopilot and verified before arming ({} for none)"),
 })
+
+
+ELSEWHERE = MappingProxyType({k: "is a world key: the simulated helicopter's truth goes in a world file for the SITL "
+                                 "(worlds/*.yaml); a vehicle file is the operator's description"
+                              for k in sorted(WORLD_KEYS - VEHICLE_KEYS)})
+assert VEHICLE_KEYS == set(SCHEMA), "contract.schema.VEHICLE_KEYS must list this schema's keys"
 
 
 @dataclass(frozen=True, slots=True)
@@ -70,7 +76,7 @@ class Vehicle:
 def load_vehicle(path: str | Path) -> Vehicle:
     file = str(path)
     _, raw = load_yaml(path, "vehicle file")
-    d = check_section(file, "", SCHEMA, raw)
+    d = check_section(file, "", SCHEMA, raw, elsewhere=ELSEWHERE)
     c, dr, ar = d["collective"], d["drag"], d["attitude_response"]
     v = Vehicle(file=file, name=d["name"], mass_kg=d["mass_kg"], skid_depth_m=d["skid_depth_m"],
                 collective_zero_thrust=c["zero_thrust"], thrust_per_collective_n=c["thrust_per_unit_n"],

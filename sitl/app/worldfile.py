@@ -28,13 +28,17 @@ class WorldError(FileError):
 
 
 def _unit(name: str) -> str:
-    for suffix, unit in (("_kg_m2", "kg m^2"), ("_rad_s", "rad/s"), ("_n_per_rad_s", "N s/rad"), ("_n_per_rad", "N/rad"),
+    for suffix, unit in (("_kg_m2", "kg m^2"), ("_n_per_rad_s", "N s/rad"), ("_rad_s", "rad/s"), ("_n_per_rad", "N/rad"),
                          ("_per_s2", "1/s^2"), ("_per_s", "1/s"), ("_rad_per_m_s", "rad s/m"), ("_n_s_m", "N s/m"),
                          ("_n_m", "N/m"), ("_kg", "kg"), ("_m2", "m^2"), ("_rad", "rad"), ("_m", "m"), ("_n", "N"),
                          ("_w", "W"), ("_s", "s")):
         if name.endswith(suffix):
             return unit
     return ""
+
+
+# Airframe fields that may be zero or negative; every other one is a positive physical quantity.
+_SIGNED = frozenset({"blade_pitch_min_rad", "speed_flap_rad_per_m_s", "profile_power_w", "gyro_ki_n_per_rad"})
 
 
 def _airframe_schema() -> dict:
@@ -45,14 +49,14 @@ def _airframe_schema() -> dict:
         if isinstance(default, tuple):
             out[f.name] = F("vec3", list(default), unit=_unit(f.name))
         else:
-            out[f.name] = F("float", default, lo=None if default < 0 else 0.0, unit=_unit(f.name))
+            out[f.name] = F("float", default, lo=None if f.name in _SIGNED else 1e-9, unit=_unit(f.name))
     return out
 
 
 _NOISE = MocapNoise()
 SCHEMA = MappingProxyType({
     "name": F("str", "world", doc="world name, in the SITL's log"),
-    "start_ned_m": F("vec3", [0.0, 0.0, 0.0], unit="m", doc="where the helicopter really stands at start (z <= 0: on the ground)"),
+    "start_ned_m": F("vec3", [0.0, 0.0, 0.0], unit="m", doc="where the helicopter really starts: z = 0 on its skids on the ground, negative z that far above it"),
     "start_yaw_deg": F("float", 0.0, -180.0, 180.0, "deg", "its heading at start"),
     "pad": {
         "center_ned_m": F("vec3", unit="m", doc="where the pad's centre really is, NED"),
@@ -96,6 +100,9 @@ def parse_world(file: str, raw: dict) -> WorldSpec:
         raise WorldError(e.file, e.key, e.reason) from None
     pd = d["pad"]
     pad = None if pd is None else PadGeometry(np.array(pd["center_ned_m"]), math.radians(pd["pitch_deg"]), pd["size_m"])
+    for key, value in d["airframe"].items():
+        if isinstance(value, tuple) and min(value) <= 0.0:
+            raise WorldError(file, f"airframe.{key}", f"every element must be > 0 (got {list(value)})")
     airframe = HeliParams(**d["airframe"])
     if airframe.thrust_max_n < 1.05 * airframe.mass_kg * 9.80665:
         raise WorldError(file, "airframe.thrust_to_weight", "the airframe cannot hover")

@@ -1,8 +1,10 @@
-"""Vehicle constants for the Robbe Eolo Pro model. Sources and reasoning: docs/model.md.
+"""The true airframe of the simulated helicopter: the Robbe Eolo Pro by default.
+Sources and reasoning for every default: docs/model.md.
 
-Everything is SI and radians. The mass properties and contact geometry are also in the
-JSBSim aircraft file (sitl/aircraft/eolo/eolo.xml); ``tests/test_model.py`` checks that
-the two agree.
+Everything is SI and radians. A world file (``airframe:``) can override any field. The mass
+properties and contact geometry go to JSBSim too: sitl/physics/fdm.py writes them into the
+aircraft file it loads (the shipped sitl/physics/aircraft/eolo/eolo.xml holds the defaults;
+``tests/test_model.py`` checks it against this file).
 """
 from __future__ import annotations
 
