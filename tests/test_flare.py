@@ -13,8 +13,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from gcs.estimation.estimator import PadEstimate
-from gcs.control.flare import FlarePlan, plan_flare, touchdown_plane
-from gcs.mission.sequencer import glide_angle_rad, glide_z, touchdown_point
+from gcs.control.approach import glide_angle_rad, glide_z
+from gcs.control.flare import FlarePlan, plan_flare
+from gcs.estimation.pad_frame import touchdown_plane, touchdown_point
 from sitl.physics.pad import PadGeometry
 
 from conftest import config_for
@@ -23,7 +24,7 @@ CFG, _, _ = config_for("slope60")
 CENTER = np.asarray(CFG.pad_nominal_center_ned_m)
 PITCH = float(CFG.pad_nominal_pitch_rad)
 P_TD, N = touchdown_point(CENTER, PITCH, CFG)
-GAMMA = glide_angle_rad(PITCH, CFG)
+GAMMA = glide_angle_rad(PITCH, CFG.glide_rad)
 SPEED = CFG.approach_speed_m_s          # 3 m/s in slope60.yaml
 
 

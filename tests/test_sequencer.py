@@ -15,9 +15,11 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from gcs.estimation.estimator import Estimate, PadEstimate
+from gcs.control.approach import glide_angle_rad
+from gcs.estimation.bond import looks_bonded
+from gcs.estimation.pad_frame import alignment_rad, touchdown_point
 from gcs.mission.sequencer import (FLIGHT_PHASES, AbortReason, Approach, Brake, Flare, Hover, Idle, Inputs, Land,
-                           OpenLoopAttitude, Phase, Request, SeqState, Silent, glide_angle_rad, looks_bonded, pitch_rate, step,
-                           touchdown_point)
+                                   OpenLoopAttitude, Phase, Request, SeqState, Silent, pitch_rate, step)
 
 from conftest import config_for
 
@@ -27,7 +29,7 @@ OCFG, _, _ = config_for("abort_demo")      # open-loop flare, fixed x_switch
 CENTER = np.asarray(CFG.pad_nominal_center_ned_m)
 PITCH = float(CFG.pad_nominal_pitch_rad)
 P_TD, N = touchdown_point(CENTER, PITCH, CFG)
-GAMMA = glide_angle_rad(PITCH, CFG)
+GAMMA = glide_angle_rad(PITCH, CFG.glide_rad)
 VX_TARGET = CFG.approach_speed_m_s * math.cos(GAMMA)
 PAD = PadEstimate(CENTER, Rotation.from_euler("ZYX", [0.0, PITCH, 0.0]), 50, 0.0)
 ON_PAD_ROT = Rotation.from_euler("ZYX", [0.0, PITCH, 0.0])
@@ -344,11 +346,13 @@ def test_flare_receding_from_the_pad_is_missed():
 
 # ================================================================= ABORT
 def test_looks_bonded_requires_still_aligned_and_on_the_plate():
-    assert looks_bonded(ON_THE_PAD, CENTER, PITCH, CFG)
-    assert not looks_bonded(est(P_TD + 0.1 * N, rot=ON_PAD_ROT), CENTER, PITCH, CFG)
-    assert not looks_bonded(est(P_TD, [0.0, 0.0, 0.2], ON_PAD_ROT), CENTER, PITCH, CFG)
-    assert not looks_bonded(est(P_TD, rot=Rotation.identity()), CENTER, PITCH, CFG)
-    assert not looks_bonded(est(P_TD, rot=ON_PAD_ROT, omega=[0.0, 0.5, 0.0]), CENTER, PITCH, CFG)
+    def bonded(e: Estimate) -> bool:
+        return looks_bonded(e, float((e.pos_ned_m - P_TD) @ N), alignment_rad(e.rot, N))
+    assert bonded(ON_THE_PAD)
+    assert not bonded(est(P_TD + 0.1 * N, rot=ON_PAD_ROT))
+    assert not bonded(est(P_TD, [0.0, 0.0, 0.2], ON_PAD_ROT))
+    assert not bonded(est(P_TD, rot=Rotation.identity()))
+    assert not bonded(est(P_TD, rot=ON_PAD_ROT, omega=[0.0, 0.5, 0.0]))
 
 
 def test_abort_to_bonded_after_0_3_s_on_the_pad():

@@ -24,7 +24,8 @@ from gcs.control.guidance import guide
 from contract.ids import GUIDED_NOGPS, LAND
 from gcs.io.link import VehicleLink
 from gcs.io.mocap import wait_readable
-from gcs.mission.sequencer import Inputs, Phase, Request, SeqState, step, touchdown_point
+from gcs.mission.sequencer import Inputs, Phase, Request, SeqState, step
+from gcs.estimation.pad_frame import touchdown_point
 
 @dataclass
 class FlightRecord:

@@ -13,12 +13,13 @@ vertical plane from the current estimate and the *measured* pad pose:
   down the slope while the disc is still tilted back from the pad.
 
 Each candidate is integrated until the CG crosses the *touchdown plane* (the pad surface
-lifted by the skid depth along its normal). The chosen thrust minimises a cost on the
-contact point's offset from the pad centre and on the contact speeds. During the approach
-the same prediction decides the switch (gcs/sequencer.py): FLARE starts at the first tick at
-which a flare started *now* is feasible (reaches the plane inside the plate, aligned within
-``align_tol_rad``, normal speed within [min, max], tangential speed under its limit), the
-predicted contact is within 0.15 m of the pad centre, and the approach speed is reached.
+lifted by the skid depth along its normal, gcs.estimation.pad_frame). The chosen thrust
+minimises a cost on the contact point's offset from the pad centre and on the contact
+speeds. During the approach the same prediction decides the switch
+(gcs/mission/sequencer.py): FLARE starts at the first tick at which a flare started *now* is
+feasible (reaches the plane inside the plate, aligned within ``align_tol_rad``, normal speed
+within [min, max], tangential speed under its limit), the predicted contact is within 0.15 m
+of the pad centre, and the approach speed is reached.
 Derivation and figures: docs/control.md, "Closed-loop flare".
 """
 from __future__ import annotations
@@ -29,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from contract.frames import GRAVITY_M_S2
+from gcs.estimation.pad_frame import touchdown_plane
 
 
 @dataclass(frozen=True, slots=True)
@@ -59,11 +61,6 @@ class FlarePlan:
     normal_speed_m_s: float
     tangential_speed_m_s: float
     pitch_error_rad: float
-
-
-def touchdown_plane(pad_center_ned_m: np.ndarray, pad_normal_ned: np.ndarray, skid_depth_m: float) -> np.ndarray:
-    """Point on the plane the CG lies in when the skids rest on the pad."""
-    return np.asarray(pad_center_ned_m) + skid_depth_m * np.asarray(pad_normal_ned)
 
 
 def plan_flare(pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, pitch_rad: float, pitch_cmd_rad: float,

@@ -20,12 +20,16 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from gcs.control.corridor import Corridor
-from gcs.estimation.estimator import Estimate, PadEstimate
-from gcs.control.flare import FlareModel, FlarePlan, brake_time_s, plan_flare, touchdown_plane
+from gcs.control.approach import glide_angle_rad, glide_z
+from gcs.control.brake import BrakePlan, brake_here, brake_plan
 from gcs.control.cascade import first_order
+from gcs.control.corridor import Corridor
+from gcs.control.flare import FlareModel, FlarePlan, plan_flare
 from gcs.control.guidance import (Approach, Brake, Flare, Guidance, Hover, Idle, Land,  # noqa: F401
                                   OpenLoopAttitude, Silent)
+from gcs.estimation.bond import looks_bonded
+from gcs.estimation.estimator import Estimate, PadEstimate
+from gcs.estimation.pad_frame import alignment_rad, touchdown_point
 
 
 class Phase(str, enum.Enum):
@@ -155,7 +159,7 @@ class SeqState:
     corridor_min_margin_m: float = math.inf
     preflight_failure: str | None = None
     bonded: bool = False
-    failsafe_brake: "BrakePlan | None" = None
+    failsafe_brake: BrakePlan | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -184,78 +188,14 @@ def pad_target(inp: Inputs, cfg: SequencerConfig) -> tuple[np.ndarray, float]:
     return np.asarray(cfg.pad_nominal_center_ned_m), float(cfg.pad_nominal_pitch_rad)
 
 
-def touchdown_point(center: np.ndarray, pitch: float, cfg: SequencerConfig) -> tuple[np.ndarray, np.ndarray]:
-    n = np.array([-math.sin(pitch), 0.0, -math.cos(pitch)])
-    return touchdown_plane(center, n, cfg.skid_depth_m), n
-
-
-def glide_angle_rad(pad_pitch_rad: float, cfg: "SequencerConfig") -> float:
-    """Approach path angle below the horizon: along the pad normal (90 deg - pitch), capped."""
-    if cfg.glide_rad is not None:
-        return cfg.glide_rad
-    return min(math.pi / 2 - pad_pitch_rad, math.radians(45.0))
-
-
-def glide_z(x_m: float, p_td: np.ndarray, glide_rad: float) -> float:
-    """Altitude (NED z) of the approach line through the touchdown point at ``x_m``."""
-    return float(p_td[2]) - (float(p_td[0]) - x_m) * math.tan(glide_rad)
-
-
 def pitch_rate(est: Estimate) -> float:
     """Euler pitch rate from body rates: theta' = q cos(phi) - r sin(phi)."""
     roll = est.euler[0]
     return float(est.omega_frd_rad_s[1] * math.cos(roll) - est.omega_frd_rad_s[2] * math.sin(roll))
 
 
-def looks_bonded(est: Estimate, pad_center: np.ndarray, pitch: float, cfg: SequencerConfig) -> bool:
-    """The sequencer's own bond test, from mocap only: still, on the pad surface, aligned."""
-    p_td, n = touchdown_point(pad_center, pitch, cfg)
-    h = float((est.pos_ned_m - p_td) @ n)
-    z_body = est.rot.apply([0.0, 0.0, 1.0])
-    align = math.acos(max(-1.0, min(1.0, float(-n @ z_body))))
-    return (abs(h) < 0.08 and align < math.radians(15.0)
-            and float(np.linalg.norm(est.vel_ned_m_s)) < 0.1 and float(np.linalg.norm(est.omega_frd_rad_s)) < 0.3)
-
-
-@dataclass(frozen=True, slots=True)
-class BrakePlan:
-    guidance: OpenLoopAttitude
-    duration_s: float
-
-
-def brake_plan(est: Estimate, cfg: SequencerConfig, stale_s: float = 0.1) -> BrakePlan:
-    """Mocap is gone: stop by dead reckoning from the last estimate. Extrapolate the velocity
-    over the detection delay with the acceleration the attitude implies (g tan(tilt)), tilt
-    against it at atan(brake_decel / g) for as long as the flare model's pitch response says
-    it takes to end at -0.2 m/s (gcs.flare.brake_time_s), add collective for 1/cos(tilt) and
-    to arrest a descent, then level (the vehicle's own LAND mode takes over). Uses only the
-    last estimate and the vehicle's own attitude loop."""
-    roll, pitch, yaw = est.euler
-    g = 9.80665
-    c, s_ = math.cos(yaw), math.sin(yaw)
-    u0 = c * est.vel_ned_m_s[0] + s_ * est.vel_ned_m_s[1]
-    v0 = -s_ * est.vel_ned_m_s[0] + c * est.vel_ned_m_s[1]
-    u = u0 - g * math.tan(max(-0.8, min(0.8, pitch))) * stale_s    # nose down accelerates forward
-    v = v0 + g * math.tan(max(-0.8, min(0.8, roll))) * stale_s
-    speed = math.hypot(u, v)
-    tilt = math.atan(cfg.brake_decel_m_s2 / g)
-    hover = cfg.hover_collective - cfg.zero_thrust_collective
-    if speed < 0.2:
-        return BrakePlan(OpenLoopAttitude(max(-0.1, min(0.1, roll)), 0.0, yaw, cfg.hover_collective), 0.0)
-    # today's tilt seen along the direction of travel (positive: decelerating), the brake's start
-    beta0 = (pitch * u - (roll - max(-0.1, min(0.1, roll))) * v) / speed
-    duration = brake_time_s(speed, beta0, 0.0, tilt, cfg.flare_model)
-    climb_accel = min(3.0, max(0.0, float(est.vel_ned_m_s[2])) / duration)
-    coll = cfg.zero_thrust_collective + hover * (1.0 + climb_accel / g) / math.cos(tilt)
-    # the roll at loss carries the hover roll trim (tail-rotor side force): keep it as the baseline
-    trim = max(-0.1, min(0.1, roll))
-    return BrakePlan(OpenLoopAttitude(trim - tilt * v / speed, tilt * u / speed, yaw, min(1.0, coll)), duration)
-
-
 def _brake(est: Estimate, cfg: SequencerConfig) -> Brake:
-    """Level and stop where we are, at an altitude kept inside the corridor (>= 1 m)."""
-    z = min(max(float(est.pos_ned_m[2]), -(cfg.corridor.ceiling_m - 0.3)), -1.0)
-    return Brake(z, cfg.hover_yaw_rad, cfg.brake_tilt_rad)
+    return brake_here(est, cfg.corridor.ceiling_m, cfg.hover_yaw_rad, cfg.brake_tilt_rad)
 
 
 def step(st: SeqState, inp: Inputs, cfg: SequencerConfig) -> tuple[SeqState, Output]:
@@ -281,7 +221,8 @@ def step(st: SeqState, inp: Inputs, cfg: SequencerConfig) -> tuple[SeqState, Out
         st = _go(st, Phase.LINK_LOST, t, abort_reason=AbortReason.LINK_LOST)
         return st, Output(Silent(), (), ("vehicle heartbeat lost: stop commanding (vehicle GUID_TIMEOUT lands it)",))
     if ph in FLIGHT_PHASES and not inp.est_fresh:
-        plan = brake_plan(inp.est, cfg) if inp.est is not None else None
+        plan = brake_plan(inp.est, cfg.brake_decel_m_s2, cfg.hover_collective, cfg.zero_thrust_collective,
+                          cfg.flare_model) if inp.est is not None else None
         st = _go(st, Phase.FAILSAFE_LAND, t, abort_reason=AbortReason.MOCAP_LOST, failsafe_brake=plan)
         return st, Output(plan.guidance if plan else Silent(), (),
                           ("mocap lost in flight: open-loop brake, then vehicle LAND mode",))
@@ -357,7 +298,7 @@ def step(st: SeqState, inp: Inputs, cfg: SequencerConfig) -> tuple[SeqState, Out
     if ph is Phase.APPROACH:
         center, pitch = pad_target(inp, cfg)
         p_td, n = touchdown_point(center, pitch, cfg)
-        gamma = glide_angle_rad(pitch, cfg)
+        gamma = glide_angle_rad(pitch, cfg.glide_rad)
         vx_target = cfg.approach_speed_m_s * math.cos(gamma)
         vx = min(vx_target, st.approach_vx_m_s + cfg.approach_accel_m_s2 * inp.dt_s)
         vz_ff = vx * math.tan(gamma)
@@ -418,7 +359,8 @@ def step(st: SeqState, inp: Inputs, cfg: SequencerConfig) -> tuple[SeqState, Out
     if ph is Phase.ABORT:
         g = _brake(est, cfg)
         center, pitch = pad_target(inp, cfg) if cfg.has_pad else (None, None)
-        if center is not None and looks_bonded(est, center, pitch, cfg):
+        p_td, n = touchdown_point(center, pitch, cfg) if center is not None else (None, None)
+        if center is not None and looks_bonded(est, float((est.pos_ned_m - p_td) @ n), alignment_rad(est.rot, n)):
             since = st.still_since_s if st.still_since_s is not None else t
             st = replace(st, still_since_s=since)
             if t - since >= 0.3:
