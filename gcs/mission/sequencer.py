@@ -11,12 +11,24 @@
 control cascade this tick, the link requests to issue, and the events to log. The abort
 runs after every flare, whether or not the vehicle touched down, as in the paper. DONE is
 absorbing.
+
+This module owns the phases, the transitions between them and the reasons for them. A tick
+flows down once: ``step`` resolves the tick's geometry (``situation``: the pad frame, the CG's
+height above the touchdown plane, the alignment with the pad, the corridor margins now and
+ahead), tries the global transitions in order (crash reported, link lost, mocap lost,
+corridor breach predicted), and if none is taken calls the current phase's handler from
+``HANDLERS``. Every handler is a small pure function ``(state, inputs, cfg, situation) ->
+(state, output)``. What they call lives in the layers below: pad geometry in
+gcs.estimation.pad_frame, bond recognition in gcs.estimation.bond, the glide line in
+gcs.control.approach, the brakes in gcs.control.brake, the flare planner in gcs.control.flare.
 """
 from __future__ import annotations
 
 import enum
 import math
 from dataclasses import dataclass, replace
+from types import MappingProxyType
+from typing import Callable
 
 import numpy as np
 
@@ -29,7 +41,7 @@ from gcs.control.guidance import (Approach, Brake, Flare, Guidance, Hover, Idle,
                                   OpenLoopAttitude, Silent)
 from gcs.estimation.bond import looks_bonded
 from gcs.estimation.estimator import Estimate, PadEstimate
-from gcs.estimation.pad_frame import alignment_rad, touchdown_point
+from gcs.estimation.pad_frame import PadFrame, alignment_rad, height_above_plane_m, pad_frame
 
 
 class Phase(str, enum.Enum):
@@ -169,7 +181,11 @@ class Output:
     events: tuple = ()
 
 
-FLIGHT_PHASES = {Phase.TAKEOFF, Phase.HOVER, Phase.APPROACH, Phase.FLARE, Phase.ABORT, Phase.RECOVER, Phase.LAND}
+# ------------------------------------------------------------------ phase sets, small helpers
+FLIGHT_PHASES = frozenset({Phase.TAKEOFF, Phase.HOVER, Phase.APPROACH, Phase.FLARE, Phase.ABORT, Phase.RECOVER,
+                           Phase.LAND})
+LINK_WATCHED = FLIGHT_PHASES | {Phase.FAILSAFE_LAND}          # losing the heartbeat here: LINK_LOST
+CORRIDOR_WATCHED = frozenset({Phase.TAKEOFF, Phase.HOVER, Phase.APPROACH, Phase.RECOVER})   # look-ahead checked
 
 
 def _go(st: SeqState, phase: Phase, t: float, **kw) -> SeqState:
@@ -181,11 +197,25 @@ def _retry(st: SeqState, t: float, cfg: SequencerConfig) -> bool:
     return t - st.t_request_s >= cfg.request_retry_s
 
 
-def pad_target(inp: Inputs, cfg: SequencerConfig) -> tuple[np.ndarray, float]:
-    """Pad centre and pitch: measured by mocap in closed loop, the mission's numbers in open loop."""
-    if cfg.closed_loop_flare and inp.pad is not None:
-        return inp.pad.center_ned_m, inp.pad.pitch_rad
-    return np.asarray(cfg.pad_nominal_center_ned_m), float(cfg.pad_nominal_pitch_rad)
+def _requested(st: SeqState, t: float, guidance: Guidance, *requests: Request) -> tuple[SeqState, Output]:
+    """Issue ``requests`` now and remember when, for ``_retry``."""
+    return replace(st, t_request_s=t), Output(guidance, requests)
+
+
+def _settling(st: SeqState, t: float, holds: bool) -> SeqState:
+    """Start (or keep) the clock ``still_since_s`` of a condition that must hold for a while;
+    stop it when the condition fails."""
+    if not holds:
+        return replace(st, still_since_s=None)
+    return replace(st, still_since_s=st.still_since_s if st.still_since_s is not None else t)
+
+
+def _idle(cfg: SequencerConfig) -> Idle:
+    return Idle(cfg.zero_thrust_collective)
+
+
+def _stop_here(est: Estimate, cfg: SequencerConfig) -> Brake:
+    return brake_here(est, cfg.corridor.ceiling_m, cfg.hover_yaw_rad, cfg.brake_tilt_rad)
 
 
 def pitch_rate(est: Estimate) -> float:
@@ -194,243 +224,347 @@ def pitch_rate(est: Estimate) -> float:
     return float(est.omega_frd_rad_s[1] * math.cos(roll) - est.omega_frd_rad_s[2] * math.sin(roll))
 
 
-def _brake(est: Estimate, cfg: SequencerConfig) -> Brake:
-    return brake_here(est, cfg.corridor.ceiling_m, cfg.hover_yaw_rad, cfg.brake_tilt_rad)
+# ------------------------------------------------------------------ the tick's geometry, once
+@dataclass(frozen=True, slots=True)
+class Situation:
+    """What this tick's geometry is, resolved once by ``step`` before any transition reads it."""
+    pad: PadFrame | None = None              # the pad we land on (pad_target); None without one
+    height_m: float | None = None            # CG above the touchdown plane (needs an estimate and a pad)
+    alignment_rad: float | None = None       # body z against the pad normal (needs an estimate and a pad)
+    corridor_margin_m: float | None = None   # to the nearest corridor wall, end or ceiling (needs an estimate)
+    lookahead_margin_m: float | None = None  # the same, corridor_lookahead_s ahead; the ends ignored in APPROACH
 
 
-def step(st: SeqState, inp: Inputs, cfg: SequencerConfig) -> tuple[SeqState, Output]:
+def pad_target(inp: Inputs, cfg: SequencerConfig) -> PadFrame | None:
+    """The pad: measured by mocap in closed loop, the mission's numbers in open loop (or while
+    no pad pose has arrived), None on a hover-only mission without a pad pose."""
+    if cfg.closed_loop_flare and inp.pad is not None:
+        return pad_frame(inp.pad.center_ned_m, inp.pad.pitch_rad, cfg.skid_depth_m)
+    if not cfg.has_pad:
+        return None
+    return pad_frame(np.asarray(cfg.pad_nominal_center_ned_m), float(cfg.pad_nominal_pitch_rad), cfg.skid_depth_m)
+
+
+def situation(phase: Phase, inp: Inputs, cfg: SequencerConfig) -> Situation:
+    pad, e = pad_target(inp, cfg), inp.est
+    if e is None:
+        return Situation(pad)
+    ahead = e.pos_ned_m + cfg.corridor_lookahead_s * e.vel_ned_m_s
+    return Situation(pad,
+                     None if pad is None else height_above_plane_m(e.pos_ned_m, pad),
+                     None if pad is None else alignment_rad(e.rot, pad.normal_ned),
+                     cfg.corridor.margin_m(e.pos_ned_m),
+                     cfg.corridor.margin_m(ahead, ends=phase is not Phase.APPROACH))
+
+
+# ------------------------------------------------------------------ global transitions
+# Each returns the transition it takes, or None; step() tries them in this order, before the
+# phase's own handler.
+Taken = tuple[SeqState, Output] | None
+
+
+def _crash_reported(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> Taken:
+    """The vehicle says it crashed: rotor down, force the disarm. Once bonded, an impact
+    report is the bond itself (a hard bond trips the detector), not a crash."""
+    if not inp.crash_reported or st.outcome is not None or st.phase is Phase.BONDED or st.bonded:
+        return None
+    st = _go(st, Phase.DONE, inp.t_s, outcome="crashed", abort_reason=AbortReason.CRASH)
+    return st, Output(_idle(cfg), (Request.INTERLOCK_LOW, Request.FORCE_DISARM), ("crash reported by the vehicle",))
+
+
+def _link_lost(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> Taken:
+    if st.phase not in LINK_WATCHED or inp.link_ok:
+        return None
+    st = _go(st, Phase.LINK_LOST, inp.t_s, abort_reason=AbortReason.LINK_LOST)
+    return st, Output(Silent(), (), ("vehicle heartbeat lost: stop commanding (vehicle GUID_TIMEOUT lands it)",))
+
+
+def _mocap_lost(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> Taken:
+    if st.phase not in FLIGHT_PHASES or inp.est_fresh:
+        return None
+    plan = None if inp.est is None else brake_plan(inp.est, cfg.brake_decel_m_s2, cfg.hover_collective,
+                                                   cfg.zero_thrust_collective, cfg.flare_model)
+    st = _go(st, Phase.FAILSAFE_LAND, inp.t_s, abort_reason=AbortReason.MOCAP_LOST, failsafe_brake=plan)
+    return st, Output(plan.guidance if plan else Silent(), (),
+                      ("mocap lost in flight: open-loop brake, then vehicle LAND mode",))
+
+
+def _corridor_breach_predicted(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> Taken:
+    """Outside the corridor within corridor_lookahead_s: brake now. Recovering from a corridor
+    abort already, the same prediction does not restart the recovery."""
+    if st.phase not in CORRIDOR_WATCHED or sit.lookahead_margin_m is None or not sit.lookahead_margin_m < 0.0:
+        return None
+    if st.phase is Phase.RECOVER and st.abort_reason is AbortReason.CORRIDOR:
+        return None
+    nxt = Phase.ABORT if st.phase is Phase.APPROACH else Phase.RECOVER
+    st = _go(st, nxt, inp.t_s, abort_reason=AbortReason.CORRIDOR, after_abort=True)
+    return st, Output(_stop_here(inp.est, cfg), (), ("corridor breach predicted: abort",))
+
+
+GLOBAL_TRANSITIONS = (_crash_reported, _link_lost, _mocap_lost, _corridor_breach_predicted)
+
+
+# ------------------------------------------------------------------ per-phase handlers
+def _preflight(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
+    t, idle = inp.t_s, _idle(cfg)
+    missing = [name for name, ok in (("link", inp.link_ok), ("mocap", inp.est_fresh),
+                                     ("mocap_rate", inp.mocap_rate_ok or not inp.est_fresh),
+                                     ("vehicle_params", inp.params_ok or not inp.link_ok),
+                                     ("pad", inp.pad is not None or not cfg.has_pad)) if not ok]
+    if missing and t - st.t_phase_s > cfg.preflight_timeout_s:
+        st = _go(st, Phase.DONE, t, outcome="aborted", abort_reason=AbortReason.PREFLIGHT,
+                 preflight_failure=",".join(missing))
+        return st, Output(Silent(), (), (f"preflight failed: {', '.join(missing)}",))
+    if missing:
+        if "vehicle_params" in missing and _retry(st, t, cfg):
+            return _requested(st, t, idle, Request.SET_PARAMS)
+        return st, Output(idle)
+    if inp.guided:
+        return _go(st, Phase.ARM, t), Output(idle, (Request.ARM,), ("preflight ok",))
+    if _retry(st, t, cfg):
+        return _requested(st, t, idle, Request.MODE_GUIDED)
+    return st, Output(idle)
+
+
+def _arm(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
+    t, idle = inp.t_s, _idle(cfg)
+    if inp.armed:
+        return _go(st, Phase.SPOOL_UP, t), Output(idle, (Request.INTERLOCK_HIGH,), ("armed",))
+    if _retry(st, t, cfg) and t - st.t_phase_s > 0.5:
+        return _requested(st, t, idle, Request.INTERLOCK_LOW, Request.ARM)
+    return st, Output(idle)
+
+
+def _spool_up(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
+    t, idle = inp.t_s, _idle(cfg)
+    if inp.spool_ok:
+        return _go(st, Phase.TAKEOFF, t), Output(idle, (), ("rotor at governed speed",))
+    if t - st.t_phase_s > cfg.spool_timeout_s:
+        st = _go(st, Phase.DISARM, t, abort_reason=AbortReason.TAKEOFF_TIMEOUT, after_abort=True)
+        return st, Output(idle, (Request.INTERLOCK_LOW, Request.DISARM), ("rotor did not spool up",))
+    if _retry(st, t, cfg) and t - st.t_phase_s > 1.0:
+        return _requested(st, t, idle, Request.INTERLOCK_HIGH)
+    return st, Output(idle)
+
+
+def _takeoff(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
+    t, hv = inp.t_s, Hover(cfg.hover_pos_ned_m, cfg.hover_yaw_rad)
+    if np.linalg.norm(inp.est.pos_ned_m - cfg.hover_pos_ned_m) < cfg.tolerance_m:
+        return _go(st, Phase.HOVER, t), Output(hv, (), ("hover point reached",))
+    if t - st.t_phase_s > cfg.takeoff_timeout_s:
+        st = _go(st, Phase.LAND, t, abort_reason=AbortReason.TAKEOFF_TIMEOUT, after_abort=True)
+        return st, Output(hv, (), ("takeoff timeout: landing",))
+    return st, Output(hv)
+
+
+def _hover(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
+    """Hold the hover point (the recovery point after an abort); then approach, or land."""
     t = inp.t_s
-    if not st.phases:
-        st = replace(st, phases=((Phase.PREFLIGHT.value, round(t, 3)),), t_phase_s=t)
-    ph = st.phase
-    idle = Idle(cfg.zero_thrust_collective)
-    events: list[str] = []
+    hv = Hover(cfg.recover_pos_ned_m if st.after_abort else cfg.hover_pos_ned_m, cfg.hover_yaw_rad)
+    hold = cfg.recover_hold_s if st.after_abort else cfg.hold_s
+    if inp.operator_abort:
+        st = _go(st, Phase.LAND, t, abort_reason=AbortReason.OPERATOR, after_abort=True)
+        return st, Output(hv, (), ("operator abort: landing",))
+    if t - st.t_phase_s >= hold:
+        if cfg.has_pad and not st.after_abort:
+            if inp.battery_low:
+                st = _go(st, Phase.LAND, t, abort_reason=AbortReason.LOW_BATTERY, after_abort=True)
+                return st, Output(hv, (), ("battery below reserve: no landing attempt",))
+            return _go(st, Phase.APPROACH, t, approach_vx_m_s=0.0), Output(hv, (), ("approach",))
+        return _go(st, Phase.LAND, t), Output(hv, (), ("landing",))
+    return st, Output(hv)
 
-    if ph is Phase.DONE:
-        return st, Output(Silent() if inp.armed is False else idle)
 
-    if inp.est is not None:
-        st = replace(st, corridor_min_margin_m=min(st.corridor_min_margin_m, cfg.corridor.margin_m(inp.est.pos_ned_m))
-                     if ph in FLIGHT_PHASES else st.corridor_min_margin_m)
+def _approach(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
+    """Down the glide line at a ramped speed, until the flare switch (or an abort)."""
+    t, est, pad = inp.t_s, inp.est, sit.pad
+    gamma = glide_angle_rad(pad.pitch_rad, cfg.glide_rad)
+    vx_target = cfg.approach_speed_m_s * math.cos(gamma)
+    vx = min(vx_target, st.approach_vx_m_s + cfg.approach_accel_m_s2 * inp.dt_s)
+    z_cmd = max(glide_z(float(est.pos_ned_m[0]), pad.touchdown_ned_m, gamma), -(cfg.corridor.ceiling_m - 0.15))
+    g = Approach(float(pad.center_ned_m[1]), z_cmd, vx, vx * math.tan(gamma), 0.0)
+    st = replace(st, approach_vx_m_s=vx)
+    if inp.operator_abort or inp.battery_low or not inp.link_fresh:
+        reason = AbortReason.OPERATOR if inp.operator_abort else (
+            AbortReason.LOW_BATTERY if inp.battery_low else AbortReason.LINK_LOST)
+        return _go(st, Phase.ABORT, t, abort_reason=reason), Output(g, (), (f"abort: {reason.value}",))
+    if sit.corridor_margin_m < 0.0:
+        return _go(st, Phase.ABORT, t, abort_reason=AbortReason.CORRIDOR), Output(g, (), ("abort: corridor",))
+    if cfg.closed_loop_flare:
+        return _switch_online(st, inp, cfg, pad, g, at_speed=vx >= 0.95 * vx_target)
+    return _switch_at_x(st, inp, cfg, pad, g)
 
-    # ---- global transitions: crash, link loss, mocap loss
-    if inp.crash_reported and st.outcome is None and ph is not Phase.BONDED and not st.bonded:
-        st = _go(st, Phase.DONE, t, outcome="crashed", abort_reason=AbortReason.CRASH)
-        return st, Output(idle, (Request.INTERLOCK_LOW, Request.FORCE_DISARM), ("crash reported by the vehicle",))
-    if ph in FLIGHT_PHASES | {Phase.FAILSAFE_LAND} and not inp.link_ok:
-        st = _go(st, Phase.LINK_LOST, t, abort_reason=AbortReason.LINK_LOST)
-        return st, Output(Silent(), (), ("vehicle heartbeat lost: stop commanding (vehicle GUID_TIMEOUT lands it)",))
-    if ph in FLIGHT_PHASES and not inp.est_fresh:
-        plan = brake_plan(inp.est, cfg.brake_decel_m_s2, cfg.hover_collective, cfg.zero_thrust_collective,
-                          cfg.flare_model) if inp.est is not None else None
-        st = _go(st, Phase.FAILSAFE_LAND, t, abort_reason=AbortReason.MOCAP_LOST, failsafe_brake=plan)
-        return st, Output(plan.guidance if plan else Silent(), (),
-                          ("mocap lost in flight: open-loop brake, then vehicle LAND mode",))
-    if ph in (Phase.TAKEOFF, Phase.HOVER, Phase.APPROACH, Phase.RECOVER) and inp.est is not None:
-        ahead = inp.est.pos_ned_m + cfg.corridor_lookahead_s * inp.est.vel_ned_m_s
-        if cfg.corridor.margin_m(ahead, ends=ph is not Phase.APPROACH) < 0.0 and not (
-                ph is Phase.RECOVER and st.abort_reason is AbortReason.CORRIDOR):
-            nxt = Phase.ABORT if ph is Phase.APPROACH else Phase.RECOVER
-            st = _go(st, nxt, t, abort_reason=AbortReason.CORRIDOR, after_abort=True)
-            return st, Output(_brake(inp.est, cfg), (), ("corridor breach predicted: abort",))
 
+def _switch_online(st: SeqState, inp: Inputs, cfg: SequencerConfig, pad: PadFrame, g: Approach,
+                   at_speed: bool) -> tuple[SeqState, Output]:
+    """Closed loop: flare as soon as a flare started now is feasible and lands near the centre;
+    abort if contact is this close and there is still no solution."""
+    t, est = inp.t_s, inp.est
+    plan = plan_flare(est.pos_ned_m, est.vel_ned_m_s, est.euler[1], est.euler[1], pad.center_ned_m, pad.pitch_rad,
+                      cfg.skid_depth_m, cfg.flare_model, pitch_rate(est))
+    if plan.feasible and abs(plan.offset_m) <= cfg.switch_offset_tol_m and at_speed:
+        st = _go(st, Phase.FLARE, t, pitch_cmd_rad=est.euler[1], flare_plan=plan,
+                 flare_switch_x_m=float(est.pos_ned_m[0]), flare_t_contact_s=plan.t_contact_s)
+        return st, Output(g, (), (f"flare: online switch at x = {est.pos_ned_m[0]:.2f} m, "
+                                  f"contact predicted in {plan.t_contact_s:.2f} s",))
+    if plan.t_contact_s < cfg.go_around_contact_s:
+        st = _go(st, Phase.ABORT, t, abort_reason=AbortReason.NO_FLARE_SOLUTION)
+        return st, Output(g, (), ("abort: no flare solution",))
+    return st, Output(g)
+
+
+def _switch_at_x(st: SeqState, inp: Inputs, cfg: SequencerConfig, pad: PadFrame,
+                 g: Approach) -> tuple[SeqState, Output]:
+    """Open loop, as the paper: flare where x crosses x_switch (default 0.5 m short of touchdown)."""
     est = inp.est
-    if ph is Phase.PREFLIGHT:
-        missing = [name for name, ok in (("link", inp.link_ok), ("mocap", inp.est_fresh),
-                                         ("mocap_rate", inp.mocap_rate_ok or not inp.est_fresh),
-                                         ("vehicle_params", inp.params_ok or not inp.link_ok),
-                                         ("pad", inp.pad is not None or not cfg.has_pad)) if not ok]
-        if missing and t - st.t_phase_s > cfg.preflight_timeout_s:
-            st = _go(st, Phase.DONE, t, outcome="aborted", abort_reason=AbortReason.PREFLIGHT,
-                     preflight_failure=",".join(missing))
-            return st, Output(Silent(), (), (f"preflight failed: {', '.join(missing)}",))
-        if missing:
-            if "vehicle_params" in missing and _retry(st, t, cfg):
-                return replace(st, t_request_s=t), Output(idle, (Request.SET_PARAMS,))
-            return st, Output(idle)
-        if inp.guided:
-            return _go(st, Phase.ARM, t), Output(idle, (Request.ARM,), ("preflight ok",))
-        if _retry(st, t, cfg):
-            return replace(st, t_request_s=t), Output(idle, (Request.MODE_GUIDED,))
-        return st, Output(idle)
+    x_sw = cfg.x_switch_m if cfg.x_switch_m is not None else float(pad.touchdown_ned_m[0]) - 0.5
+    if est.pos_ned_m[0] >= x_sw:
+        st = _go(st, Phase.FLARE, inp.t_s, pitch_cmd_rad=est.euler[1], flare_switch_x_m=float(est.pos_ned_m[0]))
+        return st, Output(g, (), (f"flare: x_switch {x_sw:.2f} m crossed",))
+    return st, Output(g)
 
-    if ph is Phase.ARM:
-        if inp.armed:
-            return _go(st, Phase.SPOOL_UP, t), Output(idle, (Request.INTERLOCK_HIGH,), ("armed",))
-        if _retry(st, t, cfg) and t - st.t_phase_s > 0.5:
-            return replace(st, t_request_s=t), Output(idle, (Request.INTERLOCK_LOW, Request.ARM))
-        return st, Output(idle)
 
-    if ph is Phase.SPOOL_UP:
-        if inp.spool_ok:
-            return _go(st, Phase.TAKEOFF, t), Output(idle, (), ("rotor at governed speed",))
-        if t - st.t_phase_s > cfg.spool_timeout_s:
-            st = _go(st, Phase.DISARM, t, abort_reason=AbortReason.TAKEOFF_TIMEOUT, after_abort=True)
-            return st, Output(idle, (Request.INTERLOCK_LOW, Request.DISARM), ("rotor did not spool up",))
-        if _retry(st, t, cfg) and t - st.t_phase_s > 1.0:
-            return replace(st, t_request_s=t), Output(idle, (Request.INTERLOCK_HIGH,))
-        return st, Output(idle)
-
-    if ph is Phase.TAKEOFF:
-        hv = Hover(cfg.hover_pos_ned_m, cfg.hover_yaw_rad)
-        if np.linalg.norm(est.pos_ned_m - cfg.hover_pos_ned_m) < cfg.tolerance_m:
-            return _go(st, Phase.HOVER, t), Output(hv, (), ("hover point reached",))
-        if t - st.t_phase_s > cfg.takeoff_timeout_s:
-            st = _go(st, Phase.LAND, t, abort_reason=AbortReason.TAKEOFF_TIMEOUT, after_abort=True)
-            return st, Output(hv, (), ("takeoff timeout: landing",))
-        return st, Output(hv)
-
-    if ph is Phase.HOVER:
-        target = cfg.recover_pos_ned_m if st.after_abort else cfg.hover_pos_ned_m
-        hv = Hover(target, cfg.hover_yaw_rad)
-        hold = cfg.recover_hold_s if st.after_abort else cfg.hold_s
-        if inp.operator_abort:
-            return _go(st, Phase.LAND, t, abort_reason=AbortReason.OPERATOR, after_abort=True), Output(hv, (), ("operator abort: landing",))
-        if t - st.t_phase_s >= hold:
-            if cfg.has_pad and not st.after_abort:
-                if inp.battery_low:
-                    st = _go(st, Phase.LAND, t, abort_reason=AbortReason.LOW_BATTERY, after_abort=True)
-                    return st, Output(hv, (), ("battery below reserve: no landing attempt",))
-                return _go(st, Phase.APPROACH, t, approach_vx_m_s=0.0), Output(hv, (), ("approach",))
-            return _go(st, Phase.LAND, t), Output(hv, (), ("landing",))
-        return st, Output(hv)
-
-    if ph is Phase.APPROACH:
-        center, pitch = pad_target(inp, cfg)
-        p_td, n = touchdown_point(center, pitch, cfg)
-        gamma = glide_angle_rad(pitch, cfg.glide_rad)
-        vx_target = cfg.approach_speed_m_s * math.cos(gamma)
-        vx = min(vx_target, st.approach_vx_m_s + cfg.approach_accel_m_s2 * inp.dt_s)
-        vz_ff = vx * math.tan(gamma)
-        z_cmd = max(glide_z(float(est.pos_ned_m[0]), p_td, gamma), -(cfg.corridor.ceiling_m - 0.15))
-        g = Approach(float(center[1]), z_cmd, vx, vz_ff, 0.0)
-        st = replace(st, approach_vx_m_s=vx)
-        if inp.operator_abort or inp.battery_low or not inp.link_fresh:
-            reason = AbortReason.OPERATOR if inp.operator_abort else (
-                AbortReason.LOW_BATTERY if inp.battery_low else AbortReason.LINK_LOST)
-            return _go(st, Phase.ABORT, t, abort_reason=reason), Output(g, (), (f"abort: {reason.value}",))
-        if cfg.corridor.margin_m(est.pos_ned_m) < 0.0:
-            return _go(st, Phase.ABORT, t, abort_reason=AbortReason.CORRIDOR), Output(g, (), ("abort: corridor",))
-        if cfg.closed_loop_flare:
-            plan = plan_flare(est.pos_ned_m, est.vel_ned_m_s, est.euler[1], est.euler[1], center, pitch,
-                              cfg.skid_depth_m, cfg.flare_model, pitch_rate(est))
-            if plan.feasible and abs(plan.offset_m) <= cfg.switch_offset_tol_m and vx >= 0.95 * vx_target:
-                st = _go(st, Phase.FLARE, t, pitch_cmd_rad=est.euler[1], flare_plan=plan,
-                         flare_switch_x_m=float(est.pos_ned_m[0]), flare_t_contact_s=plan.t_contact_s)
-                return st, Output(g, (), (f"flare: online switch at x = {est.pos_ned_m[0]:.2f} m, "
-                                          f"contact predicted in {plan.t_contact_s:.2f} s",))
-            if plan.t_contact_s < cfg.go_around_contact_s:
-                return _go(st, Phase.ABORT, t, abort_reason=AbortReason.NO_FLARE_SOLUTION), Output(g, (), ("abort: no flare solution",))
+def _flare(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
+    """Pitch up towards the pad (the paper's first-order filter); in closed loop, replan the
+    thrust every tick until contact. Then the abort, always, or earlier if it is a miss."""
+    t, est, pad = inp.t_s, inp.est, sit.pad
+    theta_cmd = first_order(st.pitch_cmd_rad, pad.pitch_rad, cfg.flare_tau_s, inp.dt_s)
+    thrust, plan = None, st.flare_plan
+    if cfg.closed_loop_flare:
+        if sit.height_m > cfg.contact_h_m:
+            plan = plan_flare(est.pos_ned_m, est.vel_ned_m_s, est.euler[1], theta_cmd, pad.center_ned_m,
+                              pad.pitch_rad, cfg.skid_depth_m, cfg.flare_model, pitch_rate(est))
+            thrust = plan.thrust_n
         else:
-            x_sw = cfg.x_switch_m if cfg.x_switch_m is not None else float(p_td[0]) - 0.5
-            if est.pos_ned_m[0] >= x_sw:
-                st = _go(st, Phase.FLARE, t, pitch_cmd_rad=est.euler[1], flare_switch_x_m=float(est.pos_ned_m[0]))
-                return st, Output(g, (), (f"flare: x_switch {x_sw:.2f} m crossed",))
-        return st, Output(g)
+            thrust = 0.0   # at the pad: stop pushing away from it, let the Velcro take it
+    g = Flare(theta_cmd, 0.0, float(pad.center_ned_m[1]), float(pad.touchdown_ned_m[2]), thrust)
+    st = replace(st, pitch_cmd_rad=theta_cmd, flare_plan=plan)
+    t_contact = st.flare_t_contact_s if st.flare_t_contact_s is not None else cfg.flare_max_s
+    if float(-(est.vel_ned_m_s @ pad.normal_ned)) < -cfg.missed_speed_m_s and sit.height_m > 0.1:
+        st = _go(st, Phase.ABORT, t, abort_reason=AbortReason.MISSED)
+        return st, Output(g, (), ("missed: moving away from the pad",))
+    if t - st.t_phase_s >= min(cfg.flare_max_s, t_contact + 0.35) or inp.operator_abort:
+        reason = AbortReason.OPERATOR if inp.operator_abort else AbortReason.LANDING_SEQUENCE
+        return _go(st, Phase.ABORT, t, abort_reason=reason), Output(g, (), ("abort sequence (runs after every flare)",))
+    return st, Output(g)
 
-    if ph is Phase.FLARE:
-        center, pitch = pad_target(inp, cfg)
-        theta_cmd = first_order(st.pitch_cmd_rad, pitch, cfg.flare_tau_s, inp.dt_s)
-        thrust = None
-        plan = st.flare_plan
-        elapsed = t - st.t_phase_s
-        if cfg.closed_loop_flare:
-            p_td, n = touchdown_point(center, pitch, cfg)
-            h = float((est.pos_ned_m - p_td) @ n)
-            if h > cfg.contact_h_m:
-                plan = plan_flare(est.pos_ned_m, est.vel_ned_m_s, est.euler[1], theta_cmd, center, pitch,
-                                  cfg.skid_depth_m, cfg.flare_model, pitch_rate(est))
-                thrust = plan.thrust_n
-            else:
-                thrust = 0.0   # at the pad: stop pushing away from it, let the Velcro take it
-        p_td, _ = touchdown_point(center, pitch, cfg)
-        g = Flare(theta_cmd, 0.0, float(center[1]), float(p_td[2]), thrust)
-        st = replace(st, pitch_cmd_rad=theta_cmd, flare_plan=plan)
-        t_contact = st.flare_t_contact_s if st.flare_t_contact_s is not None else cfg.flare_max_s
-        p_td, n = touchdown_point(center, pitch, cfg)
-        receding = float(-(est.vel_ned_m_s @ n)) < -cfg.missed_speed_m_s and float((est.pos_ned_m - p_td) @ n) > 0.1
-        if receding:
-            return _go(st, Phase.ABORT, t, abort_reason=AbortReason.MISSED), Output(g, (), ("missed: moving away from the pad",))
-        if elapsed >= min(cfg.flare_max_s, t_contact + 0.35) or inp.operator_abort:
-            reason = AbortReason.OPERATOR if inp.operator_abort else AbortReason.LANDING_SEQUENCE
-            return _go(st, Phase.ABORT, t, abort_reason=reason), Output(g, (), ("abort sequence (runs after every flare)",))
-        return st, Output(g)
 
-    if ph is Phase.ABORT:
-        g = _brake(est, cfg)
-        center, pitch = pad_target(inp, cfg) if cfg.has_pad else (None, None)
-        p_td, n = touchdown_point(center, pitch, cfg) if center is not None else (None, None)
-        if center is not None and looks_bonded(est, float((est.pos_ned_m - p_td) @ n), alignment_rad(est.rot, n)):
-            since = st.still_since_s if st.still_since_s is not None else t
-            st = replace(st, still_since_s=since)
-            if t - since >= 0.3:
-                st = _go(st, Phase.BONDED, t, abort_reason=st.abort_reason)
-                return st, Output(g, (Request.INTERLOCK_LOW,), ("bonded to the pad: rotor down, disarming",))
-        else:
-            st = replace(st, still_since_s=None)
-        if t - st.t_phase_s >= 0.6:
-            return _go(st, Phase.RECOVER, t, after_abort=True), Output(g, (), ("missed: recovering",))
-        return st, Output(g)
+def _abort(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
+    """Brake where we are; bonded if the vehicle stays stuck to the pad for 0.3 s, else recover."""
+    t, g = inp.t_s, _stop_here(inp.est, cfg)
+    st = _settling(st, t, cfg.has_pad and looks_bonded(inp.est, sit.height_m, sit.alignment_rad))
+    if st.still_since_s is not None and t - st.still_since_s >= 0.3:
+        st = _go(st, Phase.BONDED, t, abort_reason=st.abort_reason)
+        return st, Output(g, (Request.INTERLOCK_LOW,), ("bonded to the pad: rotor down, disarming",))
+    if t - st.t_phase_s >= 0.6:
+        return _go(st, Phase.RECOVER, t, after_abort=True), Output(g, (), ("missed: recovering",))
+    return st, Output(g)
 
-    if ph is Phase.BONDED:
-        # rotor down first (interlock low), then the disarm phase
-        if t - st.t_phase_s >= cfg.bonded_settle_s or not inp.armed:
-            return _go(st, Phase.DISARM, t, bonded=True), Output(idle, (Request.DISARM,), ())
-        return st, Output(idle)
 
-    if ph is Phase.RECOVER:
-        slow = float(np.linalg.norm(est.vel_ned_m_s[:2])) < 0.3
-        braked = st.arrived_s is not None or slow
-        if slow and st.arrived_s is None:
-            st = replace(st, arrived_s=t)
-        g = Hover(cfg.recover_pos_ned_m, cfg.hover_yaw_rad, cfg.brake_tilt_rad) if braked else _brake(est, cfg)
-        if np.linalg.norm(est.pos_ned_m - cfg.recover_pos_ned_m) < cfg.tolerance_m * 2:
-            return _go(st, Phase.HOVER, t), Output(g, (), ("recovered",))
-        return st, Output(g)
+def _bonded(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
+    """Rotor down first (interlock low, on entry), then the disarm phase."""
+    if inp.t_s - st.t_phase_s >= cfg.bonded_settle_s or not inp.armed:
+        return _go(st, Phase.DISARM, inp.t_s, bonded=True), Output(_idle(cfg), (Request.DISARM,), ())
+    return st, Output(_idle(cfg))
 
-    if ph is Phase.LAND:
-        here = np.array([cfg.recover_pos_ned_m[0], cfg.recover_pos_ned_m[1], 0.0]) if st.after_abort and cfg.has_pad \
-            else np.array([cfg.hover_pos_ned_m[0], cfg.hover_pos_ned_m[1], 0.0])
-        g = Land(here, cfg.hover_yaw_rad, cfg.landing_descent_m_s)
-        low = float(-est.pos_ned_m[2]) < cfg.skid_depth_m + 0.05 and abs(float(est.vel_ned_m_s[2])) < 0.15
-        if low or inp.landed:
-            since = st.still_since_s if st.still_since_s is not None else t
-            st = replace(st, still_since_s=since)
-            if t - since > 0.5:
-                st = _go(st, Phase.DISARM, t)
-                return st, Output(idle, (Request.INTERLOCK_LOW, Request.DISARM), ("touchdown: disarming",))
-        else:
-            st = replace(st, still_since_s=None)
-        return st, Output(g)
 
-    if ph is Phase.DISARM:
-        if not inp.armed:
-            outcome = "bonded" if st.bonded else ("aborted" if st.after_abort else "landed")
-            return _go(st, Phase.DONE, t, outcome=outcome), Output(Silent(), (), ("disarmed",))
-        if _retry(st, t, cfg):
-            return replace(st, t_request_s=t), Output(idle, (Request.INTERLOCK_LOW, Request.DISARM))
-        return st, Output(idle)
+def _recover(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
+    """Brake until slow, then fly to the recovery point inside the corridor."""
+    t, est = inp.t_s, inp.est
+    slow = float(np.linalg.norm(est.vel_ned_m_s[:2])) < 0.3
+    braked = st.arrived_s is not None or slow
+    if slow and st.arrived_s is None:
+        st = replace(st, arrived_s=t)
+    g = Hover(cfg.recover_pos_ned_m, cfg.hover_yaw_rad, cfg.brake_tilt_rad) if braked else _stop_here(est, cfg)
+    if np.linalg.norm(est.pos_ned_m - cfg.recover_pos_ned_m) < cfg.tolerance_m * 2:
+        return _go(st, Phase.HOVER, t), Output(g, (), ("recovered",))
+    return st, Output(g)
 
-    if ph is Phase.FAILSAFE_LAND:
-        if not inp.armed:
-            return _go(st, Phase.DONE, t, outcome="failsafe"), Output(Silent(), (), ("vehicle landed and disarmed itself",))
-        plan = st.failsafe_brake
-        if plan is not None and t - st.t_phase_s < plan.duration_s:
-            return st, Output(plan.guidance)
-        if _retry(st, t, cfg):
-            return replace(st, t_request_s=t), Output(Silent(), (Request.MODE_LAND,))
-        return st, Output(Silent())
 
-    if ph is Phase.LINK_LOST:
-        on_ground = inp.est is not None and inp.est_fresh and float(-inp.est.pos_ned_m[2]) < cfg.skid_depth_m + 0.1 \
-            and float(np.linalg.norm(inp.est.vel_ned_m_s)) < 0.1
-        if on_ground or t - st.t_phase_s > cfg.link_lost_watch_s:
-            since = st.still_since_s if st.still_since_s is not None else t
-            st = replace(st, still_since_s=since)
-            if t - since >= 1.0 or t - st.t_phase_s > cfg.link_lost_watch_s:
-                return _go(st, Phase.DONE, t, outcome="failsafe"), Output(Silent(), (), ("vehicle down after link loss",))
-        else:
-            st = replace(st, still_since_s=None)
-        return st, Output(Silent())
+def _land(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
+    """Descend below the hover point (the recovery point after an abort) until on the ground for 0.5 s."""
+    t, est = inp.t_s, inp.est
+    home = cfg.recover_pos_ned_m if st.after_abort and cfg.has_pad else cfg.hover_pos_ned_m
+    g = Land(np.array([home[0], home[1], 0.0]), cfg.hover_yaw_rad, cfg.landing_descent_m_s)
+    low = float(-est.pos_ned_m[2]) < cfg.skid_depth_m + 0.05 and abs(float(est.vel_ned_m_s[2])) < 0.15
+    st = _settling(st, t, low or inp.landed)
+    if st.still_since_s is not None and t - st.still_since_s > 0.5:
+        st = _go(st, Phase.DISARM, t)
+        return st, Output(_idle(cfg), (Request.INTERLOCK_LOW, Request.DISARM), ("touchdown: disarming",))
+    return st, Output(g)
 
-    raise AssertionError(f"unhandled phase {ph}")  # pragma: no cover
+
+def _disarm(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
+    t = inp.t_s
+    if not inp.armed:
+        outcome = "bonded" if st.bonded else ("aborted" if st.after_abort else "landed")
+        return _go(st, Phase.DONE, t, outcome=outcome), Output(Silent(), (), ("disarmed",))
+    if _retry(st, t, cfg):
+        return _requested(st, t, _idle(cfg), Request.INTERLOCK_LOW, Request.DISARM)
+    return st, Output(_idle(cfg))
+
+
+def _failsafe_land(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
+    """Mocap lost: the open-loop brake planned on entry, then the vehicle's own LAND mode."""
+    t = inp.t_s
+    if not inp.armed:
+        st = _go(st, Phase.DONE, t, outcome="failsafe")
+        return st, Output(Silent(), (), ("vehicle landed and disarmed itself",))
+    plan = st.failsafe_brake
+    if plan is not None and t - st.t_phase_s < plan.duration_s:
+        return st, Output(plan.guidance)
+    if _retry(st, t, cfg):
+        return _requested(st, t, Silent(), Request.MODE_LAND)
+    return st, Output(Silent())
+
+
+def _link_lost_watch(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
+    """No heartbeat: command nothing, watch the vehicle land itself (or give up watching)."""
+    t, e = inp.t_s, inp.est
+    on_ground = e is not None and inp.est_fresh and float(-e.pos_ned_m[2]) < cfg.skid_depth_m + 0.1 \
+        and float(np.linalg.norm(e.vel_ned_m_s)) < 0.1
+    watched_out = t - st.t_phase_s > cfg.link_lost_watch_s
+    st = _settling(st, t, on_ground or watched_out)
+    if st.still_since_s is not None and (t - st.still_since_s >= 1.0 or watched_out):
+        return _go(st, Phase.DONE, t, outcome="failsafe"), Output(Silent(), (), ("vehicle down after link loss",))
+    return st, Output(Silent())
+
+
+def _done(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
+    """Absorbing."""
+    return st, Output(Silent() if inp.armed is False else _idle(cfg))
+
+
+Handler = Callable[[SeqState, Inputs, SequencerConfig, Situation], tuple[SeqState, Output]]
+HANDLERS: MappingProxyType[Phase, Handler] = MappingProxyType({
+    Phase.PREFLIGHT: _preflight,
+    Phase.ARM: _arm,
+    Phase.SPOOL_UP: _spool_up,
+    Phase.TAKEOFF: _takeoff,
+    Phase.HOVER: _hover,
+    Phase.APPROACH: _approach,
+    Phase.FLARE: _flare,
+    Phase.ABORT: _abort,
+    Phase.BONDED: _bonded,
+    Phase.RECOVER: _recover,
+    Phase.LAND: _land,
+    Phase.FAILSAFE_LAND: _failsafe_land,
+    Phase.LINK_LOST: _link_lost_watch,
+    Phase.DISARM: _disarm,
+    Phase.DONE: _done,
+})
+
+
+# ------------------------------------------------------------------ the step
+def step(st: SeqState, inp: Inputs, cfg: SequencerConfig) -> tuple[SeqState, Output]:
+    if not st.phases:
+        st = replace(st, phases=((Phase.PREFLIGHT.value, round(inp.t_s, 3)),), t_phase_s=inp.t_s)
+    sit = situation(st.phase, inp, cfg)
+    if st.phase is not Phase.DONE:                     # DONE is absorbing: nothing global leaves it
+        if st.phase in FLIGHT_PHASES and sit.corridor_margin_m is not None:
+            st = replace(st, corridor_min_margin_m=min(st.corridor_min_margin_m, sit.corridor_margin_m))
+        for transition in GLOBAL_TRANSITIONS:
+            taken = transition(st, inp, cfg, sit)
+            if taken is not None:
+                return taken
+    return HANDLERS[st.phase](st, inp, cfg, sit)
