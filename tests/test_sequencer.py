@@ -5,6 +5,7 @@ inputs, estimates and states are built by hand so that each test pins one rule.
 """
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import replace
 
@@ -18,8 +19,8 @@ from gcs.estimation.estimator import Estimate, PadEstimate
 from gcs.control.approach import glide_angle_rad
 from gcs.estimation.bond import looks_bonded
 from gcs.estimation.pad_frame import alignment_rad, touchdown_point
-from gcs.mission.sequencer import (FLIGHT_PHASES, AbortReason, Approach, Brake, Flare, Hover, Idle, Inputs, Land,
-                                   OpenLoopAttitude, Phase, Request, SeqState, Silent, pitch_rate, step)
+from gcs.mission.sequencer import (FLIGHT_PHASES, HANDLERS, AbortReason, Approach, Brake, Flare, Hover, Idle, Inputs,
+                                   Land, OpenLoopAttitude, Outcome, Phase, Request, SeqState, Silent, pitch_rate, step)
 
 from conftest import config_for
 
@@ -736,3 +737,57 @@ def test_no_second_landing_attempt_after_an_abort(phase, inputs):
         t += i.dt_s + (i.t_s % 3.0)
         s, _ = step(s, replace(i, t_s=t), CFG)
         assert s.phase not in (Phase.APPROACH, Phase.FLARE)
+
+
+# ================================================================= the table
+def test_every_phase_has_a_handler():
+    assert set(HANDLERS) == set(Phase)
+    with pytest.raises(TypeError):
+        HANDLERS[Phase.DONE] = HANDLERS[Phase.ARM]          # read-only: no module-level mutable dict
+
+
+# Every edge the module docstring draws, and the global ones (crash, link, mocap, corridor).
+EDGES = frozenset({
+    (Phase.PREFLIGHT, Phase.ARM), (Phase.PREFLIGHT, Phase.DONE), (Phase.ARM, Phase.SPOOL_UP),
+    (Phase.SPOOL_UP, Phase.TAKEOFF), (Phase.SPOOL_UP, Phase.DISARM), (Phase.TAKEOFF, Phase.HOVER),
+    (Phase.TAKEOFF, Phase.LAND), (Phase.HOVER, Phase.APPROACH), (Phase.HOVER, Phase.LAND),
+    (Phase.APPROACH, Phase.FLARE), (Phase.APPROACH, Phase.ABORT), (Phase.FLARE, Phase.ABORT),
+    (Phase.ABORT, Phase.BONDED), (Phase.ABORT, Phase.RECOVER), (Phase.BONDED, Phase.DISARM),
+    (Phase.RECOVER, Phase.HOVER), (Phase.LAND, Phase.DISARM), (Phase.DISARM, Phase.DONE),
+    (Phase.FAILSAFE_LAND, Phase.DONE), (Phase.LINK_LOST, Phase.DONE),
+    *((p, Phase.DONE) for p in Phase if p not in (Phase.BONDED, Phase.DONE)),       # crash reported
+    *((p, Phase.LINK_LOST) for p in FLIGHT_PHASES | {Phase.FAILSAFE_LAND}),
+    *((p, Phase.FAILSAFE_LAND) for p in FLIGHT_PHASES),
+    *((p, Phase.RECOVER) for p in (Phase.TAKEOFF, Phase.HOVER)),                    # corridor predicted
+})
+# healthy inputs too (no crash, link up, mocap fresh), so that the phases' own rules get a turn
+healthy_inputs = st.builds(lambda i, e: replace(i, est=e, crash_reported=False, link_ok=True, est_fresh=True),
+                           any_inputs, st.sampled_from(ESTIMATES[1:] + [est(P_TD + 0.5 * N, 0.5 * N)]))  # + receding
+
+
+@pytest.mark.parametrize("phase", list(Phase), ids=lambda p: p.value)
+@settings(max_examples=60, deadline=None)
+@given(after_abort=st.booleans(), cfg=st.sampled_from([CFG, OCFG]),
+       inputs=st.lists(st.one_of(healthy_inputs, any_inputs.filter(lambda i: i.est is not None or not i.est_fresh)),
+                       min_size=1, max_size=8))
+def test_every_step_takes_a_drawn_edge_and_only_done_has_an_outcome(phase, after_abort, cfg, inputs):
+    s, t = state(phase, 0.0, after_abort=after_abort), 0.0
+    for i in inputs:
+        t += i.dt_s + (i.t_s % 3.0)
+        prev = s
+        s, out = step(s, replace(i, t_s=t), cfg)
+        assert s.phase in HANDLERS
+        assert s.phase is prev.phase or (prev.phase, s.phase) in EDGES
+        if s.phase is not prev.phase:
+            assert s.phases[-1] == (s.phase.value, round(t, 3)) and s.t_phase_s == t
+        assert (s.outcome is not None) == (s.phase is Phase.DONE and phase is not Phase.DONE)
+        assert all(isinstance(r, Request) for r in out.requests)
+        assert all(isinstance(e, str) for e in out.events)
+
+
+def test_outcome_reads_as_the_plain_word():
+    """summary.json, the console's closing line and the dashboard show the value, not the enum name."""
+    o = Outcome.BONDED
+    assert o == "bonded" and o in {"landed", "bonded", "aborted"}
+    assert str(o) == f"{o}" == "bonded" and json.dumps({"outcome": o}, indent=2) == '{\n  "outcome": "bonded"\n}'
+    assert {x.value for x in Outcome} == {"landed", "bonded", "aborted", "crashed", "failsafe"}

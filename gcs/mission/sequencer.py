@@ -77,6 +77,24 @@ class AbortReason(str, enum.Enum):
     CRASH = "crash"
 
 
+class Outcome(str, enum.Enum):
+    """How the flight ended, set on DONE. A str enum that equals, hashes and prints as its value
+    (str(), f-strings and json alike, on every Python the project supports: 3.11 formats a
+    mixed-in enum as "Outcome.BONDED" unless told otherwise), so the summary, the console line
+    and the dashboard show the plain word, as they did when it was a str."""
+    LANDED = "landed"
+    BONDED = "bonded"
+    ABORTED = "aborted"
+    CRASHED = "crashed"
+    FAILSAFE = "failsafe"
+
+    def __str__(self) -> str:
+        return self.value
+
+    def __format__(self, spec: str) -> str:
+        return format(self.value, spec)
+
+
 class Request(str, enum.Enum):
     MODE_GUIDED = "mode_guided"
     MODE_LAND = "mode_land"
@@ -158,7 +176,7 @@ class SeqState:
     t_phase_s: float = 0.0
     phases: tuple = ()                 # ((name, t_start_s), ...)
     abort_reason: AbortReason = AbortReason.NONE
-    outcome: str | None = None         # set on DONE: landed | bonded | aborted | crashed | failsafe
+    outcome: Outcome | None = None     # set on DONE
     after_abort: bool = False
     arrived_s: float | None = None
     still_since_s: float | None = None
@@ -268,7 +286,7 @@ def _crash_reported(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situat
     report is the bond itself (a hard bond trips the detector), not a crash."""
     if not inp.crash_reported or st.outcome is not None or st.phase is Phase.BONDED or st.bonded:
         return None
-    st = _go(st, Phase.DONE, inp.t_s, outcome="crashed", abort_reason=AbortReason.CRASH)
+    st = _go(st, Phase.DONE, inp.t_s, outcome=Outcome.CRASHED, abort_reason=AbortReason.CRASH)
     return st, Output(_idle(cfg), (Request.INTERLOCK_LOW, Request.FORCE_DISARM), ("crash reported by the vehicle",))
 
 
@@ -312,7 +330,7 @@ def _preflight(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) 
                                      ("vehicle_params", inp.params_ok or not inp.link_ok),
                                      ("pad", inp.pad is not None or not cfg.has_pad)) if not ok]
     if missing and t - st.t_phase_s > cfg.preflight_timeout_s:
-        st = _go(st, Phase.DONE, t, outcome="aborted", abort_reason=AbortReason.PREFLIGHT,
+        st = _go(st, Phase.DONE, t, outcome=Outcome.ABORTED, abort_reason=AbortReason.PREFLIGHT,
                  preflight_failure=",".join(missing))
         return st, Output(Silent(), (), (f"preflight failed: {', '.join(missing)}",))
     if missing:
@@ -497,7 +515,7 @@ def _land(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tu
 def _disarm(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
     t = inp.t_s
     if not inp.armed:
-        outcome = "bonded" if st.bonded else ("aborted" if st.after_abort else "landed")
+        outcome = Outcome.BONDED if st.bonded else (Outcome.ABORTED if st.after_abort else Outcome.LANDED)
         return _go(st, Phase.DONE, t, outcome=outcome), Output(Silent(), (), ("disarmed",))
     if _retry(st, t, cfg):
         return _requested(st, t, _idle(cfg), Request.INTERLOCK_LOW, Request.DISARM)
@@ -508,7 +526,7 @@ def _failsafe_land(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situati
     """Mocap lost: the open-loop brake planned on entry, then the vehicle's own LAND mode."""
     t = inp.t_s
     if not inp.armed:
-        st = _go(st, Phase.DONE, t, outcome="failsafe")
+        st = _go(st, Phase.DONE, t, outcome=Outcome.FAILSAFE)
         return st, Output(Silent(), (), ("vehicle landed and disarmed itself",))
     plan = st.failsafe_brake
     if plan is not None and t - st.t_phase_s < plan.duration_s:
@@ -526,7 +544,7 @@ def _link_lost_watch(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situa
     watched_out = t - st.t_phase_s > cfg.link_lost_watch_s
     st = _settling(st, t, on_ground or watched_out)
     if st.still_since_s is not None and (t - st.still_since_s >= 1.0 or watched_out):
-        return _go(st, Phase.DONE, t, outcome="failsafe"), Output(Silent(), (), ("vehicle down after link loss",))
+        return _go(st, Phase.DONE, t, outcome=Outcome.FAILSAFE), Output(Silent(), (), ("vehicle down after link loss",))
     return st, Output(Silent())
 
 
