@@ -5,6 +5,7 @@ inputs, estimates and states are built by hand so that each test pins one rule.
 """
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import replace
 
@@ -15,9 +16,11 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from gcs.estimation.estimator import Estimate, PadEstimate
-from gcs.mission.sequencer import (FLIGHT_PHASES, AbortReason, Approach, Brake, Flare, Hover, Idle, Inputs, Land,
-                           OpenLoopAttitude, Phase, Request, SeqState, Silent, glide_angle_rad, looks_bonded, pitch_rate, step,
-                           touchdown_point)
+from gcs.control.approach import glide_angle_rad
+from gcs.estimation.bond import looks_bonded
+from gcs.estimation.pad_frame import alignment_rad, touchdown_point
+from gcs.mission.sequencer import (FLIGHT_PHASES, HANDLERS, AbortReason, Approach, Brake, Flare, Hover, Idle, Inputs,
+                                   Land, OpenLoopAttitude, Outcome, Phase, Request, SeqState, Silent, pitch_rate, step)
 
 from conftest import config_for
 
@@ -27,7 +30,7 @@ OCFG, _, _ = config_for("abort_demo")      # open-loop flare, fixed x_switch
 CENTER = np.asarray(CFG.pad_nominal_center_ned_m)
 PITCH = float(CFG.pad_nominal_pitch_rad)
 P_TD, N = touchdown_point(CENTER, PITCH, CFG)
-GAMMA = glide_angle_rad(PITCH, CFG)
+GAMMA = glide_angle_rad(PITCH, CFG.glide_rad)
 VX_TARGET = CFG.approach_speed_m_s * math.cos(GAMMA)
 PAD = PadEstimate(CENTER, Rotation.from_euler("ZYX", [0.0, PITCH, 0.0]), 50, 0.0)
 ON_PAD_ROT = Rotation.from_euler("ZYX", [0.0, PITCH, 0.0])
@@ -344,11 +347,13 @@ def test_flare_receding_from_the_pad_is_missed():
 
 # ================================================================= ABORT
 def test_looks_bonded_requires_still_aligned_and_on_the_plate():
-    assert looks_bonded(ON_THE_PAD, CENTER, PITCH, CFG)
-    assert not looks_bonded(est(P_TD + 0.1 * N, rot=ON_PAD_ROT), CENTER, PITCH, CFG)
-    assert not looks_bonded(est(P_TD, [0.0, 0.0, 0.2], ON_PAD_ROT), CENTER, PITCH, CFG)
-    assert not looks_bonded(est(P_TD, rot=Rotation.identity()), CENTER, PITCH, CFG)
-    assert not looks_bonded(est(P_TD, rot=ON_PAD_ROT, omega=[0.0, 0.5, 0.0]), CENTER, PITCH, CFG)
+    def bonded(e: Estimate) -> bool:
+        return looks_bonded(e, float((e.pos_ned_m - P_TD) @ N), alignment_rad(e.rot, N))
+    assert bonded(ON_THE_PAD)
+    assert not bonded(est(P_TD + 0.1 * N, rot=ON_PAD_ROT))
+    assert not bonded(est(P_TD, [0.0, 0.0, 0.2], ON_PAD_ROT))
+    assert not bonded(est(P_TD, rot=Rotation.identity()))
+    assert not bonded(est(P_TD, rot=ON_PAD_ROT, omega=[0.0, 0.5, 0.0]))
 
 
 def test_abort_to_bonded_after_0_3_s_on_the_pad():
@@ -732,3 +737,57 @@ def test_no_second_landing_attempt_after_an_abort(phase, inputs):
         t += i.dt_s + (i.t_s % 3.0)
         s, _ = step(s, replace(i, t_s=t), CFG)
         assert s.phase not in (Phase.APPROACH, Phase.FLARE)
+
+
+# ================================================================= the table
+def test_every_phase_has_a_handler():
+    assert set(HANDLERS) == set(Phase)
+    with pytest.raises(TypeError):
+        HANDLERS[Phase.DONE] = HANDLERS[Phase.ARM]          # read-only: no module-level mutable dict
+
+
+# Every edge the module docstring draws, and the global ones (crash, link, mocap, corridor).
+EDGES = frozenset({
+    (Phase.PREFLIGHT, Phase.ARM), (Phase.PREFLIGHT, Phase.DONE), (Phase.ARM, Phase.SPOOL_UP),
+    (Phase.SPOOL_UP, Phase.TAKEOFF), (Phase.SPOOL_UP, Phase.DISARM), (Phase.TAKEOFF, Phase.HOVER),
+    (Phase.TAKEOFF, Phase.LAND), (Phase.HOVER, Phase.APPROACH), (Phase.HOVER, Phase.LAND),
+    (Phase.APPROACH, Phase.FLARE), (Phase.APPROACH, Phase.ABORT), (Phase.FLARE, Phase.ABORT),
+    (Phase.ABORT, Phase.BONDED), (Phase.ABORT, Phase.RECOVER), (Phase.BONDED, Phase.DISARM),
+    (Phase.RECOVER, Phase.HOVER), (Phase.LAND, Phase.DISARM), (Phase.DISARM, Phase.DONE),
+    (Phase.FAILSAFE_LAND, Phase.DONE), (Phase.LINK_LOST, Phase.DONE),
+    *((p, Phase.DONE) for p in Phase if p not in (Phase.BONDED, Phase.DONE)),       # crash reported
+    *((p, Phase.LINK_LOST) for p in FLIGHT_PHASES | {Phase.FAILSAFE_LAND}),
+    *((p, Phase.FAILSAFE_LAND) for p in FLIGHT_PHASES),
+    *((p, Phase.RECOVER) for p in (Phase.TAKEOFF, Phase.HOVER)),                    # corridor predicted
+})
+# healthy inputs too (no crash, link up, mocap fresh), so that the phases' own rules get a turn
+healthy_inputs = st.builds(lambda i, e: replace(i, est=e, crash_reported=False, link_ok=True, est_fresh=True),
+                           any_inputs, st.sampled_from(ESTIMATES[1:] + [est(P_TD + 0.5 * N, 0.5 * N)]))  # + receding
+
+
+@pytest.mark.parametrize("phase", list(Phase), ids=lambda p: p.value)
+@settings(max_examples=60, deadline=None)
+@given(after_abort=st.booleans(), cfg=st.sampled_from([CFG, OCFG]),
+       inputs=st.lists(st.one_of(healthy_inputs, any_inputs.filter(lambda i: i.est is not None or not i.est_fresh)),
+                       min_size=1, max_size=8))
+def test_every_step_takes_a_drawn_edge_and_only_done_has_an_outcome(phase, after_abort, cfg, inputs):
+    s, t = state(phase, 0.0, after_abort=after_abort), 0.0
+    for i in inputs:
+        t += i.dt_s + (i.t_s % 3.0)
+        prev = s
+        s, out = step(s, replace(i, t_s=t), cfg)
+        assert s.phase in HANDLERS
+        assert s.phase is prev.phase or (prev.phase, s.phase) in EDGES
+        if s.phase is not prev.phase:
+            assert s.phases[-1] == (s.phase.value, round(t, 3)) and s.t_phase_s == t
+        assert (s.outcome is not None) == (s.phase is Phase.DONE and phase is not Phase.DONE)
+        assert all(isinstance(r, Request) for r in out.requests)
+        assert all(isinstance(e, str) for e in out.events)
+
+
+def test_outcome_reads_as_the_plain_word():
+    """summary.json, the console's closing line and the dashboard show the value, not the enum name."""
+    o = Outcome.BONDED
+    assert o == "bonded" and o in {"landed", "bonded", "aborted"}
+    assert str(o) == f"{o}" == "bonded" and json.dumps({"outcome": o}, indent=2) == '{\n  "outcome": "bonded"\n}'
+    assert {x.value for x in Outcome} == {"landed", "bonded", "aborted", "crashed", "failsafe"}
