@@ -126,6 +126,7 @@ class SequencerConfig:
     skid_depth_m: float
     zero_thrust_collective: float
     takeoff_timeout_s: float
+    hover_collective: float               # from the vehicle file's collective map (no default: a vehicle constant)
     preflight_timeout_s: float = 30.0
     spool_timeout_s: float = 15.0
     glide_rad: float | None = None
@@ -143,7 +144,6 @@ class SequencerConfig:
     corridor_lookahead_s: float = 0.5
     link_lost_watch_s: float = 60.0
     brake_decel_m_s2: float = 6.0
-    hover_collective: float = 0.56
 
     @property
     def has_pad(self) -> bool:
@@ -202,6 +202,8 @@ class Output:
 # ------------------------------------------------------------------ phase sets, small helpers
 FLIGHT_PHASES = frozenset({Phase.TAKEOFF, Phase.HOVER, Phase.APPROACH, Phase.FLARE, Phase.ABORT, Phase.RECOVER,
                            Phase.LAND})
+FAILSAFE_PHASES = frozenset({Phase.FAILSAFE_LAND, Phase.LINK_LOST})   # the vehicle flies its own way down:
+# the corridor margin is still recorded whenever mocap sees it, so a failsafe that ends outside is reported
 LINK_WATCHED = FLIGHT_PHASES | {Phase.FAILSAFE_LAND}          # losing the heartbeat here: LINK_LOST
 CORRIDOR_WATCHED = frozenset({Phase.TAKEOFF, Phase.HOVER, Phase.APPROACH, Phase.RECOVER})   # look-ahead checked
 
@@ -579,7 +581,8 @@ def step(st: SeqState, inp: Inputs, cfg: SequencerConfig) -> tuple[SeqState, Out
         st = replace(st, phases=((Phase.PREFLIGHT.value, round(inp.t_s, 3)),), t_phase_s=inp.t_s)
     sit = situation(st.phase, inp, cfg)
     if st.phase is not Phase.DONE:                     # DONE is absorbing: nothing global leaves it
-        if st.phase in FLIGHT_PHASES and sit.corridor_margin_m is not None:
+        if sit.corridor_margin_m is not None and (st.phase in FLIGHT_PHASES
+                                                  or st.phase in FAILSAFE_PHASES and inp.est_fresh):
             st = replace(st, corridor_min_margin_m=min(st.corridor_min_margin_m, sit.corridor_margin_m))
         for transition in GLOBAL_TRANSITIONS:
             taken = transition(st, inp, cfg, sit)
