@@ -1,4 +1,4 @@
-"""sitl/autopilot.py: the onboard attitude law (sign-corrected paper law) and the GUIDED_NOGPS
+"""sitl/autopilot/emulator.py: the onboard attitude law (sign-corrected paper law) and the GUIDED_NOGPS
 setpoint validation rules."""
 from __future__ import annotations
 

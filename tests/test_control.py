@@ -1,4 +1,4 @@
-"""gcs/control.py: the paper's cascade, checked against the paper's own model and desired dynamics.
+"""gcs/control/cascade.py: the paper's cascade, checked against the paper's own model and desired dynamics.
 
 The oracles here are the paper's equations, not the implementation: plug the law's output into
 the simplified model the inversion assumes and the result must be the desired dynamics exactly.

@@ -1,4 +1,4 @@
-"""gcs/estimator.py: mocap poses -> velocity and body rates; rejection of bad samples."""
+"""gcs/estimation/estimator.py: mocap poses -> velocity and body rates; rejection of bad samples."""
 from __future__ import annotations
 
 import math

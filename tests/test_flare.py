@@ -1,4 +1,4 @@
-"""gcs/flare.py: the closed-loop flare planner, on the slope60 mission's own geometry.
+"""gcs/control/flare.py: the closed-loop flare planner, on the slope60 mission's own geometry.
 
 States are derived from the sequencer's approach geometry (touchdown_point, glide_angle_rad,
 glide_z): for the 60 deg pad the glide line is 30 deg below the horizon, i.e. exactly along

@@ -1,4 +1,4 @@
-"""gcs/frames.py: quaternion order, Euler convention, the 1 kHz matrix fast paths against SciPy."""
+"""contract/frames.py: quaternion order, Euler convention, the 1 kHz matrix fast paths against SciPy."""
 from __future__ import annotations
 
 import math

@@ -1,4 +1,4 @@
-"""sitl/pad.py: pad geometry, penalty contact and the Velcro bond rule."""
+"""sitl/physics/pad.py: pad geometry, penalty contact and the Velcro bond rule."""
 from __future__ import annotations
 
 import math

@@ -1,4 +1,4 @@
-"""sitl/rotor.py: physical sanity of the rotor model (trim, authority, sign of every moment)."""
+"""sitl/physics/rotor.py: physical sanity of the rotor model (trim, authority, sign of every moment)."""
 from __future__ import annotations
 
 import math

@@ -1,4 +1,4 @@
-"""gcs/sequencer.py: every phase transition and every abort reason that ``step`` can produce.
+"""gcs/mission/sequencer.py: every phase transition and every abort reason that ``step`` can produce.
 
 The configurations are the ground station's own (gcs.runner.build_config on missions/*.yaml);
 inputs, estimates and states are built by hand so that each test pins one rule.
