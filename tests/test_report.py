@@ -1,0 +1,131 @@
+"""The flight's record, ticks.csv row, summary and dashboard snapshot (gcs/app/report.py): pure
+functions of plain values, checked without a runner, a link or a socket."""
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from conftest import config_for
+from gcs.app import report
+from gcs.control.cascade import ControlState
+from gcs.control.guidance import AttitudeTarget
+from gcs.estimation.estimator import Estimate, PadEstimate
+from gcs.io.recorder import TICK_COLUMNS
+from gcs.io.vehicle_events import StatusText, VehicleStatus, fold
+from gcs.mission.sequencer import Phase, SeqState, touchdown_point
+from gcs.view.dashboard import Snapshot, plain_line, render_text
+
+SUMMARY_KEYS = {"mission", "outcome", "abort_reason", "sim_time_s", "wall_time_s", "hover_error_m", "touchdown",
+                "pad_pitch_deg", "corridor", "phases", "flare", "link", "mocap", "preflight_failure", "sitl_truth",
+                "tick_wall_ms", "lockstep"}     # docs/architecture.md "Summary JSON", plus the last two
+
+
+def est_at(pos, vel=(0.0, 0.0, 0.0), rot=None, t=10.0) -> Estimate:
+    return Estimate(t, t, np.array(pos, float), np.array(vel, float), rot or Rotation.identity(), np.zeros(3))
+
+
+@pytest.fixture(scope="module")
+def slope():
+    cfg, _, gains = config_for("slope60")
+    pitch = cfg.pad_nominal_pitch_rad
+    pad = PadEstimate(np.asarray(cfg.pad_nominal_center_ned_m, float), Rotation.from_euler("ZYX", [0, pitch, 0]), 50, 1.0)
+    return cfg, gains, pad
+
+
+def summary_of(st=SeqState(), rec=report.FlightRecord(), **kw):
+    args = dict(mission="m", st=st, rec=rec, sim_time_s=16.0004, wall_time_s=7.12345, pad_nominal_pitch_rad=None,
+                link_rx=10, link_tx=5, link_bad=0, link_foreign=1, straggler_timeouts=0, mocap_received=3,
+                mocap_bad=0, mocap_rejected=None, tick_wall_s=[], sitl_truth=None)
+    args.update(kw)
+    return report.summary(**args)
+
+
+def test_summary_has_every_documented_key():
+    s = summary_of()
+    assert set(s) == SUMMARY_KEYS
+    assert s["outcome"] == "failsafe" and s["abort_reason"] == "none"      # stopped before DONE
+    assert (s["sim_time_s"], s["wall_time_s"]) == (16.0, 7.123)
+    assert s["hover_error_m"] == {"rms": None, "max": None} and s["touchdown"] is None
+    assert s["corridor"] == {"max_excursion_m": 0.0, "min_margin_m": None, "violated": False}
+    assert set(s["link"]) == {"rx", "tx", "bad_packets", "foreign", "lockstep_straggler_timeouts"}
+    assert s["tick_wall_ms"] is None and s["lockstep"] is None
+
+
+def test_summary_of_a_flight(slope):
+    cfg, _, _ = slope
+    st = replace(SeqState(), phase=Phase.DONE, outcome="bonded", corridor_min_margin_m=-0.25,
+                 phases=(("PREFLIGHT", 0.0), ("DONE", 16.0)), flare_switch_x_m=3.5, flare_t_contact_s=0.37)
+    s = summary_of(st, pad_nominal_pitch_rad=cfg.pad_nominal_pitch_rad, tick_wall_s=[0.001, 0.002, 0.003],
+                   lockstep={"frames": 1600})
+    assert s["outcome"] == "bonded" and s["pad_pitch_deg"] == 60.0
+    assert s["corridor"] == {"max_excursion_m": 0.25, "min_margin_m": -0.25, "violated": True}
+    assert s["phases"] == [{"name": "PREFLIGHT", "t_start_s": 0.0}, {"name": "DONE", "t_start_s": 16.0}]
+    assert s["flare"] == {"switch_x_m": 3.5, "predicted_contact_s": 0.37}
+    assert s["tick_wall_ms"]["ticks"] == 3 and s["tick_wall_ms"]["p50"] == pytest.approx(2.0)
+    assert s["lockstep"] == {"frames": 1600}
+
+
+def test_hover_error_is_recorded_in_the_first_hover_only(slope):
+    cfg, _, _ = slope
+    rec = report.FlightRecord()
+    hover = replace(SeqState(), phase=Phase.HOVER)
+    for d in (0.03, 0.04):
+        rec = report.record(rec, hover, est_at(cfg.hover_pos_ned_m + [d, 0, 0]), None, 11.0, cfg)
+    rec = report.record(rec, replace(hover, after_abort=True), est_at(cfg.hover_pos_ned_m + [1.0, 0, 0]), None, 12.0, cfg)
+    assert rec.hover_n == 2 and rec.hover_max_m == pytest.approx(0.04)
+    assert rec.hover_rms_m == pytest.approx(math.sqrt((0.03**2 + 0.04**2) / 2))
+    assert report.record(rec, hover, None, None, 13.0, cfg) is rec           # no estimate: nothing
+
+
+def test_touchdown_is_the_first_tick_at_the_plane_with_the_previous_speed(slope):
+    cfg, _, pad = slope
+    p_td, n = touchdown_point(pad.center_ned_m, pad.pitch_rad, cfg)
+    flare = replace(SeqState(), phase=Phase.FLARE)
+    v_prev = -0.9 * n + np.array([0.0, 0.1, 0.0])
+    rec = report.record(report.FlightRecord(), flare, est_at(p_td + 0.3 * n, v_prev), pad, 14.60, cfg)
+    assert rec.touchdown is None
+    on = est_at(p_td + 0.01 * n + np.array([0.0, 0.02, 0.0]), np.zeros(3))
+    rec = report.record(rec, flare, on, pad, 14.6401, cfg)
+    td = rec.touchdown
+    assert td.t_s == 14.64 and td.pos_err_m == pytest.approx(0.02)
+    assert td.normal_speed_m_s == pytest.approx(0.9) and td.tangential_speed_m_s == pytest.approx(0.1)
+    later = report.record(rec, replace(flare, phase=Phase.ABORT), est_at(p_td, -2.0 * n), pad, 14.7, cfg)
+    assert later.touchdown == td                                             # the first one stays
+    aligned = Rotation.from_euler("ZYX", [0, pad.pitch_rad, 0])
+    bonded = report.record(later, replace(flare, phase=Phase.BONDED), est_at(p_td, rot=aligned), pad, 15.3, cfg)
+    assert bonded.touchdown.att_err_deg == pytest.approx(0.0, abs=1e-6)     # the final misalignment
+    assert list(bonded.touchdown.as_dict()) == ["t_s", "pos_err_m", "normal_speed_m_s", "tangential_speed_m_s",
+                                                "att_err_deg"]
+
+
+def test_tick_row_fills_known_columns_only(slope):
+    cfg, _, pad = slope
+    tgt = AttitudeTarget(Rotation.identity(), 0.56, 0.01, -0.02, 0.0)
+    row = report.tick_row(12.5, Phase.APPROACH, ("approach", "x"), est_at([1.0, 0.0, -1.5]), tgt,
+                          ControlState(0.1, 0.2, 0.3), pad, cfg)
+    assert set(row) <= set(TICK_COLUMNS)
+    assert row["phase"] == "APPROACH" and row["event"] == "approach | x" and row["collective"] == 0.56
+    assert row["i_vz_m_s"] == 0.3 and row["pad_pitch_rad"] == pytest.approx(math.radians(60))
+    bare = report.tick_row(0.01, Phase.PREFLIGHT, (), None, None, ControlState(), None, cfg)
+    assert set(bare) == {"t_s", "phase", "event", "i_u_m_s", "i_v_m_s", "i_vz_m_s"}
+
+
+def test_snapshot_is_plain_values_and_renders(slope):
+    cfg, gains, pad = slope
+    vehicle = fold(VehicleStatus(), StatusText(6, "Arming motors"), 3.0)
+    st = replace(SeqState(), phase=Phase.HOVER, t_phase_s=10.0, phases=(("PREFLIGHT", 0.0), ("HOVER", 10.0)))
+    tgt = AttitudeTarget(Rotation.identity(), 1.0, gains.tilt_max_rad, 0.0, 0.0)
+    snap = report.snapshot(now_s=12.0, mission="slope60", st=st, est=est_at(cfg.hover_pos_ned_m, t=11.99), target=tgt,
+                           cs=ControlState(), pad=pad, vehicle=vehicle, cfg=cfg, tilt_max_rad=gains.tilt_max_rad,
+                           governed_rpm=2600.0, rates_hz=(50.0, 100.0, 100.0), link_rtt_s=None, link_bad=0,
+                           mocap_rate_hz=100.0, mocap_bad=0, trend=((1.5, 0.0, 0.0),), events=("12.00 hover",))
+    assert isinstance(snap, Snapshot)
+    assert snap.phase == "HOVER" and snap.phase_t_s == 2.0 and snap.collective_saturated and snap.tilt_saturated
+    assert snap.statustext == ("Arming motors",) and snap.heartbeat_age_s is None and snap.landed_state == "?"
+    assert snap.mocap_age_s == pytest.approx(0.01) and snap.pad_distance_m is not None
+    assert all(isinstance(v, float) for v in snap.pos_ned_m)
+    assert "HOVER" in render_text(snap) and "HOVER" in plain_line(snap)
