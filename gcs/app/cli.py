@@ -16,7 +16,8 @@ from gcs.mission.missionfile import MissionError, load_mission
 EXIT_SAFE, EXIT_UNSAFE, EXIT_BAD_INPUT = 0, 1, 2
 
 
-def _start_sitl(args, mission_path: str, mav_port: int, mocap_port: int, truth_json: str, event_log: str):
+def _start_sitl(args, mission_path: str, mav_port: int, mocap_port: int, lockstep_port: int | None, truth_json: str,
+                event_log: str):
     cmd = [sys.executable, "-m", "sitl", "run",
            "--mavlink", f"udpout:127.0.0.1:{mav_port}", "--mocap-out", f"127.0.0.1:{mocap_port}",
            "--world", mission_path, "--seed", str(args.seed), "--truth-json", truth_json,
@@ -25,8 +26,8 @@ def _start_sitl(args, mission_path: str, mav_port: int, mocap_port: int, truth_j
         cmd += ["--inject", spec]
     if args.sitl_signing_key or args.signing_key:
         cmd += ["--signing-key", args.sitl_signing_key or args.signing_key]
-    if args.lockstep:
-        cmd.append("--lockstep")
+    if lockstep_port is not None:
+        cmd += ["--lockstep", f"127.0.0.1:{lockstep_port}"]
     else:
         cmd += ["--speedup", str(args.speedup)]
     return subprocess.Popen(cmd, stdin=subprocess.DEVNULL, start_new_session=True)
@@ -46,6 +47,7 @@ def _stop(child) -> None:
 def cmd_run(args) -> int:
     from gcs.io.clock import SimClock, WallClock, local_stamp, sleep_s, unix_time_s
     from gcs.io.link import VehicleLink
+    from gcs.io.lockstep import LockstepPort
     from gcs.io.mocap import open_mocap
     from gcs.app.config import build_config
     from gcs.app.runner import EXIT_SAFE as SAFE_OUTCOMES, Runner, write_json
@@ -77,6 +79,7 @@ def cmd_run(args) -> int:
         link = VehicleLink(args.connect or "udpin:127.0.0.1:0", signing_key=key)
         mocap = open_mocap(args.mocap or ("mavlink-udp://127.0.0.1:0" if embedded else "mavlink-udp://127.0.0.1:14570"),
                            clock, signing_key=key)
+        lockstep = LockstepPort("127.0.0.1", 0) if args.lockstep else None   # the SITL is told its port
     except (OSError, ValueError) as e:
         print(f"gcs: cannot open link/mocap: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -84,7 +87,8 @@ def cmd_run(args) -> int:
     tmpdir = tempfile.mkdtemp(prefix="gcs-")
     truth_json = os.path.join(tmpdir, "sitl_truth.json")
     if embedded:
-        child = _start_sitl(args, args.mission, link.local_port, mocap.port, truth_json,
+        child = _start_sitl(args, args.mission, link.local_port, mocap.port,
+                            None if lockstep is None else lockstep.port, truth_json,
                             os.path.join(tmpdir, "sitl_events.jsonl"))
     from gcs.io.recorder import Recorder
     from gcs.view.terminal import Keyboard, LiveDashboard, interactive
@@ -95,7 +99,7 @@ def cmd_run(args) -> int:
     out = (lambda s: None) if (args.quiet or display is not None) else (lambda s: print(s, flush=True))
     log_dir = args.log_dir or os.path.join("logs", f"{local_stamp()}-{mission.name}")
     recorder = Recorder(log_dir, epoch_us=int(unix_time_s() * 1e6))
-    runner = Runner(build_config(mission), link, mocap, clock, args.lockstep, out=out, child=child, recorder=recorder,
+    runner = Runner(build_config(mission), link, mocap, clock, lockstep, out=out, child=child, recorder=recorder,
                     operator=keyboard, display=display)
     try:
         runner.run(max_wall_s=args.max_wall_time)
@@ -110,6 +114,8 @@ def cmd_run(args) -> int:
         _stop(child)
         link.close()
         mocap.close()
+        if lockstep is not None:
+            lockstep.close()
     if display is not None and not args.quiet:
         out = lambda s: print(s, flush=True)  # noqa: E731
     truth = None

@@ -2,9 +2,9 @@
 (the signing timestamp, which MAVLink defines as UTC time, comes from here too).
 
 * ``WallClock``: seconds since start, monotonic (real links, real-time SITL).
-* ``SimClock``: lockstep simulation time, advanced by the timestamps the SITL sends
-  (mocap capture times and telemetry ``time_boot_ms``), so a lockstep flight is a pure
-  function of its seed however fast the machine is.
+* ``SimClock``: lockstep simulation time, advanced by the SITL's frame markers (each FRAME
+  on the lockstep channel sets it to the frame's time, ``gcs.app.pacer.Lockstep``), so a
+  lockstep flight is a pure function of its seed however fast the machine is.
 """
 from __future__ import annotations
 

@@ -1,18 +1,20 @@
 """The ground station's MAVLink link to the vehicle (pymavlink): heartbeats, commands with
-ACK and retries, mode/arming/spool tracking, SET_ATTITUDE_TARGET out. No wall clock: time
-is passed in by the runner."""
+ACK and retries, SET_ATTITUDE_TARGET out, and the vehicle's messages in as typed events
+(``gcs.io.vehicle_events``): no pymavlink type leaves this module. No wall clock: time is
+passed in by the runner."""
 from __future__ import annotations
 
 import socket
-from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from contract.ids import (AUTOPILOT_COMPID, AUX_SWITCH_HIGH, AUX_SWITCH_LOW, FORCE_DISARM_MAGIC, GCS_COMPID,
-                          GCS_SYSID, MODE_NAMES, MOTOR_INTERLOCK_AUX, RATE_IGNORE_BITS, VEHICLE_SYSID)
+                          GCS_SYSID, MOTOR_INTERLOCK_AUX, RATE_IGNORE_BITS, VEHICLE_SYSID)
 from contract.mav import mavlink, mavutil
 from contract.signing import Verifier, enable_signing
 from contract.transport import Receiver
 from gcs.io.clock import unix_time_s
+from gcs.io.vehicle_events import (AttitudeTarget, Battery, CommandAck, Heartbeat, LandedState, ParamValue, Rpm,
+                                   StatusText, Telemetry, VehicleEvent)
 
 
 @dataclass
@@ -23,32 +25,38 @@ class PendingCommand:
     tries: int = 1
 
 
-@dataclass
-class VehicleStatus:
-    sysid: int | None = None
-    heartbeat_t_s: float | None = None
-    mode: int | None = None
-    armed: bool = False
-    landed_state: int = 0
-    rpm: float = 0.0
-    battery_v: float | None = None
-    battery_pct: int | None = None
-    statustext: deque = field(default_factory=lambda: deque(maxlen=12))
-    acks: dict = field(default_factory=dict)
-    attitude_target: tuple | None = None
-    params: dict = field(default_factory=dict)
-    last_rx_t_s: float | None = None
+def _text(v) -> str:
+    return (v if isinstance(v, str) else v.decode(errors="replace")).rstrip("\x00")
 
-    @property
-    def mode_name(self) -> str:
-        return MODE_NAMES.get(self.mode, str(self.mode))
+
+def vehicle_event(m) -> VehicleEvent:
+    """The typed event one pymavlink message from the vehicle carries."""
+    kind = m.get_type()
+    if kind == "HEARTBEAT":
+        return Heartbeat(m.get_srcSystem(), m.get_srcComponent(), int(m.custom_mode),
+                         bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED))
+    if kind == "COMMAND_ACK":
+        return CommandAck(int(m.command), int(m.result))
+    if kind == "STATUSTEXT":
+        return StatusText(int(m.severity), _text(m.text))
+    if kind == "EXTENDED_SYS_STATE":
+        return LandedState(int(m.landed_state))
+    if kind == "RPM":
+        return Rpm(float(m.rpm1))
+    if kind == "SYS_STATUS":
+        return Battery(m.voltage_battery / 1000.0, int(m.battery_remaining))
+    if kind == "PARAM_VALUE":
+        return ParamValue(_text(m.param_id), float(m.param_value))
+    if kind == "ATTITUDE_TARGET":
+        return AttitudeTarget(tuple(float(v) for v in m.q), float(m.thrust))
+    return Telemetry(kind)
 
 
 class VehicleLink:
     RETRY_S = 1.0
     MAX_TRIES = 5
 
-    def __init__(self, uri: str, target_system: int = VEHICLE_SYSID, on_message=None, signing_key: bytes | None = None):
+    def __init__(self, uri: str, target_system: int = VEHICLE_SYSID, signing_key: bytes | None = None):
         self.conn = mavutil.mavlink_connection(uri, source_system=GCS_SYSID, source_component=GCS_COMPID,
                                                dialect="ardupilotmega")
         self.mav: mavlink.MAVLink = self.conn.mav          # encoder (signs when a key is set)
@@ -60,7 +68,8 @@ class VehicleLink:
             verifier = Verifier(signing_key, unix_time_s)
         self._rx = Receiver(verifier)
         self.target = target_system
-        self.status = VehicleStatus()
+        self.sysid = GCS_SYSID
+        self.vehicle_seen = False
         self.pending: dict[int, PendingCommand] = {}
         self.failed_commands: list[int] = []
         self.foreign = 0
@@ -68,7 +77,6 @@ class VehicleLink:
         self.rx_from_vehicle = 0
         self.tx_count = 0
         self._last_hb_sent = -1e9
-        self.on_message = on_message
         self.on_frame = None          # callback(msgbuf: bytes) for every frame in or out (the tlog)
         self.rtt_s: float | None = None
 
@@ -92,8 +100,10 @@ class VehicleLink:
         return self._rx.bad + self._rx.rejected
 
     # ---------------------------------------------------------------- receive
-    def poll(self, now_s: float, max_datagrams: int = 5000) -> list:
-        msgs_out = []
+    def poll(self, now_s: float, max_datagrams: int = 5000) -> list[VehicleEvent]:
+        """Every message from the vehicle available now, as events, in order of arrival.
+        Traffic from other systems is counted in ``foreign`` and dropped."""
+        events = []
         for m in self._rx.drain(lambda: self.conn.recv(4096), max_datagrams):
             if m.get_srcSystem() != self.target:
                 self.foreign += 1
@@ -103,43 +113,20 @@ class VehicleLink:
                 self.rx_from_vehicle += 1      # the autopilot's own messages (lockstep accounting)
             if self.on_frame:
                 self.on_frame(m.get_msgbuf())
-            self._handle(m, now_s)
-            msgs_out.append(m)
-            if self.on_message:
-                self.on_message(m)
-        return msgs_out
+            ev = vehicle_event(m)
+            self._handle(ev, now_s)
+            events.append(ev)
+        return events
 
-    def _handle(self, m, now_s: float) -> None:
-        s = self.status
-        kind = m.get_type()
-        s.last_rx_t_s = now_s
-        if kind == "HEARTBEAT" and m.get_srcComponent() == AUTOPILOT_COMPID:
-            if s.sysid is None:
-                self._last_hb_sent = -1e9   # answer a new vehicle at once
-            s.sysid = m.get_srcSystem()
-            s.heartbeat_t_s = now_s
-            s.mode = m.custom_mode
-            s.armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-        elif kind == "COMMAND_ACK":
-            pend = self.pending.pop(m.command, None)
+    def _handle(self, ev: VehicleEvent, now_s: float) -> None:
+        """The link's own bookkeeping: a new vehicle is answered at once, ACKs end retries."""
+        if isinstance(ev, Heartbeat) and ev.component == AUTOPILOT_COMPID and not self.vehicle_seen:
+            self.vehicle_seen = True
+            self._last_hb_sent = -1e9
+        elif isinstance(ev, CommandAck):
+            pend = self.pending.pop(ev.command, None)
             if pend is not None:
                 self.rtt_s = max(0.0, now_s - pend.t_sent_s)
-            s.acks[m.command] = m.result
-        elif kind == "STATUSTEXT":
-            text = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
-            s.statustext.append((now_s, text.rstrip("\x00")))
-        elif kind == "EXTENDED_SYS_STATE":
-            s.landed_state = m.landed_state
-        elif kind == "RPM":
-            s.rpm = float(m.rpm1)
-        elif kind == "SYS_STATUS":
-            s.battery_v = m.voltage_battery / 1000.0
-            s.battery_pct = m.battery_remaining
-        elif kind == "ATTITUDE_TARGET":
-            s.attitude_target = (tuple(m.q), m.thrust)
-        elif kind == "PARAM_VALUE":
-            name = m.param_id if isinstance(m.param_id, str) else m.param_id.decode(errors="replace")
-            s.params[name.rstrip("\x00")] = float(m.param_value)
 
     # ---------------------------------------------------------------- send
     def _send(self, msg) -> None:
@@ -168,9 +155,8 @@ class VehicleLink:
                 self._send(self.mav.command_long_encode(self.target, AUTOPILOT_COMPID, cmd, p.tries - 1, *p.params))
 
     def command(self, cmd: int, params: tuple, now_s: float) -> None:
-        """COMMAND_LONG with retries until COMMAND_ACK (``status.acks[cmd]`` holds the result)."""
+        """COMMAND_LONG with retries until COMMAND_ACK (the result arrives as a ``CommandAck`` event)."""
         params = tuple(params) + (0.0,) * (7 - len(params))
-        self.status.acks.pop(cmd, None)
         self.pending[cmd] = PendingCommand(cmd, params, now_s)
         self._send(self.mav.command_long_encode(self.target, AUTOPILOT_COMPID, cmd, 0, *params))
 
@@ -190,13 +176,9 @@ class VehicleLink:
             0.0, 0.0, 0.0, float(thrust)))
 
     def param_set(self, name: str, value: float) -> None:
-        """PARAM_SET; the vehicle answers with PARAM_VALUE (``status.params``)."""
+        """PARAM_SET; the vehicle answers with PARAM_VALUE (a ``ParamValue`` event)."""
         self._send(self.mav.param_set_encode(self.target, AUTOPILOT_COMPID, name.encode(), float(value),
                                              mavlink.MAV_PARAM_TYPE_REAL32))
-
-    def system_time(self, time_boot_ms: int) -> None:
-        """SYSTEM_TIME: in lockstep, the answer to a pose when the sequencer commands nothing."""
-        self._send(self.mav.system_time_encode(0, time_boot_ms & 0xFFFFFFFF))
 
     def close(self) -> None:
         self.conn.close()

@@ -1,66 +1,113 @@
-"""The SITL's side of lockstep: the frame marker, the wait for the ground station's answer,
-and handing what arrives to the autopilot (docs/architecture.md, "Lockstep protocol")."""
+"""The SITL's side of lockstep (LOCKSTEP_PROTOCOL.md): at the end of every frame a FRAME on the
+lockstep channel, the wait for the ground station's ANSWER, then the MAVLink messages that the
+answer counts, handed to the autopilot in the order they were sent. The channel is
+simulation machinery: an emulated link loss stops MAVLink, not this."""
 from __future__ import annotations
 
 import sys
 import time
 
+from contract.lockstep import FRAME_RESEND_S, STRAGGLER_WAIT_S, Answer, Frame, Stragglers, t_us_from_s
 from sitl.autopilot.emulator import Autopilot
 from sitl.io.link import MocapPublisher, VehicleLink
+from sitl.io.lockstep import LockstepClient
 
 LOCKSTEP_WAIT_S = 10.0     # wall time the vehicle waits for an answer before running on
+START_WAIT_S = 60.0        # wall time the vehicle waits at t = 0 for a ground station
 
 
-def handle_all(link: VehicleLink, ap: Autopilot, msgs, t: float, last_answer_ms: int,
-                expect_ms: int | None = None) -> tuple[bool, int]:
-    """Hand messages to the autopilot (unless the link is down) and spot the lockstep answer:
-    a SET_ATTITUDE_TARGET or SYSTEM_TIME from the owning ground station stamped with this
-    frame's time (``expect_ms``; any newer stamp when None). Old, duplicated or forged-old
-    frames never count. Pacing is simulation machinery, so it survives an emulated link loss."""
-    answered = False
+def handle_all(link: VehicleLink, ap: Autopilot, msgs, t: float) -> None:
+    """Hand messages to the autopilot, unless the link is (emulated) down."""
+    if link.down:
+        return
     for m in msgs:
-        kind = m.get_type()
-        if (kind in ("SET_ATTITUDE_TARGET", "SYSTEM_TIME") and ap.gcs_sysid is not None
-                and m.get_srcSystem() == ap.gcs_sysid and m.time_boot_ms > last_answer_ms
-                and (expect_ms is None or m.time_boot_ms == expect_ms)):
-            last_answer_ms = int(m.time_boot_ms)
-            answered = True
-        if not link.down:
-            try:
-                ap.handle(m, t)
-            except Exception as e:  # a message we cannot act on must never stop the vehicle
-                ap.handler_errors += 1
-                if ap.handler_errors <= 5:
-                    print(f"sitl: dropped {kind}: {type(e).__name__}: {e}", file=sys.stderr)
-    return answered, last_answer_ms
+        try:
+            ap.handle(m, t)
+        except Exception as e:  # a message we cannot act on must never stop the vehicle
+            ap.handler_errors += 1
+            if ap.handler_errors <= 5:
+                print(f"sitl: dropped {m.get_type()}: {type(e).__name__}: {e}", file=sys.stderr)
 
 
-def marker(link: VehicleLink, mocap_pub: MocapPublisher, t: float):
-    """The frame marker: SYSTEM_TIME, time_boot_ms = the frame's time, and in time_unix_usec
-    how many MAVLink messages (low 32 bits) and mocap datagrams (high 32 bits) were sent before
-    it. Loopback datagrams sent from different CPUs can overtake each other; with the counts
-    the ground station waits for the stragglers before it ticks."""
-    counts = (mocap_pub.sent & 0xFFFFFFFF) << 32 | (link.sent & 0xFFFFFFFF)
-    return link.mav.system_time_encode(counts, int(round(t * 1000)))
+class Lockstep:
+    def __init__(self, client: LockstepClient, link: VehicleLink, ap: Autopilot, mocap_pub: MocapPublisher, log):
+        self.client = client
+        self.link = link
+        self.ap = ap
+        self.mocap_pub = mocap_pub
+        self.log = log
+        self.answered_t_us = -1           # the newest frame the ground station has answered
+        self._stragglers = Stragglers()    # the ground station's MAVLink messages
+        self.straggler_timeouts = 0
+        self.frames_resent = 0
 
+    def _frame(self, t_s: float) -> Frame:
+        return Frame(t_us_from_s(t_s), self.link.sent, self.mocap_pub.sent, self.link.mav.srcSystem)
 
-def lockstep_wait(link: VehicleLink, ap: Autopilot, t: float, last_answer_ms: int, log,
-                   mocap_pub: MocapPublisher) -> tuple[bool, int]:
-    """Block until the ground station's answer to this frame's marker arrives; everything that
-    arrives meanwhile is handled as usual. The marker is repeated every 0.5 s in case it or the
-    answer was lost on a flooded link (the ground station repeats its answer for a repeated
-    marker and never ticks twice on one). Returns (answered, last_answer_ms)."""
-    start = time.monotonic()
-    next_resend = start + 0.5
-    while True:
-        now = time.monotonic()
-        if now - start >= LOCKSTEP_WAIT_S:
-            log("lockstep: no answer from the ground station for 10 s, running free in real time")
-            return False, last_answer_ms
-        answered, last_answer_ms = handle_all(link, ap, link.poll(max(0.01, min(next_resend - now, 0.5))), t,
-                                               last_answer_ms, expect_ms=int(round(t * 1000)))
-        if answered:
-            return True, last_answer_ms
-        if time.monotonic() >= next_resend:
-            next_resend += 0.5
-            link.send(marker(link, mocap_pub, t), machinery=True)
+    def _ours(self, a: Answer) -> bool:
+        return self.ap.gcs_sysid is None or a.gcs_sysid == self.ap.gcs_sysid
+
+    def start(self, announce) -> bool:
+        """Simulation time 0: ``announce()`` (the vehicle's heartbeat) and the frame-0 FRAME, every
+        0.5 s of wall time until a ground station answers; False after ``START_WAIT_S``."""
+        deadline = time.monotonic() + START_WAIT_S
+        while time.monotonic() < deadline:
+            announce()
+            self.client.send(self._frame(0.0))
+            answer = self._await_answer(0, time.monotonic() + FRAME_RESEND_S)
+            if answer is not None:
+                self._collect(answer, 0.0)
+                return True
+        return False
+
+    def end_frame(self, t_s: float) -> bool:
+        """FRAME for the frame that ends at ``t_s``, then block until its ANSWER (the FRAME is sent
+        again every 0.5 s: it or the answer may be lost) and the messages it counts. False if
+        no answer came within ``LOCKSTEP_WAIT_S``: the caller then runs free."""
+        frame = self._frame(t_s)
+        self.client.send(frame)
+        start = time.monotonic()
+        while time.monotonic() - start < LOCKSTEP_WAIT_S:
+            answer = self._await_answer(frame.t_us, min(start + LOCKSTEP_WAIT_S, time.monotonic() + FRAME_RESEND_S))
+            if answer is not None:
+                self._collect(answer, t_s)
+                return True
+            self.frames_resent += 1
+            self.client.send(frame)
+        self.log("lockstep: no answer from the ground station for 10 s, running free in real time")
+        return False
+
+    def frame_free(self, t_s: float) -> bool:
+        """Running free: the FRAME still goes out (the ground station ticks on it), nothing is
+        waited for. True if an answer newer than any before has arrived: lockstep again."""
+        self.client.send(self._frame(t_s))
+        newer = [a.t_us for a in self.client.poll(0.0) if a.t_us > self.answered_t_us and self._ours(a)]
+        if newer:
+            self.answered_t_us = max(newer)
+        return bool(newer)
+
+    def _await_answer(self, t_us: int, until_wall_s: float) -> Answer | None:
+        while (remaining := until_wall_s - time.monotonic()) > 0:
+            for a in self.client.poll(remaining):
+                if a.t_us == t_us and self._ours(a):
+                    return a            # answers to older frames are duplicates: ignored
+        return None
+
+    def _collect(self, answer: Answer, t_s: float) -> None:
+        """Read the link until it has every message the answer counts (at most STRAGGLER_WAIT_S,
+        then the rest is written off), handing each to the autopilot at this frame's time."""
+        self.answered_t_us = answer.t_us
+        deadline = time.monotonic() + STRAGGLER_WAIT_S
+        handle_all(self.link, self.ap, self.link.poll(0.0), t_s)
+        while (missing := self._stragglers.missing(answer.mavlink_sent,
+                                                   self.link.received_from.get(answer.gcs_sysid, 0))) > 0:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                self.straggler_timeouts += 1
+                self._stragglers.write_off(missing)
+                return
+            handle_all(self.link, self.ap, self.link.poll(remaining), t_s)
+
+    def stats(self) -> dict:
+        return {"frames_sent": self.client.frames_sent, "frames_resent": self.frames_resent,
+                "straggler_timeouts": self.straggler_timeouts, "bad": self.client.bad, "foreign": self.client.foreign}

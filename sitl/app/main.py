@@ -3,9 +3,10 @@
 Per 1 ms physics step: onboard attitude loop -> rotor model -> JSBSim -> contact models;
 mocap frames are captured at the mocap rate and delivered after their latency; telemetry
 goes out at its rates. In lockstep the loop stops at the end of every 10 ms frame (the
-mocap period), after a SYSTEM_TIME frame marker, and waits for the ground station's answer
-(its SET_ATTITUDE_TARGET, or SYSTEM_TIME when it commands nothing), so simulated time advances
-only as fast as the ground station thinks and a seed fixes the whole flight.
+mocap period), sends a FRAME on the lockstep channel and waits for the ground station's
+ANSWER and the MAVLink messages it counts (sitl/app/lockstep.py, LOCKSTEP_PROTOCOL.md), so
+simulated time advances only as fast as the ground station thinks and a seed fixes the whole
+flight.
 """
 from __future__ import annotations
 
@@ -26,9 +27,10 @@ from contract.signing import SigningKeyError, load_key
 from sitl.autopilot.emulator import Autopilot
 from contract.faults import parse_fault
 from sitl.app.faults import Schedule
-from sitl.app.lockstep import handle_all, lockstep_wait, marker
+from sitl.app.lockstep import Lockstep, handle_all
 from sitl.app.worldfile import build_world, mocap_noise
 from sitl.io.link import MocapPublisher, VehicleLink
+from sitl.io.lockstep import LockstepClient
 from contract.ids import BODY_HELI, BODY_PAD
 from sitl.sensors.mocap import MocapEmulator
 from sitl.physics.airframe import HeliParams
@@ -66,15 +68,17 @@ def run(args) -> int:
             print(f"[sitl {rec['t_s']:8.3f}] {text}", flush=True)
 
     ap = Autopilot(link.mav, params.hover_collective, params.runup_time_s, log=lambda t: log(t, "statustext"))
+    lock = None
     if args.lockstep:
-        ap.system_time_rate_hz = 0.0
+        lhost, _, lport = args.lockstep.rpartition(":")
+        lock = Lockstep(LockstepClient(lhost or "127.0.0.1", int(lport)), link, ap, mocap_pub, log)
 
     def stop(*_):
         raise _Stop()
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
 
-    lockstep = args.lockstep
+    lockstep = lock is not None
     parent = os.getppid()
     orphan_since: list[float] = []
 
@@ -95,19 +99,16 @@ def run(args) -> int:
     log(f"sitl start: lockstep={args.lockstep} speedup={args.speedup} seed={args.seed} "
         f"pad={'none' if world.pad is None else f'{math.degrees(world.pad.pitch_rad):.0f} deg'}")
     try:
-        if args.lockstep:
-            # Do not start the clock before someone is listening.
-            deadline = time.monotonic() + 60.0
-            while ap.gcs_sysid is None and time.monotonic() < deadline:
-                for m in link.poll(0.5):
-                    ap.handle(m, 0.0)
+        if lock is not None:
+            # Do not start the clock before someone is listening: at t = 0, announce ourselves
+            # (HEARTBEAT, as a vehicle does) and the frame-0 FRAME until a ground station answers.
+            def announce() -> None:
                 ap._next_due.pop("HEARTBEAT", None)   # keep announcing while we wait
                 for m in ap.telemetry(0.0, world.truth, 0.0, world.battery, False):
                     link.send(m)
-            if ap.gcs_sysid is None:
-                log("lockstep: no ground station heartbeat within 60 s, exiting")
+            if not lock.start(announce):
+                log("lockstep: no answer from a ground station within 60 s, exiting")
                 return 1
-        last_answer_ms = 0          # the ground station's first answer is at >= 10 ms
         while True:
             t = world.truth.t_s
             if args.max_sim_time and t >= args.max_sim_time:
@@ -132,30 +133,28 @@ def run(args) -> int:
                 link.send(link.mav.statustext_encode(4 if ev.kind == "crash" else 6, f"SITL: {ev.text}".encode()[:50]))
             if step % steps_per_frame == 0:
                 _capture_frame(mocap, world, faults, t)
-            # Telemetry first, then mocap: on loopback a datagram is in the receiver's buffer when
-            # sendto returns, so the ground station, which ticks on the mocap pose, has seen all
-            # telemetry up to this step. That ordering is what makes lockstep deterministic.
+            # Telemetry first, then mocap: without lockstep the ground station ticks on the
+            # helicopter pose, and on loopback a datagram is in the receiver's buffer when sendto
+            # returns, so it has seen all telemetry up to that step.
             for m in ap.telemetry(t, world.truth, world.rotor.spool, world.battery, world.bonded,
                                   world.fdm.specific_force_frd_m_s2(world.truth)):
                 link.send(m)
             for smp in mocap.due(t):
                 mocap_pub.send(smp)
-            frame_end = step % steps_per_frame == 0
-            if lockstep and frame_end:
-                # The frame marker goes last: the ground station ticks on it, having read all
-                # telemetry and mocap sent before it (docs/architecture.md, "Lockstep").
-                link.send(marker(link, mocap_pub, t), machinery=True)
-                answered, last_answer_ms = lockstep_wait(link, ap, t, last_answer_ms, log, mocap_pub)
-                if not answered:
-                    lockstep = False                       # the ground station is gone: run on alone
-                    wall0 = time.monotonic() - t / args.speedup
-            else:
-                if step % 5 == 0 and not lockstep:   # in lockstep everything is handled at the frame end
-                    answered, last_answer_ms = handle_all(link, ap, link.poll(0.0), t, last_answer_ms)
-                    if args.lockstep and not lockstep and answered:
-                        lockstep = True                    # it is back: lockstep again
-                        log("lockstep: ground station answering again")
-                if not lockstep and step % 10 == 0:
+            if lock is not None and step % steps_per_frame == 0:
+                # The FRAME goes last, counting the frame's telemetry and mocap: the ground
+                # station ticks on it once it has received them all (LOCKSTEP_PROTOCOL.md).
+                if lockstep:
+                    if not lock.end_frame(t):
+                        lockstep = False                   # the ground station is gone: run on alone
+                        wall0 = time.monotonic() - t / args.speedup
+                elif lock.frame_free(t):
+                    lockstep = True                        # it is back: lockstep again
+                    log("lockstep: ground station answering again")
+            if not lockstep:                               # in lockstep everything is handled at the frame end
+                if step % 5 == 0:
+                    handle_all(link, ap, link.poll(0.0), t)
+                if step % 10 == 0:
                     lag = wall0 + t / args.speedup - time.monotonic()
                     if lag > 0:
                         time.sleep(lag)
@@ -182,6 +181,7 @@ def run(args) -> int:
             "foreign_commands": ap.foreign_commands,
             "handler_errors": ap.handler_errors,
             "mocap_dropped": mocap.dropped,
+            "lockstep": None if lock is None else lock.stats(),
             "final_pos_ned_m": [float(v) for v in world.truth.pos_ned_m],
             "battery_v": world.battery.voltage_v,
         }
@@ -192,6 +192,8 @@ def run(args) -> int:
             tmp.replace(args.truth_json)
         link.close()
         mocap_pub.close()
+        if lock is not None:
+            lock.client.close()
         if event_log:
             event_log.close()
     return 0 if verdict is not Verdict.CRASHED else 1
@@ -218,7 +220,9 @@ def main(argv=None) -> int:
     r.add_argument("--mavlink", default="udpout:127.0.0.1:14550", help="MAVLink URI (pymavlink syntax)")
     r.add_argument("--mocap-out", default="127.0.0.1:14570", help="host:port to send ATT_POS_MOCAP to")
     r.add_argument("--world", help="mission YAML whose pad/start/sim sections describe the world")
-    r.add_argument("--lockstep", action="store_true", help="advance only when the ground station answers")
+    r.add_argument("--lockstep", metavar="HOST:PORT",
+                   help="lockstep with the ground station whose lockstep channel is at HOST:PORT: "
+                        "advance only when it answers (LOCKSTEP_PROTOCOL.md)")
     r.add_argument("--speedup", type=float, default=1.0, help="real-time factor when not in lockstep")
     r.add_argument("--seed", type=int, default=0, help="seed for every noise source")
     r.add_argument("--max-sim-time", type=float, default=0.0, help="stop after this many simulated seconds")
@@ -234,6 +238,10 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.speedup <= 0:
         ap.error("--speedup must be positive")
+    if args.lockstep is not None:
+        _, _, lport = args.lockstep.rpartition(":")
+        if not lport.isdigit() or not 0 < int(lport) < 65536:
+            ap.error(f"--lockstep: {args.lockstep!r} is not HOST:PORT")
     for spec in args.inject or []:
         try:
             parse_fault(spec)

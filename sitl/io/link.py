@@ -33,6 +33,7 @@ class VehicleLink:
         self.sent = 0
         self.down = False          # emulated link loss: nothing goes out, nothing is acted on
         self.encode_errors = 0
+        self.received_from: dict[int, int] = {}   # genuine messages received per source system
 
     @property
     def bad_packets(self) -> int:
@@ -56,7 +57,10 @@ class VehicleLink:
         return self.conn.fd if self.conn.fd is not None else self.conn.port.fileno()
 
     def poll(self, timeout_s: float = 0.0) -> list:
-        """All complete messages available now (waiting up to ``timeout_s`` for the first)."""
+        """All complete messages available now (waiting up to ``timeout_s`` for the first).
+        They are counted per source system (``received_from``, the lockstep accounting) even
+        while the link is emulated ``down``: they did arrive; the emulation is that nobody acts
+        on them."""
         if timeout_s > 0:
             try:
                 ready, _, _ = select.select([self.fileno()], [], [], timeout_s)
@@ -64,11 +68,15 @@ class VehicleLink:
                 return []
             if not ready:
                 return []
-        return self._rx.drain(lambda: self.conn.recv(4096))
+        msgs = self._rx.drain(lambda: self.conn.recv(4096))
+        for m in msgs:
+            src = m.get_srcSystem()
+            self.received_from[src] = self.received_from.get(src, 0) + 1
+        return msgs
 
-    def send(self, msg, machinery: bool = False) -> None:
-        """Send one message. ``machinery`` (the lockstep frame marker) ignores an emulated link loss."""
-        if self.down and not machinery:
+    def send(self, msg) -> None:
+        """Send one message; nothing goes out while the link is emulated ``down``."""
+        if self.down:
             return
         try:
             self.conn.mav.send(msg)
