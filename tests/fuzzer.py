@@ -1,4 +1,4 @@
-"""A bounded, seeded loopback UDP fuzzer for the MAVLink and mocap ports."""
+"""A bounded, seeded loopback UDP fuzzer for the MAVLink, mocap and lockstep ports."""
 from __future__ import annotations
 
 import socket
@@ -6,6 +6,8 @@ import time
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from contract import lockstep
 
 
 def _frames(rng: np.random.Generator) -> list[bytes]:
@@ -24,6 +26,9 @@ def _frames(rng: np.random.Generator) -> list[bytes]:
         other.att_pos_mocap_encode(1, [1, 0, 0, 0], 9.0, 9.0, -9.0).pack(other),
         gcs_like.heartbeat_encode(mavlink.MAV_TYPE_GCS, 8, 0, 0, 4).pack(gcs_like),
     ]
+    # well-formed lockstep datagrams from the wrong address: a far-future frame, a forged answer
+    pool.append(lockstep.encode(lockstep.Frame(10**9, 0, 0)))
+    pool.append(lockstep.encode(lockstep.Answer(10**9, 255, 0)))
     for ms in range(1, 9):   # out-of-order / duplicate setpoints: older than any real one
         pool.append(gcs_like.set_attitude_target_encode(ms, 1, 1, 7, [0.0, 1.0, 0.0, 0.0], 0, 0, 0, 0.0).pack(gcs_like))
     return pool

@@ -1,6 +1,6 @@
 """Garbage on every socket during a lockstep slope60 flight: at least 100,000 datagrams at each
-of the ground station's MAVLink and mocap ports and at the vehicle's port. Nothing crashes,
-nothing is acted on, and the flight ends as it does without the fuzz."""
+of the ground station's MAVLink, mocap and lockstep ports and at the vehicle's port. Nothing
+crashes, nothing is acted on, and the flight ends as it does without the fuzz."""
 from __future__ import annotations
 
 import json
@@ -34,7 +34,8 @@ def test_flight_survives_100k_datagrams_per_process(tmp_path):
     lines = []
     for line in proc.stdout:
         lines.append(line)
-        m = re.search(r"\[gcs\] link 127\.0\.0\.1:(\d+) vehicle 127\.0\.0\.1:(\d+) mocap 127\.0\.0\.1:(\d+)", line)
+        m = re.search(r"\[gcs\] link 127\.0\.0\.1:(\d+) vehicle 127\.0\.0\.1:(\d+) mocap 127\.0\.0\.1:(\d+)"
+                      r" lockstep 127\.0\.0\.1:(\d+)", line)
         if m:
             targets = [("127.0.0.1", int(p)) for p in m.groups()]
             break
@@ -44,7 +45,7 @@ def test_flight_survives_100k_datagrams_per_process(tmp_path):
     t.start()
     rest = proc.communicate(timeout=400)[0]
     t.join()
-    assert result["total"] >= 3 * PER_TARGET
+    assert result["total"] >= 4 * PER_TARGET
     assert proc.returncode == 0, "".join(lines) + rest
     s = json.loads((tmp_path / "summary.json").read_text())
     truth = s["sitl_truth"]
@@ -60,4 +61,8 @@ def test_flight_survives_100k_datagrams_per_process(tmp_path):
     assert truth["bad_packets"] > 10_000 and s["link"]["bad_packets"] > 10_000 and s["mocap"]["bad"] > 10_000
     assert truth["foreign_commands"] > 0 and truth["stale_setpoints"] + truth["rejected_setpoints"] > 0
     assert s["link"]["foreign"] > 0
+    # the lockstep channel: garbage counted, forged frames from another address ignored (one at
+    # t = 1000 s would have moved the ground station's clock there)
+    assert s["lockstep"]["bad"] > 10_000 and s["lockstep"]["foreign"] > 0
+    assert abs(s["sim_time_s"] - clean["sim_time_s"]) < 1.0
     assert truth["handler_errors"] == 0
