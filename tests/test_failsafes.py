@@ -63,6 +63,26 @@ def test_link_loss_in_the_last_second_of_the_approach_is_reported_as_the_crash_i
     assert s["outcome"] == "crashed" and s["sitl_truth"]["verdict"] == "crashed"
 
 
+def test_link_loss_in_lockstep_trips_the_stale_link_rule(tmp_path):
+    """Regression: the lockstep frame marker used to travel on MAVLink and count as vehicle
+    telemetry, which hid an injected link loss from the stale-link rule (``link_fresh``): this
+    approach went on blind for 2 s and the vehicle struck the pad. With lockstep on its own
+    channel the ground station sees the silence: 0.3 s into the loss (``LINK_STALE_S``) the
+    approach aborts (link_lost); the vehicle, which hears nothing, levels on its GUID_TIMEOUT,
+    and once the link is back it is recovered and landed away from the pad."""
+    code, s, log = run_gcs(tmp_path, SLOPE60, "--lockstep", "--inject", "link_loss@13.1s:2s")
+    assert s is not None, log
+    assert (s["outcome"], s["abort_reason"]) == ("aborted", "link_lost"), log
+    phases = {p["name"]: p["t_start_s"] for p in s["phases"]}
+    assert phases["APPROACH"] < 13.1
+    assert 13.1 + 0.3 <= phases["ABORT"] <= 13.1 + 0.3 + 0.05     # the stale-link rule, not the 3 s heartbeat
+    assert "FLARE" not in phases and "BONDED" not in phases and "LINK_LOST" not in phases
+    assert s["sitl_truth"]["verdict"] == "landed"
+    assert not any(e["kind"] == "crash" for e in s["sitl_truth"]["events"])
+    assert s["corridor"]["violated"] is False
+    assert code == 0
+
+
 def test_preflight_refuses_to_arm_without_the_pad_in_mocap(tmp_path):
     m = MISSIONS / "slope60.yaml"
     code, s, log = run_gcs(tmp_path, m, "--lockstep", "--inject", "pad_hidden@0s")
