@@ -155,4 +155,5 @@ class Lockstep:
     def stats(self) -> dict:
         return {"frames": self.port.frames, "answers": self.port.answers, "repeated_frames": self.repeated_frames,
                 "skipped_frames": self.skipped_frames, "straggler_timeouts": self.straggler_timeouts,
+                "written_off": {"mocap": self._mocap.lost, "mavlink": self._mavlink.lost},
                 "bad": self.port.bad, "foreign": self.port.foreign}

@@ -110,4 +110,5 @@ class Lockstep:
 
     def stats(self) -> dict:
         return {"frames_sent": self.client.frames_sent, "frames_resent": self.frames_resent,
-                "straggler_timeouts": self.straggler_timeouts, "bad": self.client.bad, "foreign": self.client.foreign}
+                "straggler_timeouts": self.straggler_timeouts, "written_off": self._stragglers.lost,
+                "bad": self.client.bad, "foreign": self.client.foreign}
