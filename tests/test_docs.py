@@ -31,14 +31,10 @@ DOCS = [ROOT / "README.md"] + sorted((ROOT / "docs").glob("*.md"))
 
 # Docs whose backticked paths another branch is fixing: a strict xfail of the path check, so
 # the suite says so (XPASS) once they are whole and the entry must go. Their links are checked.
-PENDING_PATHS = {
-    "docs/architecture.md": "being rewritten on another branch after the package move (old gcs/x.py, sitl/x.py paths)",
-}
+PENDING_PATHS: dict[str, str] = {}
 # Code comments naming an architecture.md section that is not there under that name (neither
 # the code nor architecture.md is this test's to change): (file, section) pairs, strict xfail.
-PENDING_SECTIONS = {
-    ("sitl/app/main.py", "Lockstep"),      # the heading is "Lockstep protocol"
-}
+PENDING_SECTIONS: set[tuple[str, str]] = set()
 
 FENCE = re.compile(r"^\s*(```|~~~)")
 HEADING = re.compile(r"^\s{0,3}(#{1,6})\s+(.*?)\s*#*\s*$")

@@ -60,13 +60,13 @@ class FreeRunning:
 
 
 class Lockstep:
-    """One tick per SITL frame (docs: LOCKSTEP_PROTOCOL.md). On a FRAME: set the SimClock to the
-    frame's time, read mocap and link until everything the FRAME counts has arrived (at most
-    ``STRAGGLER_WAIT_S`` of wall time, then written off), tick, and after the tick's MAVLink
-    output ANSWER with how many MAVLink messages we have sent. The start frame (t = 0) is
-    answered without a tick. A repeated FRAME (our answer was lost) gets the same answer again,
-    never a second tick. Between frames nothing is read and nothing is sent, so every message
-    is stamped with, and acted on at, the frame it belongs to."""
+    """One tick per SITL frame (docs/architecture.md, "Lockstep protocol"). On a FRAME: set the
+    SimClock to the frame's time, read mocap and link until everything the FRAME counts has
+    arrived (at most ``STRAGGLER_WAIT_S`` of wall time, then written off), tick, and after the
+    tick's MAVLink output ANSWER with how many MAVLink messages we have sent. The start frame
+    (t = 0) is answered without a tick. A repeated FRAME (our answer was lost) gets the same
+    answer again, never a second tick. Between frames nothing is read and nothing is sent, so
+    every message is stamped with, and acted on at, the frame it belongs to."""
     WAIT_S = 0.5
 
     def __init__(self, clock, link, port, data_fds: list[int], read: Callable[[float], bool],

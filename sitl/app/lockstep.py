@@ -1,7 +1,7 @@
-"""The SITL's side of lockstep (LOCKSTEP_PROTOCOL.md): at the end of every frame a FRAME on the
-lockstep channel, the wait for the ground station's ANSWER, then the MAVLink messages that the
-answer counts, handed to the autopilot in the order they were sent. The channel is
-simulation machinery: an emulated link loss stops MAVLink, not this."""
+"""The SITL's side of lockstep (docs/architecture.md, "Lockstep protocol"): at the end of every
+frame a FRAME on the lockstep channel, the wait for the ground station's ANSWER, then the
+MAVLink messages that the answer counts, handed to the autopilot in the order they were sent.
+The channel is simulation machinery: an emulated link loss stops MAVLink, not this."""
 from __future__ import annotations
 
 import sys

@@ -4,9 +4,9 @@ Per 1 ms physics step: onboard attitude loop -> rotor model -> JSBSim -> contact
 mocap frames are captured at the mocap rate and delivered after their latency; telemetry
 goes out at its rates. In lockstep the loop stops at the end of every 10 ms frame (the
 mocap period), sends a FRAME on the lockstep channel and waits for the ground station's
-ANSWER and the MAVLink messages it counts (sitl/app/lockstep.py, LOCKSTEP_PROTOCOL.md), so
-simulated time advances only as fast as the ground station thinks and a seed fixes the whole
-flight.
+ANSWER and the MAVLink messages it counts (sitl/app/lockstep.py; docs/architecture.md,
+"Lockstep protocol"), so simulated time advances only as fast as the ground station thinks
+and a seed fixes the whole flight.
 """
 from __future__ import annotations
 
@@ -142,7 +142,7 @@ def run(args) -> int:
                 mocap_pub.send(smp)
             if lock is not None and step % steps_per_frame == 0:
                 # The FRAME goes last, counting the frame's telemetry and mocap: the ground
-                # station ticks on it once it has received them all (LOCKSTEP_PROTOCOL.md).
+                # station ticks on it once it has them all (docs/architecture.md#lockstep-protocol).
                 if lockstep:
                     if not lock.end_frame(t):
                         lockstep = False                   # the ground station is gone: run on alone
