@@ -1,9 +1,10 @@
 """Shared helpers for the unit suite: paths and the real mission configurations."""
 from __future__ import annotations
 
-from pathlib import Path
-
+import fcntl
 import os
+import tempfile
+from pathlib import Path
 
 import pytest
 from hypothesis import settings
@@ -36,3 +37,21 @@ def slope60():
 @pytest.fixture(scope="session")
 def hover_mission():
     return config_for("hover")
+
+
+# Real-time flights are timing-sensitive: a 100 ms stall of either process is a mocap loss, as
+# it would be on a real machine that busy (docs/performance.md). Under `pytest -n 2` they
+# therefore run alone: a real-time test holds an exclusive lock, every other test a shared one
+# (one lock file for all xdist workers of a run).
+_FLIGHT_LOCK = Path(tempfile.gettempdir()) / f"gcs-slope-landing-flights-{os.getppid()}.lock"
+
+
+@pytest.fixture(autouse=True)
+def _flights_take_turns(request):
+    marks = {m.name for m in request.node.iter_markers()}
+    with open(_FLIGHT_LOCK, "a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX if "realtime" in marks else fcntl.LOCK_SH)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)

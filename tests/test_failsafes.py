@@ -124,6 +124,7 @@ def test_sitl_killed_mid_flight_is_noticed_and_reported(tmp_path):
     assert len(ticks) > 500 and ticks[0].startswith("t_s,")
 
 
+@pytest.mark.realtime
 def test_gcs_killed_mid_flight_leaves_readable_logs_and_a_vehicle_that_lands_itself(tmp_path):
     proc = _start(tmp_path)          # real time, so the orphaned SITL flies its failsafe on its own
     for line in proc.stdout:

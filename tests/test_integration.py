@@ -99,6 +99,7 @@ def test_broken_mission_exits_2_and_starts_nothing(gcs, tmp_path):
     assert not (tmp_path / "log").exists()
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize("name,outcome", [("hover", "landed"), ("slope60", "bonded")])
 def test_real_time_flight_without_lockstep(gcs, name, outcome):
     """The Done-when of the foundation and landing issues, in real time (not lockstep)."""
