@@ -66,7 +66,8 @@ def run(args) -> int:
         if args.verbose:
             print(f"[sitl {rec['t_s']:8.3f}] {text}", flush=True)
 
-    ap = Autopilot(link.mav, params.hover_collective, params.runup_time_s, log=lambda t: log(t, "statustext"))
+    ap = Autopilot(link.mav, params.hover_collective, params.runup_time_s, params.governed_rpm,
+                   log=lambda t: log(t, "statustext"))
     lock = None
     if args.lockstep:
         lhost, _, lport = args.lockstep.rpartition(":")
@@ -250,7 +251,7 @@ def main(argv=None) -> int:
                    help="start the helicopter here instead of where the world file says")
     r.add_argument("--lockstep", metavar="HOST:PORT",
                    help="lockstep with the ground station whose lockstep channel is at HOST:PORT: "
-                        "advance only when it answers (docs/architecture.md, \"Lockstep protocol\")")
+                        "advance only when it answers (docs/architecture.md, 'Lockstep protocol')")
     r.add_argument("--speedup", type=float, default=1.0, help="real-time factor when not in lockstep")
     r.add_argument("--seed", type=int, default=0, help="seed for every noise source")
     r.add_argument("--max-sim-time", type=float, default=0.0, help="stop after this many simulated seconds")

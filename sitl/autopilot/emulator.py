@@ -77,8 +77,9 @@ class Autopilot:
     produces the servo demands for the current truth; ``telemetry()`` the due outgoing messages."""
 
     def __init__(self, mav: mavlink.MAVLink, hover_collective: float, runup_time_s: float,
-                 log=lambda text: None):
+                 governed_rpm: float, log=lambda text: None):
         self.mav = mav
+        self.governed_rpm = governed_rpm      # the airframe's head speed: RPM reports spool x this
         self.sysid = mav.srcSystem
         self.mode = STABILIZE
         self.armed = False
@@ -100,7 +101,7 @@ class Autopilot:
         self.gains = AttitudeGains()
         self.gcs_sysid: int | None = None
         self.last_setpoint_ms: int | None = None
-        self.system_time_rate_hz = 1.0     # 0 in lockstep, where every frame ends with one
+        self.system_time_rate_hz = 1.0
         self.stale_setpoints = 0
         self.handler_errors = 0
         self.foreign_commands = 0
@@ -355,7 +356,7 @@ class Autopilot:
             landed = mavlink.MAV_LANDED_STATE_ON_GROUND if (self.landed or world_bonded) else mavlink.MAV_LANDED_STATE_IN_AIR
             out.append(self.mav.extended_sys_state_encode(mavlink.MAV_VTOL_STATE_UNDEFINED, landed))
         if self._due("RPM", t_s, 5.0):
-            out.append(self.mav.rpm_encode(float(spool * 2600.0), 0.0))
+            out.append(self.mav.rpm_encode(float(spool * self.governed_rpm), 0.0))
         if self._due("SCALED_IMU", t_s, 10.0):
             acc = specific_force_frd_m_s2 if specific_force_frd_m_s2 is not None else np.zeros(3)
             i16 = lambda v: max(-32768, min(32767, int(round(v))))  # noqa: E731  (an impact is > 32 g)

@@ -52,6 +52,10 @@ class HeliParams:
     dynamic_friction: float = 0.5
 
     @property
+    def governed_rpm(self) -> float:
+        return self.headspeed_rad_s * 60.0 / (2.0 * math.pi)
+
+    @property
     def disk_area_m2(self) -> float:
         return math.pi * self.rotor_radius_m ** 2
 
