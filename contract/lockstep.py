@@ -118,6 +118,32 @@ class Decoder:
             return None
         return msg
 
+    def drain(self, sock, max_datagrams: int = 10_000) -> list:
+        """Every accepted datagram waiting on the non-blocking ``sock``, in order of arrival."""
+        out = []
+        for _ in range(max_datagrams):
+            try:
+                data, addr = sock.recvfrom(64)
+            except OSError:          # BlockingIOError: nothing more; ECONNREFUSED after an ICMP
+                break
+            msg = self.take(data, addr)
+            if msg is not None:
+                out.append(msg)
+        return out
+
+
+class Counted:
+    """``bad`` and ``foreign`` of an end's decoder (``self._rx``), for its reports."""
+    _rx: Decoder
+
+    @property
+    def bad(self) -> int:
+        return self._rx.bad
+
+    @property
+    def foreign(self) -> int:
+        return self._rx.foreign
+
 
 def outstanding(sent: int, received: int) -> int:
     """How many of ``sent`` (a running count mod 2^32) have not been received yet. A receiver

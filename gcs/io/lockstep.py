@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import socket
 
-from contract.lockstep import Answer, Decoder, Frame, encode
+from contract.lockstep import Answer, Counted, Decoder, Frame, encode
 
 
-class LockstepPort:
+class LockstepPort(Counted):
     """Binds ``host:port`` (port 0: an ephemeral one, passed to the SITL's ``--lockstep``).
     The first well-formed FRAME's sender is the SITL; answers go to it. Garbage is counted in
     ``bad``, good datagrams from anyone else in ``foreign``; neither is acted on."""
@@ -23,29 +23,13 @@ class LockstepPort:
         self.frames = 0
         self.answers = 0
 
-    @property
-    def bad(self) -> int:
-        return self._rx.bad
-
-    @property
-    def foreign(self) -> int:
-        return self._rx.foreign
-
     def fileno(self) -> int:
         return self.sock.fileno()
 
     def poll(self, max_datagrams: int = 10_000) -> list[Frame]:
         """Every FRAME available now, in order of arrival (never waits)."""
-        out = []
-        for _ in range(max_datagrams):
-            try:
-                data, addr = self.sock.recvfrom(64)
-            except OSError:          # includes BlockingIOError: nothing more to read
-                break
-            msg = self._rx.take(data, addr)
-            if msg is not None:
-                self.frames += 1
-                out.append(msg)
+        out = self._rx.drain(self.sock, max_datagrams)
+        self.frames += len(out)
         return out
 
     def answer(self, msg: Answer) -> None:

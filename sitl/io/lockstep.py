@@ -6,10 +6,10 @@ from __future__ import annotations
 import select
 import socket
 
-from contract.lockstep import Answer, Decoder, Frame, encode
+from contract.lockstep import Answer, Counted, Decoder, Frame, encode
 
 
-class LockstepClient:
+class LockstepClient(Counted):
     """Sends to ``host:port``; accepts answers from that address only. Garbage is counted in
     ``bad``, good datagrams from anyone else in ``foreign``; neither is acted on."""
 
@@ -20,14 +20,6 @@ class LockstepClient:
         self.addr = (socket.gethostbyname(host), port)
         self._rx = Decoder(Answer, peer=self.addr)
         self.frames_sent = 0
-
-    @property
-    def bad(self) -> int:
-        return self._rx.bad
-
-    @property
-    def foreign(self) -> int:
-        return self._rx.foreign
 
     @property
     def port(self) -> int:
@@ -52,16 +44,7 @@ class LockstepClient:
                 return []
             if not ready:
                 return []
-        out = []
-        for _ in range(10_000):
-            try:
-                data, addr = self.sock.recvfrom(64)
-            except OSError:          # includes BlockingIOError, and ECONNREFUSED after an ICMP
-                break
-            msg = self._rx.take(data, addr)
-            if msg is not None:
-                out.append(msg)
-        return out
+        return self._rx.drain(self.sock)
 
     def close(self) -> None:
         self.sock.close()
