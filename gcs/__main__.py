@@ -1,3 +1,4 @@
+"""`python -m gcs`: the ground-station command line (gcs/app/cli.py)."""
 import sys
 
 from gcs.app.cli import main

@@ -5,11 +5,13 @@ summary needs, one ``ticks.csv`` row, the summary (``summary.json``) and the das
 from __future__ import annotations
 
 import math
+from types import MappingProxyType
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
 
+from contract.ids import LANDED_IN_AIR, LANDED_ON_GROUND
 from gcs.control.cascade import ControlState
 from gcs.control.guidance import AttitudeTarget
 from gcs.estimation.estimator import Estimate, PadEstimate
@@ -19,7 +21,7 @@ from gcs.mission.sequencer import Phase, SeqState, SequencerConfig
 from gcs.view.dashboard import Snapshot
 
 TOUCHDOWN_H_M = 0.02        # CG this close to the touchdown plane: the summary's touchdown
-LANDED_NAMES = {1: "ON_GROUND", 2: "IN_AIR"}
+LANDED_NAMES = MappingProxyType({LANDED_ON_GROUND: "ON_GROUND", LANDED_IN_AIR: "IN_AIR"})
 
 
 @dataclass(frozen=True, slots=True)

@@ -249,4 +249,4 @@ def write_json(path: str, data: dict) -> None:
     os.replace(tmp, path)
 
 
-EXIT_SAFE = {"landed", "bonded", "aborted"}
+EXIT_SAFE = frozenset({"landed", "bonded", "aborted"})
