@@ -11,13 +11,16 @@ Kinds (docs/reliability.md):
   link_loss       MAVLink both ways is lost for DURATION (lockstep pacing still counts answers)
   battery_low     the battery drops to 10 % remaining at START
   gust            a 5.5 N eastward gust (0.43 g) on the vehicle for DURATION
+  stream_refused  the vehicle never sends RPM for DURATION (default: the whole flight), though it
+                  ACKs requests for it, as ArduPilot does with no RPM sensor configured
 """
 from __future__ import annotations
 
 import re
 from dataclasses import dataclass
 
-KINDS = ("mocap_dropout", "mocap_freeze", "mocap_jump", "pad_hidden", "link_loss", "battery_low", "gust")
+KINDS = ("mocap_dropout", "mocap_freeze", "mocap_jump", "pad_hidden", "link_loss", "battery_low", "gust",
+         "stream_refused")
 _SPEC = re.compile(r"^(?P<kind>[a-z_]+)@(?P<start>\d+(?:\.\d+)?)s?(?::(?P<dur>\d+(?:\.\d+)?)s?)?$")
 
 
@@ -38,6 +41,6 @@ def parse_fault(spec: str) -> Fault:
     kind = m["kind"]
     if kind not in KINDS:
         raise ValueError(f"unknown fault kind {kind!r} (one of {', '.join(KINDS)})")
-    default = {"mocap_jump": 0.011, "battery_low": 0.001, "pad_hidden": 1e9}.get(kind, 1.0)
+    default = {"mocap_jump": 0.011, "battery_low": 0.001, "pad_hidden": 1e9, "stream_refused": 1e9}.get(kind, 1.0)
     dur = float(m["dur"]) if m["dur"] else default
     return Fault(kind, float(m["start"]), dur)

@@ -107,7 +107,8 @@ class Runner:
                       battery_low=s.battery_v is not None and s.battery_v < c.battery_reserve_v, dt_s=dt,
                       mocap_rate_ok=self._mocap_rate_hz(now) >= c.mocap_min_rate_hz,
                       params_ok=all(abs(s.params.get(k, math.nan) - v) < 1e-3 for k, v in c.vehicle_params.items()),
-                      link_fresh=s.last_rx_t_s is not None and now - s.last_rx_t_s <= c.link_stale_s)
+                      link_fresh=s.last_rx_t_s is not None and now - s.last_rx_t_s <= c.link_stale_s,
+                      streams_missing=self.link.streams.missing(now) if self.seq.phase is Phase.PREFLIGHT else ())
 
     def _mocap_rate_hz(self, now: float) -> float:
         """Helicopter poses received in the last second of ground-station time."""
@@ -129,6 +130,8 @@ class Runner:
                 self.link.motor_interlock(True, now)
             elif r is Request.INTERLOCK_LOW:
                 self.link.motor_interlock(False, now)
+            elif r is Request.REQUEST_STREAMS:
+                self.link.request_streams(now, self.link.streams.low(now))
             elif r is Request.SET_PARAMS:
                 for name, value in self.config.vehicle_params.items():
                     self.link.param_set(name, value)

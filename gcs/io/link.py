@@ -13,6 +13,7 @@ from contract.mav import mavlink, mavutil
 from contract.signing import Verifier, enable_signing
 from contract.transport import Receiver
 from gcs.io.clock import unix_time_s
+from gcs.io.streams import STREAMS, Stream, StreamMonitor
 from gcs.io.vehicle_events import (AttitudeTarget, Battery, CommandAck, Heartbeat, LandedState, ParamValue, Rpm,
                                    StatusText, Telemetry, VehicleEvent)
 
@@ -52,6 +53,12 @@ def vehicle_event(m) -> VehicleEvent:
     return Telemetry(kind)
 
 
+# Commands several of which may be wanted at once, differing only in param1 (the message id).
+# COMMAND_ACK names only the command, so one of each is in flight at a time and the rest wait
+# in order; the ACK is credited to the one in flight, keyed (command, param1).
+QUEUED_COMMANDS = frozenset({mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAV_CMD_REQUEST_MESSAGE})
+
+
 class VehicleLink:
     RETRY_S = 1.0
     MAX_TRIES = 5
@@ -70,7 +77,10 @@ class VehicleLink:
         self.target = target_system
         self.sysid = GCS_SYSID
         self.vehicle_seen = False
-        self.pending: dict[int, PendingCommand] = {}
+        self.pending: dict[int, PendingCommand] = {}       # in flight, one per command id
+        self.queued: dict[int, list[PendingCommand]] = {}   # QUEUED_COMMANDS waiting their turn
+        self.acks: dict[tuple[int, int], int] = {}          # (command, param1) -> result, QUEUED_COMMANDS
+        self.streams = StreamMonitor()
         self.failed_commands: list[int] = []
         self.foreign = 0
         self.rx_count = 0
@@ -113,6 +123,7 @@ class VehicleLink:
                 self.rx_from_vehicle += 1      # the autopilot's own messages (lockstep accounting)
             if self.on_frame:
                 self.on_frame(m.get_msgbuf())
+            self.streams.received(m.get_type(), now_s)
             ev = vehicle_event(m)
             self._handle(ev, now_s)
             events.append(ev)
@@ -127,6 +138,9 @@ class VehicleLink:
             pend = self.pending.pop(ev.command, None)
             if pend is not None:
                 self.rtt_s = max(0.0, now_s - pend.t_sent_s)
+                if ev.command in QUEUED_COMMANDS:
+                    self.acks[(ev.command, int(pend.params[0]))] = ev.result
+                self._next_queued(ev.command, now_s)
 
     # ---------------------------------------------------------------- send
     def _send(self, msg) -> None:
@@ -149,6 +163,7 @@ class VehicleLink:
                 if p.tries >= self.MAX_TRIES:
                     del self.pending[cmd]
                     self.failed_commands.append(cmd)
+                    self._next_queued(cmd, now_s)
                     continue
                 p.tries += 1
                 p.t_sent_s = now_s
@@ -156,9 +171,27 @@ class VehicleLink:
 
     def command(self, cmd: int, params: tuple, now_s: float) -> None:
         """COMMAND_LONG with retries until COMMAND_ACK (the result arrives as a ``CommandAck`` event)."""
-        params = tuple(params) + (0.0,) * (7 - len(params))
+        params = tuple(float(v) for v in params) + (0.0,) * (7 - len(params))
+        busy = self.pending.get(cmd)
+        if cmd in QUEUED_COMMANDS and busy is not None and busy.params[0] != params[0]:
+            queue = self.queued.setdefault(cmd, [])
+            queue[:] = [q for q in queue if q.params[0] != params[0]] + [PendingCommand(cmd, params, now_s)]
+            return
         self.pending[cmd] = PendingCommand(cmd, params, now_s)
         self._send(self.mav.command_long_encode(self.target, AUTOPILOT_COMPID, cmd, 0, *params))
+
+    def _next_queued(self, cmd: int, now_s: float) -> None:
+        queue = self.queued.get(cmd)
+        if queue:
+            nxt = queue.pop(0)
+            self.command(cmd, nxt.params, now_s)
+
+    def request_streams(self, now_s: float, streams: tuple[Stream, ...] = STREAMS) -> None:
+        """``MAV_CMD_SET_MESSAGE_INTERVAL`` for each stream (param1 message id, param2 interval in us),
+        one at a time through the command retries; results in ``acks[(511, msg_id)]``."""
+        for s in streams:
+            msg_id = getattr(mavlink, f"MAVLINK_MSG_ID_{s.name}")
+            self.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, (msg_id, round(1e6 / s.rate_hz)), now_s)
 
     def set_mode(self, mode: int, now_s: float) -> None:
         self.command(mavlink.MAV_CMD_DO_SET_MODE, (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode), now_s)

@@ -104,6 +104,7 @@ class Request(str, enum.Enum):
     INTERLOCK_HIGH = "interlock_high"
     INTERLOCK_LOW = "interlock_low"
     SET_PARAMS = "set_params"           # the vehicle parameters the mission relies on (GUID_TIMEOUT)
+    REQUEST_STREAMS = "request_streams"  # the telemetry streams that do not arrive (gcs.io.streams)
 
 
 # ------------------------------------------------------------------ config, inputs, state
@@ -168,6 +169,7 @@ class Inputs:
     mocap_rate_ok: bool = True
     params_ok: bool = True
     link_fresh: bool = True              # vehicle telemetry younger than link_stale_s
+    streams_missing: tuple[str, ...] = ()  # requested streams short of their rate, "RPM 0.0 Hz of 5 Hz"
 
 
 @dataclass(frozen=True, slots=True)
@@ -331,13 +333,17 @@ def _preflight(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) 
                                      ("mocap_rate", inp.mocap_rate_ok or not inp.est_fresh),
                                      ("vehicle_params", inp.params_ok or not inp.link_ok),
                                      ("pad", inp.pad is not None or not cfg.has_pad)) if not ok]
-    if missing and t - st.t_phase_s > cfg.preflight_timeout_s:
+    streams = bool(inp.streams_missing) and inp.link_ok
+    named = missing + ([f"streams ({', '.join(inp.streams_missing)})"] if streams else [])
+    if named and t - st.t_phase_s > cfg.preflight_timeout_s:
         st = _go(st, Phase.DONE, t, outcome=Outcome.ABORTED, abort_reason=AbortReason.PREFLIGHT,
-                 preflight_failure=",".join(missing))
-        return st, Output(Silent(), (), (f"preflight failed: {', '.join(missing)}",))
-    if missing:
-        if "vehicle_params" in missing and _retry(st, t, cfg):
-            return _requested(st, t, idle, Request.SET_PARAMS)
+                 preflight_failure=",".join(named))
+        return st, Output(Silent(), (), (f"preflight failed: {', '.join(named)}",))
+    if named:
+        reqs = ((Request.SET_PARAMS,) if "vehicle_params" in missing else ()) + \
+               ((Request.REQUEST_STREAMS,) if streams else ())
+        if reqs and _retry(st, t, cfg):
+            return _requested(st, t, idle, *reqs)
         return st, Output(idle)
     if inp.guided:
         return _go(st, Phase.ARM, t), Output(idle, (Request.ARM,), ("preflight ok",))

@@ -37,6 +37,7 @@ from sitl.physics.world import Verdict, World
 
 GUST_NED_N = np.array([0.0, 5.5, 0.0])     # the injected gust: eastward, 0.43 g on 1.3 kg
 MOCAP_JUMP_NED_M = np.array([0.0, 1.5, 0.0])  # the injected mocap outlier
+REFUSED_STREAMS = frozenset({"RPM"})          # the stream_refused fault: RPM never sent
 
 
 class _Stop(BaseException):
@@ -123,6 +124,7 @@ def run(args) -> int:
                 world.battery = replace(world.battery, used_mah=0.9 * world.battery.capacity_mah)
                 log("fault: battery_low", "fault")
             link.down = faults.active("link_loss", t)
+            ap.silent_streams = REFUSED_STREAMS if faults.active("stream_refused", t) else frozenset()
             if world.verdict is Verdict.CRASHED and step % 1000 == 0:
                 # keep saying so: a crash report lost on a bad link must not read as a safe end
                 link.send(link.mav.statustext_encode(2, b"SITL: crashed (rotor/tail strike or impact)"))

@@ -26,6 +26,14 @@ from sitl.physics.rotor import RotorControls
 
 _Q_NORM_TOL = 1e-3
 
+# What the emulator can stream, by MAVLink message id. HEARTBEAT is not here: it goes out at
+# 1 Hz always. Nothing here is sent until a ground station asks (MAV_CMD_SET_MESSAGE_INTERVAL
+# or MAV_CMD_REQUEST_MESSAGE), as ArduPilot Copter, whose MAVn_* stream rates default to 0.
+STREAMABLE = MappingProxyType({getattr(mavlink, f"MAVLINK_MSG_ID_{n}"): n for n in (
+    "SYS_STATUS", "ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "ATTITUDE_TARGET",
+    "EXTENDED_SYS_STATE", "RPM", "SCALED_IMU", "SYSTEM_TIME")})
+MIN_INTERVAL_S = 1e-3      # one copy per 1 ms step: faster requests are capped to this
+
 
 @dataclass(frozen=True, slots=True)
 class AttitudeGains:
@@ -101,7 +109,10 @@ class Autopilot:
         self.gains = AttitudeGains()
         self.gcs_sysid: int | None = None
         self.last_setpoint_ms: int | None = None
-        self.system_time_rate_hz = 1.0
+        self.intervals_s: dict[str, float] = {}   # stream -> period, as requested (none by default)
+        self._one_shot: list[str] = []            # MAV_CMD_REQUEST_MESSAGE copies due with the next telemetry
+        self.silent_streams: frozenset[str] = frozenset()    # fault stream_refused: ACKed, never sent
+        self.ignored_data_stream_requests = 0
         self.stale_setpoints = 0
         self.handler_errors = 0
         self.foreign_commands = 0
@@ -146,6 +157,11 @@ class Autopilot:
                     self.rc_override[ch] = v
             if 8 in self.rc_override:
                 self._set_interlock(self.rc_override[8] > 1800)
+        elif kind == "REQUEST_DATA_STREAM":
+            # (emulator) the legacy stream groups are not emulated: say so, change nothing
+            self.ignored_data_stream_requests += 1
+            if self.ignored_data_stream_requests <= 3:
+                self._text(mavlink.MAV_SEVERITY_WARNING, "REQUEST_DATA_STREAM ignored: use SET_MESSAGE_INTERVAL")
         elif kind == "PARAM_REQUEST_LIST":
             for i, (name, value) in enumerate(self.params.items()):
                 self._outbox.append(self._param_value(name, value, i))
@@ -184,7 +200,7 @@ class Autopilot:
             else:
                 self._ack(cmd, mavlink.MAV_RESULT_UNSUPPORTED)
         elif cmd in (mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAV_CMD_REQUEST_MESSAGE):
-            self._ack(cmd, mavlink.MAV_RESULT_ACCEPTED)
+            self._stream_command(msg)
         else:
             self._ack(cmd, mavlink.MAV_RESULT_UNSUPPORTED)
 
@@ -318,51 +334,97 @@ class Autopilot:
             self.landed = False
 
     # ------------------------------------------------------------------ outgoing
-    def _due(self, name: str, t_s: float, rate_hz: float) -> bool:
+    def _stream_command(self, msg) -> None:
+        """MAV_CMD_SET_MESSAGE_INTERVAL (param1 message id, param2 interval in us: -1 stop, 0 the
+        default, which is off for every stream as in ArduPilot Copter with its MAVn_* rates at 0)
+        and MAV_CMD_REQUEST_MESSAGE (param1 message id: one copy, with the next telemetry)."""
+        cmd = msg.command
+        if not math.isfinite(msg.param1) or not math.isfinite(msg.param2):
+            self._ack(cmd, mavlink.MAV_RESULT_DENIED)
+            return
+        name = STREAMABLE.get(int(msg.param1))
+        if cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
+            if name is None:
+                self._ack(cmd, mavlink.MAV_RESULT_FAILED)     # as ArduPilot for an id it cannot send
+                return
+            self._one_shot.append(name)
+            self._ack(cmd, mavlink.MAV_RESULT_ACCEPTED)
+            return
+        interval_us = int(msg.param2)
+        if name is None or interval_us < -1 or int(msg.param3) != 0:
+            self._ack(cmd, mavlink.MAV_RESULT_DENIED)         # ArduPilot: unknown id, or param3 set
+            return
+        if interval_us in (-1, 0):
+            self.intervals_s.pop(name, None)                  # stop; the default is off
+            self._next_due.pop(name, None)
+        else:
+            # a rate faster than the 1 ms loop is capped to one per step (ArduPilot caps at its
+            # scheduler's rate, cap_message_interval, and ACKs ACCEPTED)
+            self.intervals_s[name] = max(MIN_INTERVAL_S, min(60.0, interval_us * 1e-6))
+            self._next_due.pop(name, None)                    # first copy with the next telemetry
+        self._ack(cmd, mavlink.MAV_RESULT_ACCEPTED)
+
+    def _due(self, name: str, t_s: float, period_s: float) -> bool:
         nxt = self._next_due.get(name, 0.0)
         if t_s + 1e-9 >= nxt:
-            self._next_due[name] = max(nxt + 1.0 / rate_hz, t_s)
+            self._next_due[name] = max(nxt + period_s, t_s)
             return True
         return False
 
     def telemetry(self, t_s: float, truth, spool: float, battery, world_bonded: bool,
                   specific_force_frd_m_s2: np.ndarray | None = None) -> list:
-        """Messages due at ``t_s``; the accelerometer (SCALED_IMU) reads ``specific_force``,
-        which is 1 g upwards while the vehicle is held by the Velcro."""
+        """Messages due at ``t_s``: the outbox (ACKs, texts, parameters), HEARTBEAT at 1 Hz, and
+        the streams a ground station asked for (``intervals_s``, ``MAV_CMD_SET_MESSAGE_INTERVAL``)
+        or one copy of (``MAV_CMD_REQUEST_MESSAGE``). Nothing else is sent unasked, as ArduPilot
+        Copter with its ``MAVn_*`` stream rates at their default 0. The accelerometer
+        (SCALED_IMU) reads ``specific_force``, which is 1 g upwards while held by the Velcro."""
         out, self._outbox = self._outbox, []
-        ms = int(round(t_s * 1000))
         if self._due("HEARTBEAT", t_s, 1.0):
             base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
             status = mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
             out.append(self.mav.heartbeat_encode(mavlink.MAV_TYPE_HELICOPTER, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
                                                  base, self.mode, status))
-        if self._due("SYS_STATUS", t_s, 2.0):
-            out.append(self.mav.sys_status_encode(0, 0, 0, 0, int(battery.voltage_v * 1000),
-                                                  int(battery.current_a * 100), battery.remaining_pct,
-                                                  0, 0, 0, 0, 0, 0))
-        if self._due("ATTITUDE", t_s, 25.0):
+        due = [name for name, period in self.intervals_s.items() if self._due(name, t_s, period)]
+        if self._one_shot:
+            due += [n for n in dict.fromkeys(self._one_shot) if n not in due]
+            self._one_shot = []
+        for name in due:
+            if name in self.silent_streams:
+                continue                  # fault stream_refused: requested and ACKed, never sent
+            out.append(self._encode(name, t_s, truth, spool, battery, world_bonded, specific_force_frd_m_s2))
+        return out
+
+    def _encode(self, name: str, t_s: float, truth, spool: float, battery, world_bonded: bool,
+                specific_force_frd_m_s2):
+        ms = int(round(t_s * 1000))
+        if name == "SYS_STATUS":
+            return self.mav.sys_status_encode(0, 0, 0, 0, int(battery.voltage_v * 1000), int(battery.current_a * 100),
+                                              battery.remaining_pct, 0, 0, 0, 0, 0, 0)
+        p, q, r = (float(v) for v in truth.omega_frd_rad_s)
+        if name == "ATTITUDE":
             roll, pitch, yaw = (float(v) for v in truth.euler_rad)
-            p, q, r = (float(v) for v in truth.omega_frd_rad_s)
-            out.append(self.mav.attitude_encode(ms, roll, pitch, yaw, p, q, r))
+            return self.mav.attitude_encode(ms, roll, pitch, yaw, p, q, r)
+        if name == "ATTITUDE_QUATERNION":
             qw = q_wxyz_from_rotation(truth.rot_ned_from_frd)
-            out.append(self.mav.attitude_quaternion_encode(ms, *(float(v) for v in qw), p, q, r))
+            return self.mav.attitude_quaternion_encode(ms, *(float(v) for v in qw), p, q, r)
+        if name == "LOCAL_POSITION_NED":
             pos, vel = truth.pos_ned_m, truth.vel_ned_m_s
-            out.append(self.mav.local_position_ned_encode(ms, *(float(v) for v in pos), *(float(v) for v in vel)))
-        if self._due("ATTITUDE_TARGET", t_s, 10.0):
-            q_cmd = q_wxyz_from_rotation(Rotation.from_matrix(truth.dcm_ned_from_frd if self.last_rot_cmd is None else self.last_rot_cmd))
-            out.append(self.mav.attitude_target_encode(ms, _RATE_BITS, [float(v) for v in q_cmd], 0, 0, 0,
-                                                       float(self.last_controls.collective)))
-        if self._due("EXTENDED_SYS_STATE", t_s, 2.0):
+            return self.mav.local_position_ned_encode(ms, *(float(v) for v in pos), *(float(v) for v in vel))
+        if name == "ATTITUDE_TARGET":
+            rot = truth.dcm_ned_from_frd if self.last_rot_cmd is None else self.last_rot_cmd
+            q_cmd = q_wxyz_from_rotation(Rotation.from_matrix(rot))
+            return self.mav.attitude_target_encode(ms, _RATE_BITS, [float(v) for v in q_cmd], 0, 0, 0,
+                                                   float(self.last_controls.collective))
+        if name == "EXTENDED_SYS_STATE":
             landed = mavlink.MAV_LANDED_STATE_ON_GROUND if (self.landed or world_bonded) else mavlink.MAV_LANDED_STATE_IN_AIR
-            out.append(self.mav.extended_sys_state_encode(mavlink.MAV_VTOL_STATE_UNDEFINED, landed))
-        if self._due("RPM", t_s, 5.0):
-            out.append(self.mav.rpm_encode(float(spool * self.governed_rpm), 0.0))
-        if self._due("SCALED_IMU", t_s, 10.0):
+            return self.mav.extended_sys_state_encode(mavlink.MAV_VTOL_STATE_UNDEFINED, landed)
+        if name == "RPM":
+            return self.mav.rpm_encode(float(spool * self.governed_rpm), 0.0)
+        if name == "SCALED_IMU":
             acc = specific_force_frd_m_s2 if specific_force_frd_m_s2 is not None else np.zeros(3)
             i16 = lambda v: max(-32768, min(32767, int(round(v))))  # noqa: E731  (an impact is > 32 g)
             mg = [i16(v / 9.80665 * 1000.0) for v in acc]
             gyro = [i16(v * 1000.0) for v in truth.omega_frd_rad_s]
-            out.append(self.mav.scaled_imu_encode(ms, *mg, *gyro, 0, 0, 0))
-        if self.system_time_rate_hz and self._due("SYSTEM_TIME", t_s, self.system_time_rate_hz):
-            out.append(self.mav.system_time_encode(0, ms))
-        return out
+            return self.mav.scaled_imu_encode(ms, *mg, *gyro, 0, 0, 0)
+        assert name == "SYSTEM_TIME", name
+        return self.mav.system_time_encode(0, ms)
