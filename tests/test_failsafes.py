@@ -10,6 +10,9 @@ import sys
 import time
 
 import pytest
+import yaml
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from procs import MISSIONS, ROOT, run_gcs
 
@@ -153,3 +156,33 @@ def test_gcs_killed_mid_flight_leaves_readable_logs_and_a_vehicle_that_lands_its
     rows = (tmp_path / "log" / "ticks.csv").read_text().splitlines()
     last_t = float(rows[-1].split(",")[0]) if len(rows) > 1 else 0.0
     assert last_t > 8.0                             # at most the last second lost
+
+
+def _tlog(path) -> list:
+    mlog = mavutil.mavlink_connection(str(path))
+    out = []
+    while (m := mlog.recv_match()) is not None:
+        out.append(m)
+    return out
+
+
+def test_a_stream_that_never_arrives_refuses_to_arm(tmp_path):
+    """The vehicle ACKs the RPM request but never sends RPM (stream_refused: ArduPilot without an
+    RPM sensor): the ground station re-requests it, never arms, and names the stream."""
+    m = yaml.safe_load(SLOPE60.read_text())
+    m["limits"] = {**m.get("limits", {}), "preflight_timeout_s": 5.0}
+    m["vehicle"] = str(MISSIONS.parent / "vehicles" / "eolo-pro.yaml")     # the copy lives elsewhere
+    mission = tmp_path / "slope60_short_preflight.yaml"
+    mission.write_text(yaml.safe_dump(m))
+    code, s, log = run_gcs(tmp_path, mission, "--lockstep", "--inject", "stream_refused@0s")
+    assert code == 0, log                                   # aborted before arming is a safe end
+    assert (s["outcome"], s["abort_reason"]) == ("aborted", "preflight"), log
+    assert s["preflight_failure"] == "streams (RPM 0.0 Hz of 5 Hz)"
+    assert "preflight failed: streams (RPM 0.0 Hz of 5 Hz)" in log
+    assert [p["name"] for p in s["phases"]] == ["PREFLIGHT", "DONE"]
+    msgs = _tlog(tmp_path / "log" / "telemetry.tlog")
+    rpm_asks = [x for x in msgs if x.get_type() == "COMMAND_LONG" and x.command == 511 and int(x.param1) == mavlink.MAVLINK_MSG_ID_RPM]
+    assert len(rpm_asks) >= 2                               # asked at connect, asked again at the retry
+    assert not any(x.get_type() == "RPM" for x in msgs)
+    assert not any(x.get_type() == "COMMAND_LONG" and x.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM for x in msgs)   # never armed
+    assert s["sitl_truth"]["verdict"] != "crashed"

@@ -117,9 +117,18 @@ def test_flight_log_is_readable_by_pymavlink(gcs, tmp_path):
     code, s, log = gcs(MISSIONS / "slope10.yaml", "--lockstep")
     assert code == 0, log
     counts: dict[str, int] = {}
+    asked, acked = [], []                  # SET_MESSAGE_INTERVAL: (message id, interval us), ACK results
     mlog = mavutil.mavlink_connection(str(tmp_path / "log" / "telemetry.tlog"))
     while (m := mlog.recv_match()) is not None:
         counts[m.get_type()] = counts.get(m.get_type(), 0) + 1
+        if m.get_type() == "COMMAND_LONG" and m.command == mavutil.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+            asked.append((int(m.param1), int(m.param2)))
+        if m.get_type() == "COMMAND_ACK" and m.command == mavutil.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+            acked.append(m.result)
+    # the streams were asked for once each, at connect, and each was ACKed ACCEPTED
+    from gcs.io.streams import STREAMS
+    assert asked == [(getattr(mavutil.mavlink, f"MAVLINK_MSG_ID_{x.name}"), round(1e6 / x.rate_hz)) for x in STREAMS]
+    assert acked == [mavutil.mavlink.MAV_RESULT_ACCEPTED] * len(STREAMS)
     ticks = (tmp_path / "log" / "ticks.csv").read_text().splitlines()
     # one setpoint per control tick (minus the final DONE ticks that send nothing)
     assert abs(counts["SET_ATTITUDE_TARGET"] - (len(ticks) - 1)) <= 3

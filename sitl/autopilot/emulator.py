@@ -161,7 +161,7 @@ class Autopilot:
             # (emulator) the legacy stream groups are not emulated: say so, change nothing
             self.ignored_data_stream_requests += 1
             if self.ignored_data_stream_requests <= 3:
-                self._text(mavlink.MAV_SEVERITY_WARNING, "REQUEST_DATA_STREAM ignored: use SET_MESSAGE_INTERVAL")
+                self._text(mavlink.MAV_SEVERITY_WARNING, "Use SET_MESSAGE_INTERVAL, not REQUEST_DATA_STREAM")
         elif kind == "PARAM_REQUEST_LIST":
             for i, (name, value) in enumerate(self.params.items()):
                 self._outbox.append(self._param_value(name, value, i))
