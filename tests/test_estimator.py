@@ -104,3 +104,44 @@ def test_pad_estimate_averages_noisy_poses():
     np.testing.assert_allclose(pad.center_ned_m, center, atol=1e-3)
     assert pad.pitch_rad == pytest.approx(a, abs=math.radians(0.2))
     np.testing.assert_allclose(pad.normal_ned, [-math.sin(a), 0.0, -math.cos(a)], atol=5e-3)
+
+
+# ---------------------------------------------------------------- pad poses: validated like the helicopter's
+PAD_CENTER = np.array([4.5, 0.0, -1.2])
+PAD_ROT = Rotation.from_euler("ZYX", [0, math.radians(60), 0])
+
+
+def settled_pad(n: int = 50):
+    pad = None
+    for k in range(n):
+        pad = pad_step(pad, sample(0.01 * k, PAD_CENTER, PAD_ROT, body="pad"))
+    return pad
+
+
+@pytest.mark.parametrize("pos, q", [
+    ([math.nan, 0.0, -1.2], None), ([4.5, math.inf, -1.2], None),
+    (None, [0.0, 0.0, 0.0, 0.0]), (None, [math.nan, 0.0, 0.0, 1.0]), (None, [1.0, 1.0, 0.0, 0.0]),
+    (None, [1.0, 0.0, 0.0]),
+])
+def test_bad_pad_poses_are_refused_and_counted_never_raised(pos, q):
+    pad = settled_pad()
+    bad = PoseSample("pad", 1.0, np.array(PAD_CENTER if pos is None else pos, dtype=float),
+                     np.array(q_wxyz_from_rotation(PAD_ROT) if q is None else q, dtype=float), 1.0)
+    out = pad_step(pad, bad)
+    assert out.rejected == pad.rejected + 1 and out.n == pad.n
+    np.testing.assert_array_equal(out.center_ned_m, pad.center_ned_m)
+    assert pad_step(None, bad) is None            # nothing to average yet: still nothing
+
+
+def test_a_pad_glitch_is_refused_but_a_pad_that_moved_is_followed():
+    pad = settled_pad()
+    glitch = pad_step(pad, sample(1.0, PAD_CENTER + [0.0, 1.5, 0.0], PAD_ROT, body="pad"))
+    assert glitch.rejected == 1 and glitch.moves == 0
+    np.testing.assert_allclose(glitch.center_ned_m, PAD_CENTER)
+    back = pad_step(glitch, sample(1.01, PAD_CENTER, PAD_ROT, body="pad"))
+    assert back.outliers_in_a_row == 0 and back.rejected == 1
+    moved = back
+    for k in range(20):                              # someone moved the pad 0.3 m north
+        moved = pad_step(moved, sample(1.02 + 0.01 * k, PAD_CENTER + [0.3, 0.0, 0.0], PAD_ROT, body="pad"))
+    assert moved.moves == 1
+    np.testing.assert_allclose(moved.center_ned_m, PAD_CENTER + [0.3, 0.0, 0.0])

@@ -106,6 +106,7 @@ def summary(*, mission: str, st: SeqState, rec: FlightRecord, sim_time_s: float,
             pad_nominal_pitch_rad: float | None, link_rx: int, link_tx: int, link_bad: int, link_foreign: int,
             straggler_timeouts: int, mocap_received: int | None, mocap_bad: int | None,
             mocap_rejected: int | None, tick_wall_s: Sequence[float], sitl_truth: dict | None,
+            pad_rejected: int | None = None,
             lockstep: dict | None = None) -> dict:
     """The flight summary (``summary.json``); ``log_dir`` is added by the command line."""
     margin = st.corridor_min_margin_m
@@ -126,7 +127,8 @@ def summary(*, mission: str, st: SeqState, rec: FlightRecord, sim_time_s: float,
             "switch_x_m": st.flare_switch_x_m, "predicted_contact_s": st.flare_t_contact_s},
         "link": {"rx": link_rx, "tx": link_tx, "bad_packets": link_bad, "foreign": link_foreign,
                  "lockstep_straggler_timeouts": straggler_timeouts},
-        "mocap": {"received": mocap_received, "bad": mocap_bad, "rejected": mocap_rejected},
+        "mocap": {"received": mocap_received, "bad": mocap_bad, "rejected": mocap_rejected,
+                  "pad_rejected": pad_rejected},
         "preflight_failure": st.preflight_failure,
         "tick_wall_ms": None if not tick_wall_s else {
             "p50": 1e3 * float(np.percentile(tick_wall_s, 50)),

@@ -242,6 +242,7 @@ class Runner:
             link_foreign=self.link.foreign, straggler_timeouts=0 if lock is None else lock["straggler_timeouts"],
             mocap_received=getattr(self.mocap, "received", None), mocap_bad=getattr(self.mocap, "bad", None),
             mocap_rejected=None if self.est is None else self.est.rejected, tick_wall_s=self.tick_wall_s,
+            pad_rejected=None if self.pad is None else self.pad.rejected,
             sitl_truth=sitl_truth, lockstep=lock)
 
 

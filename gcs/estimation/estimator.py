@@ -53,10 +53,10 @@ class EstimatorConfig:
 
 
 def estimate_step(est: Estimate | None, s: PoseSample, cfg: EstimatorConfig = EstimatorConfig()) -> Estimate:
+    if not _valid(s):
+        return est if est is None else replace(est, rejected=est.rejected + 1)
     q = np.asarray(s.q_wxyz, dtype=float)
     pos = np.asarray(s.pos_ned_m, dtype=float)
-    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(pos))) or abs(np.linalg.norm(q) - 1.0) > 0.01:
-        return est if est is None else replace(est, rejected=est.rejected + 1)
     rot = rotation_from_q_wxyz(q)
     if est is None:
         return Estimate(s.t_s, s.t_rx_s, pos, np.zeros(3), rot, np.zeros(3))
@@ -84,6 +84,9 @@ class PadEstimate:
     rot: Rotation
     n: int
     t_rx_s: float
+    rejected: int = 0        # samples refused: not finite, not a unit quaternion, or an outlier
+    outliers_in_a_row: int = 0
+    moves: int = 0           # times a consistent new pose replaced the mean (the pad was moved)
 
     @property
     def pitch_rad(self) -> float:
@@ -95,12 +98,41 @@ class PadEstimate:
         return -self.rot.apply([0.0, 0.0, 1.0])
 
 
-def pad_step(pad: PadEstimate | None, s: PoseSample) -> PadEstimate:
+@dataclass(frozen=True, slots=True)
+class PadConfig:
+    window: int = 200                # samples averaged
+    outlier_m: float = 0.05          # farther than this from the mean (once it has settle_n samples) ...
+    outlier_rad: float = math.radians(3.0)   # ... or turned more than this: an outlier
+    settle_n: int = 10
+    moved_after: int = 20            # this many outliers in a row, agreeing with each other: the pad moved
+
+
+def _valid(s: PoseSample) -> bool:
+    q = np.asarray(s.q_wxyz, dtype=float)
+    pos = np.asarray(s.pos_ned_m, dtype=float)
+    return (q.shape == (4,) and pos.shape == (3,) and bool(np.all(np.isfinite(q)) and np.all(np.isfinite(pos)))
+            and abs(float(np.linalg.norm(q)) - 1.0) <= 0.01)
+
+
+def pad_step(pad: PadEstimate | None, s: PoseSample, cfg: PadConfig = PadConfig()) -> PadEstimate | None:
+    """Fold one pad sample into the running mean. Like helicopter poses, a sample that is not
+    finite, not a unit quaternion, or far from the settled mean (a mocap glitch, a swapped
+    marker) is refused and counted, never averaged in; a pad that really moved shows as a run
+    of outliers that agree with each other, and the mean restarts from them."""
+    if not _valid(s):
+        return pad if pad is None else replace(pad, rejected=pad.rejected + 1)
+    pos = np.asarray(s.pos_ned_m, dtype=float)
     rot = rotation_from_q_wxyz(s.q_wxyz)
     if pad is None:
-        return PadEstimate(np.asarray(s.pos_ned_m, float), rot, 1, s.t_rx_s)
-    n = min(pad.n + 1, 200)
+        return PadEstimate(pos, rot, 1, s.t_rx_s)
+    off_m = float(np.linalg.norm(pos - pad.center_ned_m))
+    off_rad = float(np.linalg.norm((pad.rot.inv() * rot).as_rotvec()))
+    if pad.n >= cfg.settle_n and (off_m > cfg.outlier_m or off_rad > cfg.outlier_rad):
+        if pad.outliers_in_a_row + 1 >= cfg.moved_after:
+            return PadEstimate(pos, rot, 1, s.t_rx_s, pad.rejected, 0, pad.moves + 1)
+        return replace(pad, rejected=pad.rejected + 1, outliers_in_a_row=pad.outliers_in_a_row + 1)
+    n = min(pad.n + 1, cfg.window)
     w = 1.0 / n
-    center = pad.center_ned_m + w * (np.asarray(s.pos_ned_m) - pad.center_ned_m)
+    center = pad.center_ned_m + w * (pos - pad.center_ned_m)
     rot_mean = pad.rot * Rotation.from_rotvec(w * (pad.rot.inv() * rot).as_rotvec())
-    return PadEstimate(center, rot_mean, n, s.t_rx_s)
+    return PadEstimate(center, rot_mean, n, s.t_rx_s, pad.rejected, 0, pad.moves)
