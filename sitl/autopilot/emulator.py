@@ -3,9 +3,9 @@
 What a ground station sees is what it would see from ArduPilot Copter (heli frame):
 HEARTBEAT with MAV_TYPE_HELICOPTER, custom modes STABILIZE 0 / LAND 9 / GUIDED_NOGPS 20,
 COMMAND_LONG with COMMAND_ACK, the RC8 motor interlock, SET_ATTITUDE_TARGET in
-GUIDED_NOGPS with thrust used directly as collective (the behaviour of GUID_OPTIONS bit 3,
-the only one emulated: the parameter is reported, not consulted), GUID_TIMEOUT,
-and the parameter protocol. The attitude law is the paper's, with its sign corrected:
+GUIDED_NOGPS (thrust a climb-rate demand with GUID_OPTIONS bit 3 clear, ArduPilot's default,
+and a collective demand with it set), GUID_TIMEOUT, and the parameter protocol with each
+parameter's real type. The attitude law is the paper's, with its sign corrected:
 ``delta = -K vee(log(R_cmd^T R))`` (docs/control.md).
 """
 from __future__ import annotations
@@ -64,20 +64,41 @@ class Setpoint:
     q_wxyz: np.ndarray
 
 
-DEFAULT_PARAMS = MappingProxyType({
-    "SYSID_THISMAV": 1.0,
-    "FRAME_CLASS": 6.0,          # helicopter
-    "GUID_OPTIONS": 8.0,         # bit 3: SET_ATTITUDE_TARGET thrust is collective
-    "GUID_TIMEOUT": 3.0,
-    "H_RSC_RUNUP_TIME": 3.0,
-    "RC8_OPTION": 32.0,          # motor interlock
-    "ATC_ANG_RLL_P": AttitudeGains().k_roll,
-    "ATC_ANG_PIT_P": AttitudeGains().k_pitch,
-    "ATC_ANG_YAW_P": AttitudeGains().k_yaw,
-    "LAND_SPEED": 0.5,
-    "ATC_HOVR_ROL_TRM": 300.0,   # centidegrees, ArduPilot heli hover roll trim (default 250)
-    "BATT_LOW_VOLT": 10.5,
+_I8, _I16, _I32, _F32 = (mavlink.MAV_PARAM_TYPE_INT8, mavlink.MAV_PARAM_TYPE_INT16, mavlink.MAV_PARAM_TYPE_INT32,
+                         mavlink.MAV_PARAM_TYPE_REAL32)
+# name: (default, MAV_PARAM_TYPE), the types ArduPilot declares them with (AP_Int8/16/32, AP_Float)
+PARAMS = MappingProxyType({
+    "SYSID_THISMAV": (1.0, _I16),
+    "FRAME_CLASS": (6.0, _I8),            # helicopter
+    "GUID_OPTIONS": (0.0, _I32),          # ArduPilot's default; bit 3 (8): SET_ATTITUDE_TARGET thrust is collective
+    "GUID_TIMEOUT": (3.0, _F32),
+    "H_RSC_RUNUP_TIME": (3.0, _I8),       # s; the airframe's run-up time replaces it
+    "RC8_OPTION": (32.0, _I16),           # motor interlock
+    "ATC_ANG_RLL_P": (AttitudeGains().k_roll, _F32),
+    "ATC_ANG_PIT_P": (AttitudeGains().k_pitch, _F32),
+    "ATC_ANG_YAW_P": (AttitudeGains().k_yaw, _F32),
+    "WPNAV_SPEED_UP": (250.0, _F32),      # cm/s, ArduPilot's default: climb at thrust 1 (bit 3 clear)
+    "WPNAV_SPEED_DN": (150.0, _F32),      # cm/s, ArduPilot's default: descent at thrust 0 (bit 3 clear)
+    "LAND_SPEED": (50.0, _I16),           # cm/s, ArduPilot's default
+    "ATC_HOVR_ROL_TRM": (300.0, _I16),    # centidegrees, ArduPilot heli hover roll trim (default 250)
+    "BATT_LOW_VOLT": (10.5, _F32),
 })
+DEFAULT_PARAMS = MappingProxyType({k: v for k, (v, _) in PARAMS.items()})
+PARAM_TYPES = MappingProxyType({k: t for k, (_, t) in PARAMS.items()})
+_INT_RANGE = {_I8: (-128, 127), _I16: (-32768, 32767), _I32: (-2 ** 31, 2 ** 31 - 1)}
+THRUST_AS_THRUST = 8       # GUID_OPTIONS bit 3
+CLIMB_GAIN = 0.08          # collective per m/s of climb-rate error (the LAND descent loop's gain)
+
+
+def stored_value(value: float, param_type: int) -> float:
+    """What ArduPilot stores for a PARAM_SET value (``AP_Param::set_float``): a float as float32;
+    an integer type gets 0.01 added away from zero, is clamped to its range and truncated."""
+    v = float(np.float32(value))
+    if param_type not in _INT_RANGE:
+        return v
+    lo, hi = _INT_RANGE[param_type]
+    v = v + (0.01 if v >= 0 else -0.01)
+    return float(int(min(float(hi), max(float(lo), v))))
 
 
 class Autopilot:
@@ -95,7 +116,7 @@ class Autopilot:
         self.setpoint: Setpoint | None = None
         self.hover_collective = hover_collective
         self.params = dict(DEFAULT_PARAMS)
-        self.params["H_RSC_RUNUP_TIME"] = runup_time_s
+        self.params["H_RSC_RUNUP_TIME"] = stored_value(runup_time_s, PARAM_TYPES["H_RSC_RUNUP_TIME"])
         self.rc_override = {3: 1000}
         self.rejected_setpoints = 0
         self.accepted_setpoints = 0
@@ -175,14 +196,14 @@ class Autopilot:
         elif kind == "PARAM_SET":
             name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode()
             if name in self.params and math.isfinite(msg.param_value):
-                self.params[name] = float(msg.param_value)
+                self.params[name] = stored_value(msg.param_value, PARAM_TYPES[name])
                 self.gains = AttitudeGains(self.params["ATC_ANG_RLL_P"], self.params["ATC_ANG_PIT_P"],
                                            self.params["ATC_ANG_YAW_P"])
                 self._outbox.append(self._param_value(name, self.params[name], list(self.params).index(name)))
 
     def _param_value(self, name: str, value: float, index: int):
-        return self.mav.param_value_encode(name.encode(), float(value),
-                                           mavlink.MAV_PARAM_TYPE_REAL32, len(self.params), index)
+        """PARAM_VALUE: the value as a float (as MAVLink sends every type), the real type beside it."""
+        return self.mav.param_value_encode(name.encode(), float(value), PARAM_TYPES[name], len(self.params), index)
 
     def _command(self, msg, t_s: float) -> None:
         cmd = msg.command
@@ -287,7 +308,7 @@ class Autopilot:
             sp = self.setpoint
             fresh = sp is not None and t_s - sp.t_s <= self.params["GUID_TIMEOUT"]
             if fresh:
-                rot_cmd, collective = sp.dcm_cmd, sp.thrust
+                rot_cmd, collective = sp.dcm_cmd, self._guided_collective(sp.thrust, vel_ned_m_s, on_ground)
             else:
                 if not self._timed_out and sp is not None:
                     self._text(mavlink.MAV_SEVERITY_WARNING, "Guided: setpoint timeout, levelling and descending")
@@ -316,12 +337,39 @@ class Autopilot:
             self._text(mavlink.MAV_SEVERITY_INFO, "Land complete, disarming")
             self.armed = False
 
+    @property
+    def thrust_is_collective(self) -> bool:
+        return bool(int(self.params["GUID_OPTIONS"]) & THRUST_AS_THRUST)
+
+    def climb_rate_demand_m_s(self, thrust: float) -> float:
+        """ArduPilot's SET_ATTITUDE_TARGET thrust with GUID_OPTIONS bit 3 clear: 0.5 holds
+        altitude, above it climbs at up to WPNAV_SPEED_UP, below it descends at up to WPNAV_SPEED_DN."""
+        t = min(1.0, max(0.0, thrust))
+        if t >= 0.5:
+            return (t - 0.5) * 2.0 * self.params["WPNAV_SPEED_UP"] / 100.0
+        return (t - 0.5) * 2.0 * self.params["WPNAV_SPEED_DN"] / 100.0
+
+    def _guided_collective(self, thrust: float, vel_ned_m_s: np.ndarray, on_ground: bool) -> float:
+        """Collective for a GUIDED_NOGPS setpoint: the thrust itself with GUID_OPTIONS bit 3 set;
+        otherwise a climb-rate loop around the hover collective (on the ground, until the
+        demand is a climb, the collective stays at its ground idle)."""
+        if self.thrust_is_collective:
+            return thrust
+        climb = self.climb_rate_demand_m_s(thrust)
+        if on_ground and climb <= 0.0:
+            return 0.2
+        return self._climb_collective(climb, vel_ned_m_s)
+
+    def _climb_collective(self, climb_m_s: float, vel_ned_m_s: np.ndarray) -> float:
+        """(emulator) a proportional vertical-speed loop on the vehicle's own velocity estimate."""
+        err = float(vel_ned_m_s[2]) + climb_m_s          # NED down speed + demanded climb
+        return min(1.0, max(0.0, self.hover_collective + CLIMB_GAIN * err))
+
     def _descend_collective(self, vel_ned_m_s: np.ndarray, on_ground: bool) -> float:
-        """Climb-rate hold at -LAND_SPEED from the vehicle's own velocity estimate."""
+        """Climb-rate hold at -LAND_SPEED (cm/s) from the vehicle's own velocity estimate."""
         if on_ground:
             return 0.2
-        err = float(vel_ned_m_s[2]) - self.params["LAND_SPEED"]
-        return min(1.0, max(0.0, self.hover_collective + 0.08 * err))
+        return self._climb_collective(-self.params["LAND_SPEED"] / 100.0, vel_ned_m_s)
 
     def _update_landed(self, t_s: float, on_ground: bool, vel_ned_m_s: np.ndarray) -> None:
         still = on_ground and float(np.linalg.norm(vel_ned_m_s)) < 0.3
@@ -403,6 +451,7 @@ class Autopilot:
         p, q, r = (float(v) for v in truth.omega_frd_rad_s)
         if name == "ATTITUDE":
             roll, pitch, yaw = (float(v) for v in truth.euler_rad)
+            yaw = math.remainder(yaw, 2.0 * math.pi)       # ArduPilot sends the signed Euler yaw, -pi..pi
             return self.mav.attitude_encode(ms, roll, pitch, yaw, p, q, r)
         if name == "ATTITUDE_QUATERNION":
             qw = q_wxyz_from_rotation(truth.rot_ned_from_frd)
