@@ -25,6 +25,10 @@ RATE_IGNORE_BITS = 0b111             # body roll, pitch and yaw rates ignored
 THRUST_IGNORE_BIT = 64
 ATTITUDE_IGNORE_BIT = 128
 
+# MAV_PARAM_TYPE (PARAM_VALUE.param_type): ArduPilot's AP_Int8/16/32 and AP_Float
+PARAM_INT8, PARAM_INT16, PARAM_INT32, PARAM_REAL32 = 2, 4, 6, 9
+INTEGER_PARAM_TYPES = frozenset({1, 2, 3, 4, 5, 6, 7, 8})     # MAV_PARAM_TYPE_UINT8 .. INT64
+
 # EXTENDED_SYS_STATE.landed_state (MAV_LANDED_STATE)
 LANDED_ON_GROUND, LANDED_IN_AIR = 1, 2
 

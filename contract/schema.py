@@ -23,7 +23,7 @@ MISSION_KEYS = frozenset({"name", "vehicle", "start_ned_m", "hover", "pad", "cor
                           "abort", "gains", "limits"})
 WORLD_KEYS = frozenset({"name", "start_ned_m", "start_yaw_deg", "pad", "airframe", "mocap", "faults"})
 VEHICLE_KEYS = frozenset({"name", "mass_kg", "skid_depth_m", "collective", "drag", "rotor", "attitude_response",
-                          "autopilot_params"})
+                          "autopilot_params", "autopilot_bits"})
 
 
 class FileError(ValueError):
@@ -37,7 +37,8 @@ class FileError(ValueError):
 @dataclass(frozen=True, slots=True)
 class F:
     """One schema field. ``kind``: 'float', 'int', 'str', 'bool', 'vec3', 'faults', 'params'
-    (a mapping of names to numbers) or a tuple of allowed strings."""
+    (a mapping of names to numbers), 'bits' (a mapping of names to bitmasks: whole numbers
+    1 .. 2^24, exact as a PARAM_SET float) or a tuple of allowed strings."""
     kind: Any
     default: Any = ...
     lo: float | None = None
@@ -93,6 +94,15 @@ def check_value(file: str, key: str, f: F, value: Any) -> Any:
             if not isinstance(name, str) or not name:
                 raise FileError(file, key, f"parameter names must be strings (got {name!r})")
             out[name] = float(_number(file, f"{key}.{name}", F("float"), v))
+        return MappingProxyType(out)
+    if f.kind == "bits":
+        if not isinstance(value, dict):
+            raise FileError(file, key, f"must be a mapping of parameter names to bitmasks (got {value!r})")
+        out = {}
+        for name, v in value.items():
+            if not isinstance(name, str) or not name:
+                raise FileError(file, key, f"parameter names must be strings (got {name!r})")
+            out[name] = _number(file, f"{key}.{name}", F("int", lo=1, hi=2 ** 24), v)
         return MappingProxyType(out)
     if f.kind == "bool":
         if not isinstance(value, bool):

@@ -10,11 +10,17 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
-from scipy.spatial.transform import Rotation
 
-from contract.frames import dcm_from_euler
+from gcs.app.runner import Runner
+from gcs.io.link import VehicleLink, vehicle_event
+from gcs.io.vehicle_events import VehicleStatus, fold_all
+from gcs.mission.params import actions, matches, problems
+from gcs.mission.sequencer import AbortReason, Phase, Request, SeqState, step
+from gcs.mission.vehiclefile import load_vehicle
 from sitl.autopilot.emulator import DEFAULT_PARAMS, GUIDED_NOGPS, PARAM_TYPES, Autopilot, stored_value
 from sitl.physics.world import Battery
+
+from test_sequencer import CFG, inp
 
 MAV = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
 I8, I16, I32, F32 = (mavlink.MAV_PARAM_TYPE_INT8, mavlink.MAV_PARAM_TYPE_INT16, mavlink.MAV_PARAM_TYPE_INT32,
@@ -138,3 +144,98 @@ def test_attitude_yaw_is_wrapped_to_plus_minus_pi(yaw):
     assert -math.pi <= att.yaw <= math.pi
     assert math.cos(att.yaw) == pytest.approx(math.cos(yaw), abs=1e-6)
     assert math.sin(att.yaw) == pytest.approx(math.sin(yaw), abs=1e-6)
+
+
+# ================================================================= ground station
+
+
+def test_typed_comparison():
+    assert matches(9.0, I32, 9) and not matches(9.0000005, I32, 9) and not matches(8.999, I32, 9)
+    assert matches(float(np.float32(0.5)), F32, 0.5) and matches(float(np.float32(0.55)), F32, 0.55)
+    assert not matches(0.501, F32, 0.5) and not matches(None, F32, 0.5) and not matches(math.nan, I32, 0)
+
+
+def test_the_vehicle_file_asks_for_guid_options_bit_3():
+    v = load_vehicle("vehicles/eolo-pro.yaml")
+    assert dict(v.autopilot_bits) == {"GUID_OPTIONS": 8} and dict(v.autopilot_params) == {"GUID_TIMEOUT": 0.5}
+
+
+def test_bits_are_read_before_they_are_written():
+    bits = {"GUID_OPTIONS": 8}
+    assert actions({}, {}, {}, bits) == (("read", "GUID_OPTIONS"),)
+    assert actions({"GUID_OPTIONS": 5.0}, {"GUID_OPTIONS": I32}, {}, bits) == (
+        ("set", "GUID_OPTIONS", 13.0, I32), ("read", "GUID_OPTIONS"))
+    assert actions({"GUID_OPTIONS": 13.0}, {"GUID_OPTIONS": I32}, {}, bits) == ()
+    assert problems({"GUID_OPTIONS": 5.0}, {"GUID_OPTIONS": I32}, {}, bits) == (
+        "GUID_OPTIONS reads 5, needs bits 8 set: set GUID_OPTIONS to 13 on the autopilot",)
+
+
+class _Station:
+    """What Runner._requests uses of a Runner: the vehicle status, the config and the link."""
+
+    def __init__(self, params, bits):
+        self.vehicle = VehicleStatus()
+        self.config = SimpleNamespace(vehicle_params=params, vehicle_bits=bits)
+        self.link = VehicleLink("udpin:127.0.0.1:0")
+        self.sent = []
+        self.link._send = self.sent.append
+
+
+def preflight_params(ap, station, rounds=6):
+    """The ground station's SET_PARAMS request against the emulator, round after round (each
+    a 2 s retry in flight) until nothing is missing; returns what was sent in each round."""
+    log = []
+    for k in range(rounds):
+        s = station.vehicle
+        if not problems(s.params, s.param_types, station.config.vehicle_params, station.config.vehicle_bits):
+            break
+        station.sent.clear()
+        Runner._requests(station, [Request.SET_PARAMS], 2.0 * k)
+        log.append([(m.get_type(), m.param_id, getattr(m, "param_value", None)) for m in station.sent])
+        for m in station.sent:
+            ap.handle(wire(m), 2.0 * k)
+        replies = [vehicle_event(wire(m)) for m in ap.telemetry(2.0 * k, None, 0.0, Battery(), False)]
+        station.vehicle = fold_all(station.vehicle, replies, 2.0 * k)
+    return log
+
+
+def test_ground_station_sets_guid_options_bit_3_keeping_the_users_bits():
+    ap = autopilot(GUID_OPTIONS=1.0)          # the user's bit 0 (allow arming in guided)
+    station = _Station({"GUID_TIMEOUT": 0.5}, {"GUID_OPTIONS": 8})
+    log = preflight_params(ap, station)
+    assert log[0] == [("PARAM_SET", "GUID_TIMEOUT", 0.5), ("PARAM_REQUEST_READ", "GUID_OPTIONS", None)]
+    assert log[1] == [("PARAM_SET", "GUID_OPTIONS", 9.0), ("PARAM_REQUEST_READ", "GUID_OPTIONS", None)]
+    assert len(log) == 2                      # read back: nothing missing after the second round
+    assert ap.params["GUID_OPTIONS"] == 9.0 and ap.thrust_is_collective
+    assert station.vehicle.param_types["GUID_OPTIONS"] == I32
+    set_msg = wire(station.link.mav.param_set_encode(1, 1, b"GUID_OPTIONS", 9.0, I32))
+    assert set_msg.param_type == I32          # PARAM_SET carries the type the vehicle reported
+
+
+def test_ground_station_leaves_guid_options_alone_when_bit_3_is_set():
+    ap = autopilot(GUID_OPTIONS=12.0)
+    station = _Station({}, {"GUID_OPTIONS": 8})
+    log = preflight_params(ap, station)
+    assert log == [[("PARAM_REQUEST_READ", "GUID_OPTIONS", None)]] and ap.params["GUID_OPTIONS"] == 12.0
+
+
+def test_a_vehicle_that_keeps_bit_3_clear_fails_preflight_naming_the_fix():
+    ap = autopilot(GUID_OPTIONS=1.0)
+    handle = ap.handle
+    ap.handle = lambda msg, t: None if msg.get_type() == "PARAM_SET" else handle(msg, t)   # PARAM_SET lost
+    station = _Station({}, {"GUID_OPTIONS": 8})
+    preflight_params(ap, station)
+    s = station.vehicle
+    missing = problems(s.params, s.param_types, {}, {"GUID_OPTIONS": 8})
+    assert missing == ("GUID_OPTIONS reads 1, needs bits 8 set: set GUID_OPTIONS to 9 on the autopilot",)
+    st, _ = step(SeqState(), inp(0.0, guided=True, params_ok=False, params_missing=missing), CFG)
+    st, out = step(st, inp(CFG.preflight_timeout_s + 0.01, guided=True, params_ok=False, params_missing=missing), CFG)
+    assert st.phase is Phase.DONE and st.abort_reason is AbortReason.PREFLIGHT
+    assert st.preflight_failure == f"vehicle_params ({missing[0]})"
+    assert "ARM" not in [p for p, _ in st.phases]
+
+
+def test_an_unreadable_bitmask_names_the_parameter():
+    assert problems({}, {}, {}, {"GUID_OPTIONS": 8}) == (
+        "GUID_OPTIONS not reported, needs bits 8 set: check the autopilot has GUID_OPTIONS (integer) and answers "
+        "PARAM_REQUEST_READ",)

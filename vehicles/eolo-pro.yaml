@@ -23,3 +23,8 @@ autopilot_params:
   # A vehicle that stops hearing the ground station mid-approach must level within half a
   # second, not hold a nose-down approach attitude for ArduPilot's default 3 s.
   GUID_TIMEOUT: 0.5
+autopilot_bits:
+  # Bit 3 of GUID_OPTIONS: SET_ATTITUDE_TARGET thrust is a collective demand (ArduPilot's
+  # default 0 reads it as a climb rate). The ground station reads GUID_OPTIONS, sets this
+  # bit, keeps the others and reads it back.
+  GUID_OPTIONS: 8

@@ -23,6 +23,7 @@ class StationConfig:
     model: VehicleModel
     gains: Gains
     vehicle_params: Mapping[str, float]   # set on the vehicle and verified before arming
+    vehicle_bits: Mapping[str, int]       # bits set (others kept) in these bitmask parameters before arming
     governed_rpm: float
     link_stale_s: float
     mocap_timeout_s: float
@@ -59,6 +60,7 @@ def build_config(mission: Mission) -> StationConfig:
         glide_rad=None if ap["glide_deg"] is None else math.radians(ap["glide_deg"]),
     )
     return StationConfig(mission_name=mission.name, mission_text=mission.raw_text, seq=cfg, model=model, gains=gains,
-                         vehicle_params=v.autopilot_params, governed_rpm=v.governed_rpm, link_stale_s=LINK_STALE_S,
+                         vehicle_params=v.autopilot_params,
+                         vehicle_bits=v.autopilot_bits, governed_rpm=v.governed_rpm, link_stale_s=LINK_STALE_S,
                          mocap_timeout_s=lim["mocap_timeout_s"], mocap_min_rate_hz=lim["mocap_min_rate_hz"],
                          battery_reserve_v=lim["battery_reserve_v"])

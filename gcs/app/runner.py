@@ -9,7 +9,6 @@ typed vehicle events (``gcs.io.vehicle_events``); time comes from the injected c
 from __future__ import annotations
 
 import json
-import math
 import os
 from collections import deque
 
@@ -24,6 +23,7 @@ from gcs.estimation.estimator import Estimate, EstimatorConfig, PadEstimate, est
 from gcs.io.link import VehicleLink
 from gcs.io.mocap import wait_readable
 from gcs.io.vehicle_events import StatusText, VehicleStatus, fold_all
+from gcs.mission.params import actions as param_actions, problems as param_problems
 from gcs.mission.sequencer import Inputs, Phase, Request, SeqState, step
 from gcs.view.dashboard import plain_line
 
@@ -100,13 +100,14 @@ class Runner:
     def _inputs(self, now: float, dt: float, operator_abort: bool) -> Inputs:
         s, c = self.vehicle, self.config
         fresh = self.est is not None and self.est.age_s(now) <= c.mocap_timeout_s
+        params_missing = param_problems(s.params, s.param_types, c.vehicle_params, c.vehicle_bits)
         link_ok = s.heartbeat_t_s is not None and now - s.heartbeat_t_s <= self.cfg.link_timeout_s and not self.child_died
         return Inputs(t_s=now, est=self.est, est_fresh=fresh, pad=self.pad, link_ok=link_ok, armed=s.armed,
                       guided=s.mode == GUIDED_NOGPS, spool_ok=s.rpm >= 0.97 * c.governed_rpm,
                       landed=s.on_ground, operator_abort=operator_abort, crash_reported=s.crash_reported,
                       battery_low=s.battery_v is not None and s.battery_v < c.battery_reserve_v, dt_s=dt,
                       mocap_rate_ok=self._mocap_rate_hz(now) >= c.mocap_min_rate_hz,
-                      params_ok=all(abs(s.params.get(k, math.nan) - v) < 1e-3 for k, v in c.vehicle_params.items()),
+                      params_ok=not params_missing, params_missing=params_missing,
                       link_fresh=s.last_rx_t_s is not None and now - s.last_rx_t_s <= c.link_stale_s,
                       streams_missing=self.link.streams.missing(now) if self.seq.phase is Phase.PREFLIGHT else ())
 
@@ -133,8 +134,12 @@ class Runner:
             elif r is Request.REQUEST_STREAMS:
                 self.link.request_streams(now, self.link.streams.low(now))
             elif r is Request.SET_PARAMS:
-                for name, value in self.config.vehicle_params.items():
-                    self.link.param_set(name, value)
+                s, c = self.vehicle, self.config
+                for act in param_actions(s.params, s.param_types, c.vehicle_params, c.vehicle_bits):
+                    if act[0] == "read":
+                        self.link.param_read(act[1])
+                    else:
+                        self.link.param_set(*act[1:])
 
     # --------------------------------------------------------------- one tick
     def tick(self, now: float, dt: float) -> None:

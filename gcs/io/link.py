@@ -47,7 +47,7 @@ def vehicle_event(m) -> VehicleEvent:
     if kind == "SYS_STATUS":
         return Battery(m.voltage_battery / 1000.0, int(m.battery_remaining))
     if kind == "PARAM_VALUE":
-        return ParamValue(_text(m.param_id), float(m.param_value))
+        return ParamValue(_text(m.param_id), float(m.param_value), int(m.param_type))
     if kind == "ATTITUDE_TARGET":
         return AttitudeTarget(tuple(float(v) for v in m.q), float(m.thrust))
     return Telemetry(kind)
@@ -208,10 +208,16 @@ class VehicleLink:
             time_boot_ms & 0xFFFFFFFF, self.target, AUTOPILOT_COMPID, RATE_IGNORE_BITS, [float(v) for v in q_wxyz],
             0.0, 0.0, 0.0, float(thrust)))
 
-    def param_set(self, name: str, value: float) -> None:
-        """PARAM_SET; the vehicle answers with PARAM_VALUE (a ``ParamValue`` event)."""
+    def param_set(self, name: str, value: float, param_type: int = mavlink.MAV_PARAM_TYPE_REAL32) -> None:
+        """PARAM_SET (the value as a float, as MAVLink carries every type; ``param_type`` the
+        parameter's own type once the vehicle has reported it); the vehicle answers with
+        PARAM_VALUE (a ``ParamValue`` event)."""
         self._send(self.mav.param_set_encode(self.target, AUTOPILOT_COMPID, name.encode(), float(value),
-                                             mavlink.MAV_PARAM_TYPE_REAL32))
+                                             int(param_type)))
+
+    def param_read(self, name: str) -> None:
+        """PARAM_REQUEST_READ by name; the vehicle answers with PARAM_VALUE."""
+        self._send(self.mav.param_request_read_encode(self.target, AUTOPILOT_COMPID, name.encode(), -1))
 
     def close(self) -> None:
         self.conn.close()

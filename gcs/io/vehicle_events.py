@@ -10,7 +10,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 
-from contract.ids import AUTOPILOT_COMPID, LANDED_ON_GROUND, MODE_NAMES
+from contract.ids import AUTOPILOT_COMPID, LANDED_ON_GROUND, MODE_NAMES, PARAM_REAL32
 
 STATUSTEXT_KEPT = 12
 CRASH_WORDS = ("strike", "impact", "crashed")
@@ -56,6 +56,7 @@ class Battery:
 class ParamValue:
     name: str
     value: float
+    param_type: int = PARAM_REAL32      # MAV_PARAM_TYPE: what the float on the wire stands for
 
 
 @dataclass(frozen=True, slots=True)
@@ -93,6 +94,7 @@ class VehicleStatus:
     acks: Mapping[int, int] = field(default_factory=lambda: MappingProxyType({}))
     attitude_target: AttitudeTarget | None = None
     params: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))
+    param_types: Mapping[str, int] = field(default_factory=lambda: MappingProxyType({}))   # MAV_PARAM_TYPE
     last_rx_t_s: float | None = None
     crash_reported: bool = False
 
@@ -125,7 +127,8 @@ def fold(s: VehicleStatus, ev: VehicleEvent, t_s: float) -> VehicleStatus:
     if isinstance(ev, Battery):
         return replace(s, battery_v=ev.voltage_v, battery_pct=ev.remaining_pct)
     if isinstance(ev, ParamValue):
-        return replace(s, params=MappingProxyType({**s.params, ev.name: ev.value}))
+        return replace(s, params=MappingProxyType({**s.params, ev.name: ev.value}),
+                       param_types=MappingProxyType({**s.param_types, ev.name: ev.param_type}))
     if isinstance(ev, AttitudeTarget):
         return replace(s, attitude_target=ev)
     return s

@@ -168,6 +168,7 @@ class Inputs:
     dt_s: float = 0.01
     mocap_rate_ok: bool = True
     params_ok: bool = True
+    params_missing: tuple[str, ...] = ()   # what is wrong with them, "GUID_OPTIONS reads 1, needs bits 8 set: ..."
     link_fresh: bool = True              # vehicle telemetry younger than link_stale_s
     streams_missing: tuple[str, ...] = ()  # requested streams short of their rate, "RPM 0.0 Hz of 5 Hz"
 
@@ -334,7 +335,9 @@ def _preflight(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) 
                                      ("vehicle_params", inp.params_ok or not inp.link_ok),
                                      ("pad", inp.pad is not None or not cfg.has_pad)) if not ok]
     streams = bool(inp.streams_missing) and inp.link_ok
-    named = missing + ([f"streams ({', '.join(inp.streams_missing)})"] if streams else [])
+    named = [f"vehicle_params ({'; '.join(inp.params_missing)})" if m == "vehicle_params" and inp.params_missing
+             else m for m in missing]
+    named = named + ([f"streams ({', '.join(inp.streams_missing)})"] if streams else [])
     if named and t - st.t_phase_s > cfg.preflight_timeout_s:
         st = _go(st, Phase.DONE, t, outcome=Outcome.ABORTED, abort_reason=AbortReason.PREFLIGHT,
                  preflight_failure=",".join(named))

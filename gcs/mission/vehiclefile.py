@@ -2,7 +2,8 @@
 
 Mass, skid geometry, the collective map, drag and heave damping for the dynamic inversion,
 the governed rotor speed, the attitude response the flare planner assumes, and the autopilot
-parameters the ground station sets before arming. Every vehicle constant the ground station
+parameters the ground station sets before arming (absolute values, and bits in bitmask
+parameters whose other bits are kept). Every vehicle constant the ground station
 uses comes from here; none is written in its code. The numbers are the operator's estimate
 of the helicopter (identified or measured), not the SITL's truth: a world file may give the
 simulated airframe different ones.
@@ -41,6 +42,9 @@ SCHEMA = MappingProxyType({
         "drag_per_s": F("float", lo=0.0, hi=10.0, unit="1/s", doc="linear drag the flare planner assumes"),
     },
     "autopilot_params": F("params", doc="parameters set on the autopilot and verified before arming ({} for none)"),
+    "autopilot_bits": F("bits",
+                        doc="bits that must be set in a bitmask parameter, the others kept: read, OR-ed in, "
+                            "written and read back before arming"),
 })
 
 
@@ -67,6 +71,7 @@ class Vehicle:
     pitch_rate_max_rad_s: float
     drag_per_s: float
     autopilot_params: Mapping[str, float]
+    autopilot_bits: Mapping[str, int]
 
     @property
     def thrust_max_n(self) -> float:
@@ -84,7 +89,11 @@ def load_vehicle(path: str | Path) -> Vehicle:
                 heave_damping_n_s_m=dr["heave_damping_n_s_m"], governed_rpm=d["rotor"]["governed_rpm"],
                 attitude_gain_per_s=ar["gain_per_s"], rate_lag_s=ar["rate_lag_s"],
                 pitch_rate_max_rad_s=ar["pitch_rate_max_rad_s"], drag_per_s=ar["drag_per_s"],
-                autopilot_params=d["autopilot_params"])
+                autopilot_params=d["autopilot_params"], autopilot_bits=d["autopilot_bits"])
+    both = sorted(set(v.autopilot_params) & set(v.autopilot_bits))
+    if both:
+        raise FileError(file, f"autopilot_bits.{both[0]}",
+                        "is also in autopilot_params: give a parameter either an absolute value or required bits")
     if v.thrust_max_n < 1.05 * v.mass_kg * GRAVITY_M_S2:
         raise FileError(file, "collective.thrust_per_unit_n",
                         f"full collective gives {v.thrust_max_n:.1f} N, less than the weight; the vehicle cannot hover")

@@ -18,3 +18,5 @@ attitude_response:
   drag_per_s: 0.1
 autopilot_params:
   GUID_TIMEOUT: 0.5
+autopilot_bits:
+  GUID_OPTIONS: 8

@@ -20,3 +20,5 @@ autopilot_params:
   GUID_TIMEOUT: 0.5
 airframe:
   mass_kg: 1.3
+autopilot_bits:
+  GUID_OPTIONS: 8
