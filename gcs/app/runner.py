@@ -55,6 +55,7 @@ class Runner:
         self.est: Estimate | None = None
         self.pad: PadEstimate | None = None
         self.vehicle = VehicleStatus()
+        self._bits_written: dict[str, float] = {}     # bitmask parameter -> the value last written
         self.seq = SeqState()
         self.cs = ControlState()
         self.rec = report.FlightRecord()
@@ -141,6 +142,16 @@ class Runner:
                     else:
                         self.link.param_set(*act[1:])
 
+    def _follow_param_reads(self) -> None:
+        """Preflight: once a bitmask parameter's read is answered, write ``value | bits`` (and
+        read it back) at once, not at the sequencer's next request round."""
+        s, c = self.vehicle, self.config
+        for act in param_actions(s.params, s.param_types, {}, c.vehicle_bits):
+            if act[0] == "set" and self._bits_written.get(act[1]) != act[2]:
+                self._bits_written[act[1]] = act[2]
+                self.link.param_set(*act[1:])
+                self.link.param_read(act[1])
+
     # --------------------------------------------------------------- one tick
     def tick(self, now: float, dt: float) -> None:
         """Sequencer step, link requests, guidance and cascade, then the tick's MAVLink output:
@@ -148,6 +159,8 @@ class Runner:
         w0 = self.clock.wall()
         abort = self.operator.abort_requested() if self.operator else False
         prev_phase = self.seq.phase
+        if prev_phase is Phase.PREFLIGHT:
+            self._follow_param_reads()
         self.seq, out = step(self.seq, self._inputs(now, dt, abort), self.cfg)
         for e in out.events:
             self.out(f"[{now:8.2f}] {e}")
