@@ -22,12 +22,11 @@ from gcs.control.guidance import guide
 from gcs.estimation.estimator import Estimate, EstimatorConfig, PadEstimate, estimate_step, pad_step
 from gcs.io.link import VehicleLink
 from gcs.io.mocap import wait_readable
+from gcs.io.streams import RateWindow
 from gcs.io.vehicle_events import StatusText, VehicleStatus, fold_all
 from gcs.mission.params import actions as param_actions, problems as param_problems
 from gcs.mission.sequencer import Inputs, Phase, Request, SeqState, step
 from gcs.view.dashboard import plain_line
-
-HELI_RX_KEPT = 400            # receive times kept for the mocap-rate check (at 100 Hz: 4 s)
 
 
 class Runner:
@@ -63,7 +62,7 @@ class Runner:
         self.child_died = False
         self.est_cfg = EstimatorConfig()
         self.wall_start = clock.wall()
-        self._heli_rx_times: deque = deque(maxlen=HELI_RX_KEPT)
+        self._heli_rate = RateWindow(1.0)           # helicopter poses, for the preflight mocap-rate check
         self._announced = False
         self._last_progress_s = -1e9
         self._events: deque = deque(maxlen=12)
@@ -85,7 +84,7 @@ class Runner:
         for s in self.mocap.poll(now):
             if s.body == "heli":
                 self.est = estimate_step(self.est, s, self.est_cfg)
-                self._heli_rx_times.append(s.t_rx_s)
+                self._heli_rate.received(s.t_rx_s)
                 heli_new = True
             elif s.body == "pad":
                 self.pad = pad_step(self.pad, s)
@@ -101,20 +100,17 @@ class Runner:
     def _inputs(self, now: float, dt: float, operator_abort: bool) -> Inputs:
         s, c = self.vehicle, self.config
         fresh = self.est is not None and self.est.age_s(now) <= c.mocap_timeout_s
-        params_missing = param_problems(s.params, s.param_types, c.vehicle_params, c.vehicle_bits)
+        preflight = self.seq.phase is Phase.PREFLIGHT       # parameters and streams are checked before arming
+        params_missing = param_problems(s.params, s.param_types, c.vehicle_params, c.vehicle_bits) if preflight else ()
         link_ok = s.heartbeat_t_s is not None and now - s.heartbeat_t_s <= self.cfg.link_timeout_s and not self.child_died
         return Inputs(t_s=now, est=self.est, est_fresh=fresh, pad=self.pad, link_ok=link_ok, armed=s.armed,
                       guided=s.mode == GUIDED_NOGPS, spool_ok=s.rpm >= 0.97 * c.governed_rpm,
                       landed=s.on_ground, operator_abort=operator_abort, crash_reported=s.crash_reported,
                       battery_low=s.battery_v is not None and s.battery_v < c.battery_reserve_v, dt_s=dt,
-                      mocap_rate_ok=self._mocap_rate_hz(now) >= c.mocap_min_rate_hz,
+                      mocap_rate_ok=self._heli_rate.rate_hz(now) >= c.mocap_min_rate_hz,
                       params_ok=not params_missing, params_missing=params_missing,
                       link_fresh=s.last_rx_t_s is not None and now - s.last_rx_t_s <= c.link_stale_s,
-                      streams_missing=self.link.streams.missing(now) if self.seq.phase is Phase.PREFLIGHT else ())
-
-    def _mocap_rate_hz(self, now: float) -> float:
-        """Helicopter poses received in the last second of ground-station time."""
-        return float(sum(1 for t in self._heli_rx_times if now - t <= 1.0))
+                      streams_missing=self.link.streams.missing(now) if preflight else ())
 
     def _requests(self, reqs, now: float) -> None:
         for r in reqs:
@@ -247,7 +243,7 @@ class Runner:
             now_s=now, mission=self.config.mission_name, st=self.seq, est=self.est, target=self.target, cs=self.cs,
             pad=self.pad, vehicle=self.vehicle, cfg=self.cfg, tilt_max_rad=self.gains.tilt_max_rad,
             governed_rpm=self.config.governed_rpm, rates_hz=self._rates, link_rtt_s=self.link.rtt_s,
-            link_bad=self.link.bad_packets, mocap_rate_hz=self._mocap_rate_hz(now),
+            link_bad=self.link.bad_packets, mocap_rate_hz=self._heli_rate.rate_hz(now),
             mocap_bad=getattr(self.mocap, "bad", 0) or 0, trend=tuple(self._trend), events=tuple(self._events))
 
     # --------------------------------------------------------------- summary

@@ -43,22 +43,37 @@ STREAMS = (
 )
 
 
+class RateWindow:
+    """How often something arrived over the last ``window_s`` (receive times, ground-station clock).
+    The stream check and the preflight's mocap-rate check both use it."""
+
+    def __init__(self, window_s: float = WINDOW_S):
+        self.window_s = window_s
+        self._t: deque = deque()
+
+    def received(self, t_s: float) -> None:
+        self._t.append(t_s)
+        while self._t and t_s - self._t[0] > self.window_s:
+            self._t.popleft()
+
+    def rate_hz(self, now_s: float) -> float:
+        return sum(1 for t in self._t if now_s - t <= self.window_s) / self.window_s
+
+
 class StreamMonitor:
-    """Receive times per message kind over the last ``WINDOW_S``."""
+    """Receive rate per message kind over the last ``WINDOW_S``."""
 
     def __init__(self, streams: tuple[Stream, ...] = STREAMS):
         self.streams = streams
-        self._rx: dict[str, deque] = {s.name: deque() for s in streams}
+        self._rx: dict[str, RateWindow] = {s.name: RateWindow() for s in streams}
 
     def received(self, kind: str, t_s: float) -> None:
-        q = self._rx.get(kind)
-        if q is not None:
-            q.append(t_s)
-            while q and t_s - q[0] > WINDOW_S:
-                q.popleft()
+        w = self._rx.get(kind)
+        if w is not None:
+            w.received(t_s)
 
     def rate_hz(self, name: str, now_s: float) -> float:
-        return sum(1 for t in self._rx[name] if now_s - t <= WINDOW_S) / WINDOW_S
+        return self._rx[name].rate_hz(now_s)
 
     def low(self, now_s: float, checked_only: bool = False) -> tuple[Stream, ...]:
         """Streams below ``MIN_RATE_FRACTION`` of their rate now."""
