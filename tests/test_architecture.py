@@ -19,6 +19,16 @@ def test_import_contracts_are_kept():
     assert "BROKEN" not in proc.stdout and "Contracts: " in proc.stdout and " 0 broken" in proc.stdout
 
 
+def test_the_contracts_key_lists_are_the_three_schemas():
+    """contract/schema.py names each kind of file's top-level keys (for "this key belongs in a
+    world file" messages); they must be exactly the keys each loader accepts."""
+    from contract.schema import MISSION_KEYS, VEHICLE_KEYS, WORLD_KEYS
+    from gcs.mission.missionfile import SCHEMA as MISSION
+    from gcs.mission.vehiclefile import SCHEMA as VEHICLE
+    from sitl.app.worldfile import SCHEMA as WORLD
+    assert (MISSION_KEYS, VEHICLE_KEYS, WORLD_KEYS) == (set(MISSION), set(VEHICLE), set(WORLD))
+
+
 def test_no_vehicle_constant_in_ground_station_code():
     """The Eolo Pro's numbers live in vehicles/eolo-pro.yaml (and, as the SITL's truth, in
     sitl/physics/airframe.py); the ground station's code must not repeat them."""

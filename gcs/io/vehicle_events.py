@@ -108,30 +108,32 @@ class VehicleStatus:
 
 
 def fold(s: VehicleStatus, ev: VehicleEvent, t_s: float) -> VehicleStatus:
-    """The status after one event received at ``t_s``."""
-    s = replace(s, last_rx_t_s=t_s)
+    """The status after one event received at ``t_s`` (any message keeps the link fresh)."""
+    return replace(s, last_rx_t_s=t_s, **_changes(s, ev, t_s))
+
+
+def _changes(s: VehicleStatus, ev: VehicleEvent, t_s: float) -> dict:
     if isinstance(ev, Heartbeat):
         if ev.component != AUTOPILOT_COMPID:
-            return s
-        return replace(s, sysid=ev.sysid, heartbeat_t_s=t_s,
-                       mode=ev.custom_mode, armed=ev.armed)
+            return {}
+        return {"sysid": ev.sysid, "heartbeat_t_s": t_s, "mode": ev.custom_mode, "armed": ev.armed}
     if isinstance(ev, CommandAck):
-        return replace(s, acks=MappingProxyType({**s.acks, ev.command: ev.result}))
+        return {"acks": MappingProxyType({**s.acks, ev.command: ev.result})}
     if isinstance(ev, StatusText):
-        return replace(s, statustext=(s.statustext + ((t_s, ev.text),))[-STATUSTEXT_KEPT:],
-                       crash_reported=s.crash_reported or crash_text(ev.text))
+        return {"statustext": (s.statustext + ((t_s, ev.text),))[-STATUSTEXT_KEPT:],
+                "crash_reported": s.crash_reported or crash_text(ev.text)}
     if isinstance(ev, LandedState):
-        return replace(s, landed_state=ev.state)
+        return {"landed_state": ev.state}
     if isinstance(ev, Rpm):
-        return replace(s, rpm=ev.rpm)
+        return {"rpm": ev.rpm}
     if isinstance(ev, Battery):
-        return replace(s, battery_v=ev.voltage_v, battery_pct=ev.remaining_pct)
+        return {"battery_v": ev.voltage_v, "battery_pct": ev.remaining_pct}
     if isinstance(ev, ParamValue):
-        return replace(s, params=MappingProxyType({**s.params, ev.name: ev.value}),
-                       param_types=MappingProxyType({**s.param_types, ev.name: ev.param_type}))
+        return {"params": MappingProxyType({**s.params, ev.name: ev.value}),
+                "param_types": MappingProxyType({**s.param_types, ev.name: ev.param_type})}
     if isinstance(ev, AttitudeTarget):
-        return replace(s, attitude_target=ev)
-    return s
+        return {"attitude_target": ev}
+    return {}
 
 
 def fold_all(s: VehicleStatus, events: Iterable[VehicleEvent], t_s: float) -> VehicleStatus:

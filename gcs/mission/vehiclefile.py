@@ -51,7 +51,6 @@ SCHEMA = MappingProxyType({
 ELSEWHERE = MappingProxyType({k: "is a world key: the simulated helicopter's truth goes in a world file for the SITL "
                                  "(worlds/*.yaml); a vehicle file is the operator's description"
                               for k in sorted(WORLD_KEYS - VEHICLE_KEYS)})
-assert VEHICLE_KEYS == set(SCHEMA), "contract.schema.VEHICLE_KEYS must list this schema's keys"
 
 
 @dataclass(frozen=True, slots=True)
