@@ -8,6 +8,8 @@ import math
 import pytest
 import yaml
 
+from gcs.app.config import build_config
+from gcs.mission.missionfile import load_mission
 from procs import MISSIONS, ROOT, run_gcs
 
 pytestmark = pytest.mark.integration
@@ -102,10 +104,25 @@ def test_broken_mission_exits_2_and_starts_nothing(gcs, tmp_path):
 @pytest.mark.realtime
 @pytest.mark.parametrize("name,outcome", [("hover", "landed"), ("slope60", "bonded")])
 def test_real_time_flight_without_lockstep(gcs, name, outcome):
-    """The Done-when of the foundation and landing issues, in real time (not lockstep)."""
-    code, s, log = gcs(MISSIONS / f"{name}.yaml")
-    assert code == 0, log
-    assert s["outcome"] == outcome, log
+    """The Done-when of the foundation and landing issues, in real time (not lockstep).
+
+    A free-running SITL that the machine stalls freezes its simulated vehicle while the ground
+    station's clock runs on: a pose gap no real vehicle causes. The SITL measures how far it fell
+    behind (``realtime_lag_max_s``); a flight that failed while the SITL was more than half the
+    mocap timeout behind is not a verdict on the ground station and is flown again (at most
+    three flights). A flight that failed with the SITL keeping time fails the test at once."""
+    timeout_s = build_config(load_mission(MISSIONS / f"{name}.yaml")).mocap_timeout_s
+    attempts = []
+    for _ in range(3):
+        code, s, log = gcs(MISSIONS / f"{name}.yaml")
+        lag = s["sitl_truth"]["realtime_lag_max_s"] if s and s.get("sitl_truth") else None
+        attempts.append((code, s and s["outcome"], lag))
+        if code == 0 and s["outcome"] == outcome:
+            break
+        if lag is None or lag < 0.5 * timeout_s:
+            break
+    assert code == 0, f"{attempts}\n{log}"
+    assert s["outcome"] == outcome, f"{attempts}\n{log}"
     assert s["sitl_truth"]["verdict"] == outcome
     assert s["wall_time_s"] >= 0.9 * s["sim_time_s"]       # it really ran in real time
     if name == "hover":

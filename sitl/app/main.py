@@ -97,6 +97,7 @@ def run(args) -> int:
     step = 0
     n_events = 0
     wall0 = time.monotonic()
+    max_lag_s = 0.0          # free-running: how far the simulation fell behind the wall clock at worst
     log(f"sitl start: lockstep={args.lockstep} speedup={args.speedup} seed={args.seed} "
         f"pad={'none' if world.pad is None else f'{math.degrees(world.pad.pitch_rad):.0f} deg'}")
     try:
@@ -160,6 +161,8 @@ def run(args) -> int:
                     lag = wall0 + t / args.speedup - time.monotonic()
                     if lag > 0:
                         time.sleep(lag)
+                    else:
+                        max_lag_s = max(max_lag_s, -lag)
             if orphan_check(step):
                 break
     except _Stop:
@@ -185,6 +188,10 @@ def run(args) -> int:
             "handler_errors": ap.handler_errors,
             "mocap_dropped": mocap.dropped,
             "lockstep": None if lock is None else lock.stats(),
+            # Free-running only: a simulation that falls behind freezes its vehicle while the
+            # ground station's clock runs on, so a lag over the mocap timeout is a pose gap no
+            # real vehicle would have caused (docs/performance.md, "Real time").
+            "realtime_lag_max_s": None if lock is not None else round(max_lag_s, 4),
             "final_pos_ned_m": [float(v) for v in world.truth.pos_ned_m],
             "battery_v": world.battery.voltage_v,
         }
