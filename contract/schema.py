@@ -23,7 +23,7 @@ MISSION_KEYS = frozenset({"name", "vehicle", "start_ned_m", "hover", "pad", "cor
                           "abort", "gains", "limits"})
 WORLD_KEYS = frozenset({"name", "start_ned_m", "start_yaw_deg", "pad", "airframe", "mocap", "faults"})
 VEHICLE_KEYS = frozenset({"name", "mass_kg", "skid_depth_m", "collective", "drag", "rotor", "attitude_response",
-                          "autopilot_params", "autopilot_bits"})
+                          "autopilot_params", "autopilot_bits", "autopilot_checks"})
 
 
 class FileError(ValueError):
@@ -38,7 +38,8 @@ class FileError(ValueError):
 class F:
     """One schema field. ``kind``: 'float', 'int', 'str', 'bool', 'vec3', 'faults', 'params'
     (a mapping of names to numbers), 'bits' (a mapping of names to bitmasks: whole numbers
-    1 .. 2^24, exact as a PARAM_SET float) or a tuple of allowed strings."""
+    1 .. 2^24, exact as a PARAM_SET float), 'checks' (a mapping of names to ``ParamCheck``
+    ranges) or a tuple of allowed strings."""
     kind: Any
     default: Any = ...
     lo: float | None = None
@@ -49,6 +50,48 @@ class F:
     @property
     def required(self) -> bool:
         return self.default is ...
+
+
+@dataclass(frozen=True, slots=True)
+class ParamCheck:
+    """A parameter the ground station reads and must find in range, but never writes: ``lo`` ..
+    ``hi`` (either may be None), or one of ``also`` (values allowed outside the range, such as
+    0 for "off"). ``why`` is what depends on it, for the refusal message."""
+    lo: float | None
+    hi: float | None
+    also: tuple[float, ...]
+    why: str
+
+    def allows(self, value: float) -> bool:
+        return value in self.also or ((self.lo is None or value >= self.lo) and (self.hi is None or value <= self.hi))
+
+    def describe(self) -> str:
+        rng = ("any value" if self.lo is None and self.hi is None
+               else f"{self.lo:g} .. {self.hi:g}" if self.lo is not None and self.hi is not None
+               else f">= {self.lo:g}" if self.lo is not None else f"<= {self.hi:g}")
+        return rng + "".join(f" or {v:g}" for v in self.also)
+
+
+_CHECK_KEYS = frozenset({"min", "max", "also", "why"})
+
+
+def _check(file: str, key: str, value: Any) -> ParamCheck:
+    if not isinstance(value, dict):
+        raise FileError(file, key, f"must be a mapping with min, max, also (a list) and why (got {value!r})")
+    unknown = sorted(set(value) - _CHECK_KEYS)
+    if unknown:
+        raise FileError(file, f"{key}.{unknown[0]}", f"unknown key; a check has {', '.join(sorted(_CHECK_KEYS))}")
+    lo = None if value.get("min") is None else _number(file, f"{key}.min", F("float"), value["min"])
+    hi = None if value.get("max") is None else _number(file, f"{key}.max", F("float"), value["max"])
+    if lo is not None and hi is not None and lo > hi:
+        raise FileError(file, f"{key}.min", f"is above max ({lo:g} > {hi:g})")
+    also = value.get("also", [])
+    if not isinstance(also, list):
+        raise FileError(file, f"{key}.also", f"must be a list of numbers (got {also!r})")
+    why = value.get("why")
+    if not isinstance(why, str) or not why:
+        raise FileError(file, f"{key}.why", "must say what depends on the parameter (a non-empty string)")
+    return ParamCheck(lo, hi, tuple(_number(file, f"{key}.also[{i}]", F("float"), v) for i, v in enumerate(also)), why)
 
 
 def _number(file: str, key: str, f: F, value: Any) -> Any:
@@ -103,6 +146,15 @@ def check_value(file: str, key: str, f: F, value: Any) -> Any:
             if not isinstance(name, str) or not name:
                 raise FileError(file, key, f"parameter names must be strings (got {name!r})")
             out[name] = _number(file, f"{key}.{name}", F("int", lo=1, hi=2 ** 24), v)
+        return MappingProxyType(out)
+    if f.kind == "checks":
+        if not isinstance(value, dict):
+            raise FileError(file, key, f"must be a mapping of parameter names to checks (got {value!r})")
+        out = {}
+        for name, v in value.items():
+            if not isinstance(name, str) or not name:
+                raise FileError(file, key, f"parameter names must be strings (got {name!r})")
+            out[name] = _check(file, f"{key}.{name}", v)
         return MappingProxyType(out)
     if f.kind == "bool":
         if not isinstance(value, bool):

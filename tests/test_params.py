@@ -16,7 +16,9 @@ from gcs.io.link import VehicleLink, vehicle_event
 from gcs.io.vehicle_events import VehicleStatus, fold_all
 from gcs.mission.params import actions, matches, problems
 from gcs.mission.sequencer import AbortReason, Phase, Request, SeqState, step
+from contract.schema import FileError, ParamCheck
 from gcs.mission.vehiclefile import load_vehicle
+from conftest import ROOT
 from sitl.autopilot.emulator import DEFAULT_PARAMS, GUIDED_NOGPS, PARAM_TYPES, Autopilot, stored_value
 from sitl.physics.world import Battery
 
@@ -173,9 +175,9 @@ def test_bits_are_read_before_they_are_written():
 class _Station:
     """What Runner._requests uses of a Runner: the vehicle status, the config and the link."""
 
-    def __init__(self, params, bits):
+    def __init__(self, params, bits, checks=None):
         self.vehicle = VehicleStatus()
-        self.config = SimpleNamespace(vehicle_params=params, vehicle_bits=bits)
+        self.config = SimpleNamespace(vehicle_params=params, vehicle_bits=bits, vehicle_checks=checks or {})
         self.link = VehicleLink("udpin:127.0.0.1:0")
         self.sent = []
         self.link._send = self.sent.append
@@ -187,7 +189,8 @@ def preflight_params(ap, station, rounds=6):
     log = []
     for k in range(rounds):
         s = station.vehicle
-        if not problems(s.params, s.param_types, station.config.vehicle_params, station.config.vehicle_bits):
+        if not problems(s.params, s.param_types, station.config.vehicle_params, station.config.vehicle_bits,
+                        station.config.vehicle_checks):
             break
         station.sent.clear()
         Runner._requests(station, [Request.SET_PARAMS], 2.0 * k)
@@ -239,3 +242,55 @@ def test_an_unreadable_bitmask_names_the_parameter():
     assert problems({}, {}, {}, {"GUID_OPTIONS": 8}) == (
         "GUID_OPTIONS not reported, needs bits 8 set: check the autopilot has GUID_OPTIONS (integer) and answers "
         "PARAM_REQUEST_READ",)
+
+
+RUNUP = ParamCheck(1.0, 60.0, (), "the take-off waits for the run-up estimate")
+DELAY = ParamCheck(5.0, 127.0, (0.0,), "no auto-disarm before the interlock engages")
+
+
+def test_a_checked_parameter_is_read_never_written():
+    ap = autopilot()
+    station = _Station({}, {}, {"H_RSC_RUNUP_TIME": RUNUP})
+    log = preflight_params(ap, station)
+    assert log == [[("PARAM_REQUEST_READ", "H_RSC_RUNUP_TIME", None)]]
+    assert station.vehicle.params["H_RSC_RUNUP_TIME"] == ap.params["H_RSC_RUNUP_TIME"]
+
+
+def test_a_checked_parameter_out_of_range_names_the_range_and_why():
+    assert problems({"DISARM_DELAY": 2.0}, {}, {}, {}, {"DISARM_DELAY": DELAY}) == (
+        "DISARM_DELAY reads 2, needs 5 .. 127 or 0: set DISARM_DELAY on the autopilot "
+        "(no auto-disarm before the interlock engages)",)
+    assert problems({"DISARM_DELAY": 0.0}, {}, {}, {}, {"DISARM_DELAY": DELAY}) == ()
+    assert problems({"DISARM_DELAY": 10.0}, {}, {}, {}, {"DISARM_DELAY": DELAY}) == ()
+    assert problems({}, {}, {}, {}, {"DISARM_DELAY": DELAY})[0].startswith("DISARM_DELAY not reported")
+    assert problems({"DISARM_DELAY": float("nan")}, {}, {}, {}, {"DISARM_DELAY": DELAY})[0].startswith(
+        "DISARM_DELAY reads nan")
+    assert actions({"DISARM_DELAY": 2.0}, {}, {}, {}, {"DISARM_DELAY": DELAY}) == ()   # the operator's to fix
+
+
+@pytest.mark.parametrize("check,reason", [
+    ({"min": 3, "max": 1, "why": "x"}, "is above max"),
+    ({"min": 1}, "must say what depends on the parameter"),
+    ({"min": 1, "why": "x", "step": 2}, "unknown key"),
+    ({"also": 0, "why": "x"}, "must be a list"),
+    ("5", "must be a mapping"),
+])
+def test_a_bad_check_in_a_vehicle_file_names_the_key(tmp_path, check, reason):
+    import yaml
+    raw = yaml.safe_load((ROOT / "vehicles" / "eolo-pro.yaml").read_text())
+    raw["autopilot_checks"] = {"DISARM_DELAY": check}
+    f = tmp_path / "v.yaml"
+    f.write_text(yaml.safe_dump(raw))
+    with pytest.raises(FileError) as e:
+        load_vehicle(f)
+    assert "autopilot_checks.DISARM_DELAY" in str(e.value) and reason in str(e.value)
+
+
+def test_a_checked_parameter_that_is_also_written_is_refused(tmp_path):
+    import yaml
+    raw = yaml.safe_load((ROOT / "vehicles" / "eolo-pro.yaml").read_text())
+    raw["autopilot_checks"] = {"GUID_TIMEOUT": {"min": 0.1, "why": "x"}}
+    f = tmp_path / "v.yaml"
+    f.write_text(yaml.safe_dump(raw))
+    with pytest.raises(FileError, match="autopilot_checks.GUID_TIMEOUT: is also written"):
+        load_vehicle(f)

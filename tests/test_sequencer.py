@@ -42,6 +42,8 @@ def est(pos, vel=(0.0, 0.0, 0.0), rot=None, omega=(0.0, 0.0, 0.0), t=0.0) -> Est
 
 
 ON_GROUND = est([0.0, 0.0, -0.16])
+RUNUP_S = 10.0                                          # ArduPilot's H_RSC_RUNUP_TIME default
+SPOOL_S = CFG.arming_delay_s + RUNUP_S + CFG.spool_margin_s   # arming to the run-up's end
 AT_HOVER = est(CFG.hover_pos_ned_m)
 AT_RECOVER = est(CFG.recover_pos_ned_m)
 ON_THE_PAD = est(P_TD, rot=ON_PAD_ROT)                 # skids on the plate, still: what a bond looks like
@@ -55,7 +57,7 @@ def glide(h_m: float, speed=None) -> Estimate:
 
 def inp(t: float, e: Estimate | None = ON_GROUND, **kw) -> Inputs:
     base = dict(t_s=t, est=e, est_fresh=e is not None, pad=PAD, link_ok=True, armed=True, guided=True,
-                spool_ok=True, landed=False)
+                landed=False, runup_s=RUNUP_S)
     base.update(kw)
     return Inputs(**base)
 
@@ -93,7 +95,7 @@ def test_preflight_requests_guided_and_retries():
 def test_preflight_to_arm_when_guided():
     s, out = step(SeqState(), inp(0.0), CFG)
     assert s.phase is Phase.ARM
-    assert out.requests == (Request.ARM,)
+    assert out.requests == (Request.INTERLOCK_LOW,)     # the interlock low first, the ARM after it
     assert names(s) == ["PREFLIGHT", "ARM"]
 
 
@@ -128,42 +130,74 @@ def test_preflight_timeout_names_the_missing_check(link_ok, fresh, rate_ok, pad,
 
 
 # ================================================================= ARM, SPOOL_UP
+def test_preflight_ok_asks_the_interlock_low_before_the_first_arm():
+    s, out = step(state(Phase.PREFLIGHT), inp(0.0, armed=False), CFG)
+    assert s.phase is Phase.ARM and out.requests == (Request.INTERLOCK_LOW,)
+    s, out = step(s, inp(0.1, armed=False), CFG)
+    assert out.requests == ()                                   # not yet: the interlock settles
+    s, out = step(s, inp(CFG.interlock_settle_s, armed=False), CFG)
+    assert out.requests == (Request.ARM,)
+    s, out = step(s, inp(CFG.interlock_settle_s + 0.1, armed=False), CFG)
+    assert out.requests == ()                                   # one ARM a round
+
+
 def test_arm_to_spool_up_when_armed():
     s, out = step(state(Phase.ARM), inp(0.2, armed=True), CFG)
     assert s.phase is Phase.SPOOL_UP
     assert out.requests == (Request.INTERLOCK_HIGH,)
 
 
-def test_arm_retries_with_interlock_low():
+def test_arm_retries_interlock_low_then_arm():
     s, out = step(state(Phase.ARM), inp(0.3, armed=False), CFG)
-    assert s.phase is Phase.ARM and out.requests == ()
-    s, out = step(s, inp(0.6, armed=False), CFG)
-    assert out.requests == (Request.INTERLOCK_LOW, Request.ARM)
+    assert s.phase is Phase.ARM and out.requests == (Request.INTERLOCK_LOW,)
+    s, out = step(s, inp(0.3 + CFG.interlock_settle_s, armed=False), CFG)
+    assert out.requests == (Request.ARM,)
+    s, out = step(s, inp(0.3 + CFG.request_retry_s + 0.01, armed=False), CFG)
+    assert out.requests == (Request.INTERLOCK_LOW,)
 
 
-def test_spool_up_to_takeoff_when_spool_ok():
-    s, out = step(state(Phase.SPOOL_UP), inp(4.0, spool_ok=True), CFG)
+@pytest.mark.parametrize("rpm_ok", [None, True])
+def test_spool_up_waits_for_the_autopilots_run_up_estimate(rpm_ok):
+    s, out = step(state(Phase.SPOOL_UP), inp(SPOOL_S - 0.01, rpm_ok=rpm_ok), CFG)
+    assert s.phase is Phase.SPOOL_UP and isinstance(out.guidance, Idle)   # an RPM at speed is not enough
+    s, out = step(s, inp(SPOOL_S, rpm_ok=rpm_ok), CFG)
     assert s.phase is Phase.TAKEOFF
-    assert isinstance(out.guidance, Idle)
+
+
+def test_spool_up_run_up_estimate_follows_the_vehicles_parameters():
+    s, _ = step(state(Phase.SPOOL_UP), inp(CFG.arming_delay_s + 3.0 + CFG.spool_margin_s, runup_s=3.0), CFG)
+    assert s.phase is Phase.TAKEOFF
+
+
+def test_an_rpm_sensor_below_governed_speed_holds_the_take_off():
+    s, _ = step(state(Phase.SPOOL_UP), inp(SPOOL_S + 1.0, rpm_ok=False), CFG)
+    assert s.phase is Phase.SPOOL_UP
+
+
+def test_without_a_run_up_estimate_the_rpm_decides():
+    s, _ = step(state(Phase.SPOOL_UP), inp(4.0, runup_s=None, rpm_ok=None), CFG)
+    assert s.phase is Phase.SPOOL_UP
+    s, _ = step(state(Phase.SPOOL_UP), inp(4.0, runup_s=None, rpm_ok=True), CFG)
+    assert s.phase is Phase.TAKEOFF
 
 
 def test_spool_up_waits_and_reasserts_interlock():
-    s, out = step(state(Phase.SPOOL_UP), inp(0.5, spool_ok=False), CFG)
+    s, out = step(state(Phase.SPOOL_UP), inp(0.5), CFG)
     assert s.phase is Phase.SPOOL_UP and out.requests == ()
-    s, out = step(s, inp(1.5, spool_ok=False), CFG)
+    s, out = step(s, inp(1.5), CFG)
     assert out.requests == (Request.INTERLOCK_HIGH,)
 
 
 def test_spool_up_timeout_disarms():
-    s, out = step(state(Phase.SPOOL_UP), inp(CFG.spool_timeout_s + 0.01, spool_ok=False), CFG)
+    s, out = step(state(Phase.SPOOL_UP), inp(SPOOL_S + CFG.spool_timeout_s + 0.01, rpm_ok=False), CFG)
     assert s.phase is Phase.DISARM
     assert s.abort_reason is AbortReason.TAKEOFF_TIMEOUT
     assert out.requests == (Request.INTERLOCK_LOW, Request.DISARM)
 
 
 def test_spool_up_timeout_ends_aborted_not_landed():
-    s, _ = step(state(Phase.SPOOL_UP), inp(CFG.spool_timeout_s + 0.01, spool_ok=False), CFG)
-    s, _ = step(s, inp(CFG.spool_timeout_s + 0.5, spool_ok=False, armed=False), CFG)
+    s, _ = step(state(Phase.SPOOL_UP), inp(SPOOL_S + CFG.spool_timeout_s + 0.01, rpm_ok=False), CFG)
+    s, _ = step(s, inp(SPOOL_S + CFG.spool_timeout_s + 0.5, rpm_ok=False, armed=False), CFG)
     assert s.phase is Phase.DONE
     assert s.outcome == "aborted"
 
@@ -177,11 +211,31 @@ def test_takeoff_to_hover_at_the_hover_point():
     np.testing.assert_allclose(out.guidance.pos_ned_m, CFG.hover_pos_ned_m)
 
 
-def test_takeoff_climbs_towards_the_hover_point():
-    s, out = step(state(Phase.TAKEOFF), inp(3.0, ON_GROUND), CFG)
-    assert s.phase is Phase.TAKEOFF
-    assert isinstance(out.guidance, Hover)
-    np.testing.assert_allclose(out.guidance.pos_ned_m, CFG.hover_pos_ned_m)
+def test_on_the_floor_the_takeoff_is_open_loop_with_a_rising_collective():
+    s, out = step(state(Phase.TAKEOFF, 3.0), inp(3.0, ON_GROUND), CFG)
+    assert s.phase is Phase.TAKEOFF and isinstance(out.guidance, OpenLoopAttitude)   # no integrator runs
+    assert (out.guidance.roll_rad, out.guidance.pitch_rad) == (0.0, 0.0)
+    c0 = out.guidance.collective
+    assert c0 == pytest.approx(CFG.zero_thrust_collective
+                               + CFG.liftoff_thrust_start * (CFG.hover_collective - CFG.zero_thrust_collective))
+    s, out = step(s, inp(4.0, ON_GROUND), CFG)
+    assert out.guidance.collective > c0
+    s, out = step(s, inp(60.0 - 45.0, ON_GROUND), CFG)
+    assert out.guidance.collective == pytest.approx(
+        CFG.zero_thrust_collective + CFG.liftoff_thrust_max * (CFG.hover_collective - CFG.zero_thrust_collective))
+
+
+def test_after_lift_off_the_altitude_target_ramps_from_where_the_vehicle_is():
+    s, _ = step(state(Phase.TAKEOFF), inp(0.0, ON_GROUND), CFG)
+    up = est([0.0, 0.0, -0.16 - CFG.liftoff_h_m - 0.01])
+    s, out = step(s, inp(0.5, up, dt_s=0.01), CFG)
+    assert isinstance(out.guidance, Hover) and any("lift-off" in e for e in out.events)
+    z0 = out.guidance.pos_ned_m[2]
+    assert z0 == pytest.approx(-0.16 - CFG.liftoff_h_m - 0.01 - CFG.takeoff_climb_m_s * 0.01)
+    for k in range(1, 800):
+        s, out = step(s, inp(0.5 + 0.01 * k, up, dt_s=0.01), CFG)
+    assert out.guidance.pos_ned_m[2] == pytest.approx(CFG.hover_pos_ned_m[2])   # never past the hover point
+    np.testing.assert_allclose(out.guidance.pos_ned_m[:2], CFG.hover_pos_ned_m[:2])
 
 
 def test_takeoff_timeout_lands():
@@ -672,10 +726,10 @@ def test_abort_reason_scenario(reason):
 def test_every_phase_is_reached_in_a_scripted_bonded_flight():
     """PREFLIGHT -> ... -> FLARE -> ABORT -> BONDED -> DISARM -> DONE, one step() at a time."""
     s = SeqState()
-    s, _ = step(s, inp(0.0, guided=False, armed=False, spool_ok=False), CFG)
-    s, _ = step(s, inp(0.5, armed=False, spool_ok=False), CFG)
-    s, _ = step(s, inp(1.0, spool_ok=False), CFG)
-    s, _ = step(s, inp(4.0), CFG)
+    s, _ = step(s, inp(0.0, guided=False, armed=False), CFG)
+    s, _ = step(s, inp(0.5, armed=False), CFG)
+    s, _ = step(s, inp(1.0), CFG)
+    s, _ = step(s, inp(1.0 + SPOOL_S), CFG)
     s, _ = step(s, inp(8.0, AT_HOVER), CFG)
     s, _ = step(s, inp(8.0 + CFG.hold_s, AT_HOVER), CFG)
     assert s.phase is Phase.APPROACH
@@ -708,7 +762,7 @@ ESTIMATES = [None, ON_GROUND, AT_HOVER, AT_RECOVER, ON_THE_PAD, glide(0.3), glid
 any_inputs = st.builds(
     Inputs, t_s=st.floats(0.0, 1e4), est=st.sampled_from(ESTIMATES), est_fresh=st.booleans(),
     pad=st.sampled_from([None, PAD]), link_ok=st.booleans(), armed=st.booleans(), guided=st.booleans(),
-    spool_ok=st.booleans(), landed=st.booleans(), operator_abort=st.booleans(), crash_reported=st.booleans(),
+    rpm_ok=st.sampled_from([None, False, True]), landed=st.booleans(), operator_abort=st.booleans(), crash_reported=st.booleans(),
     battery_low=st.booleans(), dt_s=st.floats(1e-3, 0.1), mocap_rate_ok=st.booleans())
 
 

@@ -28,3 +28,11 @@ autopilot_bits:
   # default 0 reads it as a climb rate). The ground station reads GUID_OPTIONS, sets this
   # bit, keeps the others and reads it back.
   GUID_OPTIONS: 8
+autopilot_checks:
+  # Read before arming, never written: the operator owns these. The ground station waits out
+  # the autopilot's own rotor run-up estimate before it asks for a take-off (ArduPilot holds a
+  # landed heli on the ground until it completes, and reports it on no message).
+  H_RSC_RUNUP_TIME:
+    min: 1
+    max: 60
+    why: "the take-off waits for the autopilot's run-up estimate; over 60 s is past the spool timeout"

@@ -6,6 +6,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 from contract.frames import GRAVITY_M_S2
+from contract.schema import ParamCheck
 from gcs.control.cascade import Gains, VehicleModel
 from gcs.control.corridor import Corridor
 from gcs.control.flare import FlareModel
@@ -24,6 +25,7 @@ class StationConfig:
     gains: Gains
     vehicle_params: Mapping[str, float]   # set on the vehicle and verified before arming
     vehicle_bits: Mapping[str, int]       # bits set (others kept) in these bitmask parameters before arming
+    vehicle_checks: Mapping[str, ParamCheck]   # read before arming, required in range, never written
     governed_rpm: float
     link_stale_s: float
     mocap_timeout_s: float
@@ -61,6 +63,7 @@ def build_config(mission: Mission) -> StationConfig:
     )
     return StationConfig(mission_name=mission.name, mission_text=mission.raw_text, seq=cfg, model=model, gains=gains,
                          vehicle_params=v.autopilot_params,
-                         vehicle_bits=v.autopilot_bits, governed_rpm=v.governed_rpm, link_stale_s=LINK_STALE_S,
+                         vehicle_bits=v.autopilot_bits, vehicle_checks=v.autopilot_checks,
+                         governed_rpm=v.governed_rpm, link_stale_s=LINK_STALE_S,
                          mocap_timeout_s=lim["mocap_timeout_s"], mocap_min_rate_hz=lim["mocap_min_rate_hz"],
                          battery_reserve_v=lim["battery_reserve_v"])

@@ -24,7 +24,7 @@ from gcs.io.link import VehicleLink
 from gcs.io.mocap import wait_readable
 from gcs.io.streams import RateWindow
 from gcs.io.vehicle_events import StatusText, VehicleStatus, fold_all
-from gcs.mission.params import actions as param_actions, problems as param_problems
+from gcs.mission.params import actions as param_actions, problems as param_problems, runup_estimate_s
 from gcs.mission.sequencer import Inputs, Phase, Request, SeqState, step
 from gcs.view.dashboard import plain_line
 
@@ -101,10 +101,13 @@ class Runner:
         s, c = self.vehicle, self.config
         fresh = self.est is not None and self.est.age_s(now) <= c.mocap_timeout_s
         preflight = self.seq.phase is Phase.PREFLIGHT       # parameters and streams are checked before arming
-        params_missing = param_problems(s.params, s.param_types, c.vehicle_params, c.vehicle_bits) if preflight else ()
+        params_missing = (param_problems(s.params, s.param_types, c.vehicle_params, c.vehicle_bits, c.vehicle_checks)
+                          if preflight else ())
+        # an RPM sensor is streaming: its reading must confirm the governed speed
+        rpm_ok = s.rpm >= 0.97 * c.governed_rpm if self.link.streams.rate_hz("RPM", now) > 0.0 else None
         link_ok = s.heartbeat_t_s is not None and now - s.heartbeat_t_s <= self.cfg.link_timeout_s and not self.child_died
         return Inputs(t_s=now, est=self.est, est_fresh=fresh, pad=self.pad, link_ok=link_ok, armed=s.armed,
-                      guided=s.mode == GUIDED_NOGPS, spool_ok=s.rpm >= 0.97 * c.governed_rpm,
+                      guided=s.mode == GUIDED_NOGPS, runup_s=runup_estimate_s(s.params), rpm_ok=rpm_ok,
                       landed=s.on_ground, operator_abort=operator_abort, crash_reported=s.crash_reported,
                       battery_low=s.battery_v is not None and s.battery_v < c.battery_reserve_v, dt_s=dt,
                       mocap_rate_ok=self._heli_rate.rate_hz(now) >= c.mocap_min_rate_hz,
@@ -132,7 +135,7 @@ class Runner:
                 self.link.request_streams(now, self.link.streams.low(now))
             elif r is Request.SET_PARAMS:
                 s, c = self.vehicle, self.config
-                for act in param_actions(s.params, s.param_types, c.vehicle_params, c.vehicle_bits):
+                for act in param_actions(s.params, s.param_types, c.vehicle_params, c.vehicle_bits, c.vehicle_checks):
                     if act[0] == "read":
                         self.link.param_read(act[1])
                     else:

@@ -34,8 +34,10 @@ STREAMS = (
     Stream("SYS_STATUS", 2.0, "battery"),
     # landed state ON_GROUND / IN_AIR: the landing and disarm phases
     Stream("EXTENDED_SYS_STATE", 2.0, "landed state"),
-    # head speed: spool_ok (>= 97 % of governed rpm) before take-off
-    Stream("RPM", 5.0, "rotor spool-up"),
+    # head speed, when the vehicle has an RPM sensor (ArduPilot sends RPM only with RPM1_TYPE set):
+    # confirms the run-up (>= 97 % of governed rpm) before take-off; without one, the autopilot's
+    # own run-up estimate alone decides (gcs.mission.sequencer, SPOOL_UP)
+    Stream("RPM", 5.0, "rotor speed confirmation", checked=False),
     # the attitude the vehicle flew to, folded into the vehicle status: flight log only
     Stream("ATTITUDE_TARGET", 10.0, "flight log", checked=False),
     # the vehicle's accelerometer (the bond's jolt, impacts): flight log only

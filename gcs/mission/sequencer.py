@@ -129,7 +129,18 @@ class SequencerConfig:
     takeoff_timeout_s: float
     hover_collective: float               # from the vehicle file's collective map (no default: a vehicle constant)
     preflight_timeout_s: float = 30.0
-    spool_timeout_s: float = 15.0
+    spool_timeout_s: float = 15.0         # past the run-up estimate (or without one): give up, disarm
+    # ArduCopter engages the motor interlock no earlier than ARMING_DELAY_SEC (2 s) after arming
+    # (motors.cpp, motors_output: ``interlock = armed && !ap.in_arming_delay && ...``): the
+    # autopilot's run-up estimate starts then at the earliest
+    arming_delay_s: float = 2.0
+    spool_margin_s: float = 0.5           # past the autopilot's run-up estimate before take-off is asked
+    interlock_settle_s: float = 0.3       # interlock low requested this long before the ARM
+    liftoff_h_m: float = 0.05             # skids this far off the floor (mocap): the vehicle is flying
+    liftoff_thrust_start: float = 0.85    # take-off thrust ramp on the ground, in weights: start ..
+    liftoff_thrust_max: float = 1.3       # .. most (the vehicle file's weight may be off)
+    liftoff_thrust_per_s: float = 0.25    # weights per second
+    takeoff_climb_m_s: float = 0.5        # the altitude target rises at this rate after lift-off
     glide_rad: float | None = None
     switch_offset_tol_m: float = 0.15     # switch only when the predicted contact is this near the centre
     go_around_contact_s: float = 0.25     # no flare solution this close to the pad: abort
@@ -160,8 +171,13 @@ class Inputs:
     link_ok: bool
     armed: bool
     guided: bool
-    spool_ok: bool
     landed: bool
+    # the autopilot's rotor run-up estimate (ArduPilot max(H_RSC_RUNUP_TIME, H_RSC_RAMP_TIME + 1)),
+    # None when the vehicle reports none: then the RPM alone says when the rotor is up
+    runup_s: float | None = None
+    # RPM at >= 97 % of the governed speed; None when no RPM sensor streams (ArduPilot sends RPM
+    # only with RPM1_TYPE set): a reading confirms the run-up, its absence does not block it
+    rpm_ok: bool | None = None
     operator_abort: bool = False
     crash_reported: bool = False
     battery_low: bool = False
@@ -191,6 +207,9 @@ class SeqState:
     flare_t_contact_s: float | None = None
     corridor_min_margin_m: float = math.inf
     preflight_failure: str | None = None
+    ground_z_m: float | None = None    # TAKEOFF: the CG's NED z resting on the floor (mocap)
+    climb_z_m: float | None = None     # TAKEOFF after lift-off: the ramped altitude target (NED z)
+    arm_requested_s: float = -1e9      # ARM: when the ARM of this request round went out
     bonded: bool = False
     failsafe_brake: BrakePlan | None = None
 
@@ -213,7 +232,7 @@ CORRIDOR_WATCHED = frozenset({Phase.TAKEOFF, Phase.HOVER, Phase.APPROACH, Phase.
 
 def _go(st: SeqState, phase: Phase, t: float, **kw) -> SeqState:
     return replace(st, phase=phase, t_phase_s=t, phases=st.phases + ((phase.value, round(t, 3)),),
-                   arrived_s=None, still_since_s=None, t_request_s=-1e9, **kw)
+                   **{"arrived_s": None, "still_since_s": None, "t_request_s": -1e9, **kw})
 
 
 def _retry(st: SeqState, t: float, cfg: SequencerConfig) -> bool:
@@ -349,41 +368,88 @@ def _preflight(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) 
             return _requested(st, t, idle, *reqs)
         return st, Output(idle)
     if inp.guided:
-        return _go(st, Phase.ARM, t), Output(idle, (Request.ARM,), ("preflight ok",))
+        # interlock low before the first ARM: ArduPilot refuses to arm with it high
+        return _go(st, Phase.ARM, t, t_request_s=t), Output(idle, (Request.INTERLOCK_LOW,), ("preflight ok",))
     if _retry(st, t, cfg):
         return _requested(st, t, idle, Request.MODE_GUIDED)
     return st, Output(idle)
 
 
 def _arm(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
+    """Interlock low (asked on entry and every ``request_retry_s``), then, ``interlock_settle_s``
+    later, ARM once per round."""
     t, idle = inp.t_s, _idle(cfg)
     if inp.armed:
         return _go(st, Phase.SPOOL_UP, t), Output(idle, (Request.INTERLOCK_HIGH,), ("armed",))
-    if _retry(st, t, cfg) and t - st.t_phase_s > 0.5:
-        return _requested(st, t, idle, Request.INTERLOCK_LOW, Request.ARM)
+    if _retry(st, t, cfg):
+        return _requested(st, t, idle, Request.INTERLOCK_LOW)
+    if t - st.t_request_s >= cfg.interlock_settle_s and st.arm_requested_s < st.t_request_s:
+        return replace(st, arm_requested_s=t), Output(idle, (Request.ARM,))
     return st, Output(idle)
 
 
+def spool_wait_s(runup_s: float | None, cfg: SequencerConfig) -> float | None:
+    """From arming (SPOOL_UP's start, when the interlock is asked high) to the end of the
+    autopilot's run-up estimate: the arming delay, the run-up, a margin."""
+    return None if runup_s is None else cfg.arming_delay_s + runup_s + cfg.spool_margin_s
+
+
 def _spool_up(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
+    """The rotor runs up. ArduPilot keeps a landed heli on the ground until its own run-up
+    estimate completes and reports that on no message, so the take-off is asked only after
+    the estimate's time (from the vehicle's own H_RSC_* parameters); an RPM reading, when a
+    sensor streams one, must confirm the governed speed as well."""
     t, idle = inp.t_s, _idle(cfg)
-    if inp.spool_ok:
-        return _go(st, Phase.TAKEOFF, t), Output(idle, (), ("rotor at governed speed",))
-    if t - st.t_phase_s > cfg.spool_timeout_s:
+    wait = spool_wait_s(inp.runup_s, cfg)
+    elapsed = t - st.t_phase_s
+    runup_done = wait is not None and elapsed >= wait
+    if (runup_done and inp.rpm_ok is not False) or (wait is None and inp.rpm_ok is True):
+        return _go(st, Phase.TAKEOFF, t), Output(idle, (), ("rotor run-up complete",))
+    if elapsed > (wait or 0.0) + cfg.spool_timeout_s:
         st = _go(st, Phase.DISARM, t, abort_reason=AbortReason.TAKEOFF_TIMEOUT, after_abort=True)
         return st, Output(idle, (Request.INTERLOCK_LOW, Request.DISARM), ("rotor did not spool up",))
-    if _retry(st, t, cfg) and t - st.t_phase_s > 1.0:
+    if _retry(st, t, cfg) and elapsed > 1.0:
         return _requested(st, t, idle, Request.INTERLOCK_HIGH)
     return st, Output(idle)
 
 
+def liftoff_collective(t_in_phase_s: float, cfg: SequencerConfig) -> float:
+    """On the floor: thrust ramps from ``liftoff_thrust_start`` weights at ``liftoff_thrust_per_s``
+    to at most ``liftoff_thrust_max``, through the vehicle file's affine collective map."""
+    w = min(cfg.liftoff_thrust_max, cfg.liftoff_thrust_start + cfg.liftoff_thrust_per_s * max(0.0, t_in_phase_s))
+    return cfg.zero_thrust_collective + (cfg.hover_collective - cfg.zero_thrust_collective) * w
+
+
 def _takeoff(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
-    t, hv = inp.t_s, Hover(cfg.hover_pos_ned_m, cfg.hover_yaw_rad)
-    if np.linalg.norm(inp.est.pos_ned_m - cfg.hover_pos_ned_m) < cfg.tolerance_m:
-        return _go(st, Phase.HOVER, t), Output(hv, (), ("hover point reached",))
+    """Leave the floor without windup, then climb on a ramped target. On the floor nothing
+    integrates: a level attitude and a rising collective, open loop, until mocap sees the
+    skids ``liftoff_h_m`` up. Then the hover cascade starts from zero integrators, its target
+    rising at ``takeoff_climb_m_s`` from where the vehicle is to the hover point, so the climb
+    does not overshoot it."""
+    t, e = inp.t_s, inp.est
+    if np.linalg.norm(e.pos_ned_m - cfg.hover_pos_ned_m) < cfg.tolerance_m:
+        return _go(st, Phase.HOVER, t), Output(Hover(cfg.hover_pos_ned_m, cfg.hover_yaw_rad), (), ("hover point reached",))
     if t - st.t_phase_s > cfg.takeoff_timeout_s:
         st = _go(st, Phase.LAND, t, abort_reason=AbortReason.TAKEOFF_TIMEOUT, after_abort=True)
-        return st, Output(hv, (), ("takeoff timeout: landing",))
-    return st, Output(hv)
+        return st, Output(Hover(cfg.hover_pos_ned_m, cfg.hover_yaw_rad), (), ("takeoff timeout: landing",))
+    z = float(e.pos_ned_m[2])
+    ground = st.ground_z_m if st.ground_z_m is not None else z
+    if st.climb_z_m is None:
+        if ground - z < cfg.liftoff_h_m:
+            g = OpenLoopAttitude(0.0, 0.0, cfg.hover_yaw_rad, liftoff_collective(t - st.t_phase_s, cfg))
+            return replace(st, ground_z_m=ground), Output(g)
+        st = replace(st, ground_z_m=ground, climb_z_m=z)
+        return _climb(st, inp, cfg, events=(f"lift-off at {ground - z:.2f} m",))
+    return _climb(st, inp, cfg)
+
+
+def _climb(st: SeqState, inp: Inputs, cfg: SequencerConfig, events: tuple = ()) -> tuple[SeqState, Output]:
+    hz = float(cfg.hover_pos_ned_m[2])
+    step_m = cfg.takeoff_climb_m_s * inp.dt_s
+    z = st.climb_z_m
+    z = max(hz, z - step_m) if z > hz else min(hz, z + step_m)
+    target = np.array([cfg.hover_pos_ned_m[0], cfg.hover_pos_ned_m[1], z])
+    return replace(st, climb_z_m=z), Output(Hover(target, cfg.hover_yaw_rad), (), events)
 
 
 def _hover(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:

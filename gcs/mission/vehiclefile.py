@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
 
-from contract.schema import VEHICLE_KEYS, WORLD_KEYS, F, FileError, check_section, load_yaml
+from contract.schema import VEHICLE_KEYS, WORLD_KEYS, F, FileError, ParamCheck, check_section, load_yaml
 
 GRAVITY_M_S2 = 9.80665
 
@@ -45,6 +45,9 @@ SCHEMA = MappingProxyType({
     "autopilot_bits": F("bits",
                         doc="bits that must be set in a bitmask parameter, the others kept: read, OR-ed in, "
                             "written and read back before arming"),
+    "autopilot_checks": F("checks",
+                          doc="parameters read before arming and required in range, never written: "
+                              "{NAME: {min, max, also: [values], why}}"),
 })
 
 
@@ -71,6 +74,7 @@ class Vehicle:
     drag_per_s: float
     autopilot_params: Mapping[str, float]
     autopilot_bits: Mapping[str, int]
+    autopilot_checks: Mapping[str, ParamCheck]
 
     @property
     def thrust_max_n(self) -> float:
@@ -88,11 +92,16 @@ def load_vehicle(path: str | Path) -> Vehicle:
                 heave_damping_n_s_m=dr["heave_damping_n_s_m"], governed_rpm=d["rotor"]["governed_rpm"],
                 attitude_gain_per_s=ar["gain_per_s"], rate_lag_s=ar["rate_lag_s"],
                 pitch_rate_max_rad_s=ar["pitch_rate_max_rad_s"], drag_per_s=ar["drag_per_s"],
-                autopilot_params=d["autopilot_params"], autopilot_bits=d["autopilot_bits"])
+                autopilot_params=d["autopilot_params"], autopilot_bits=d["autopilot_bits"],
+                autopilot_checks=d["autopilot_checks"])
     both = sorted(set(v.autopilot_params) & set(v.autopilot_bits))
     if both:
         raise FileError(file, f"autopilot_bits.{both[0]}",
                         "is also in autopilot_params: give a parameter either an absolute value or required bits")
+    written = sorted((set(v.autopilot_params) | set(v.autopilot_bits)) & set(v.autopilot_checks))
+    if written:
+        raise FileError(file, f"autopilot_checks.{written[0]}",
+                        "is also written (autopilot_params or autopilot_bits): a checked parameter is only read")
     if v.thrust_max_n < 1.05 * v.mass_kg * GRAVITY_M_S2:
         raise FileError(file, "collective.thrust_per_unit_n",
                         f"full collective gives {v.thrust_max_n:.1f} N, less than the weight; the vehicle cannot hover")

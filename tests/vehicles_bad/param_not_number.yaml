@@ -20,3 +20,4 @@ autopilot_params:
   GUID_TIMEOUT: half a second
 autopilot_bits:
   GUID_OPTIONS: 8
+autopilot_checks: {}

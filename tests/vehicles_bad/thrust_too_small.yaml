@@ -20,3 +20,4 @@ autopilot_params:
   GUID_TIMEOUT: 0.5
 autopilot_bits:
   GUID_OPTIONS: 8
+autopilot_checks: {}

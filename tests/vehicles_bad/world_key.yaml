@@ -22,3 +22,4 @@ airframe:
   mass_kg: 1.3
 autopilot_bits:
   GUID_OPTIONS: 8
+autopilot_checks: {}
