@@ -845,3 +845,20 @@ def test_outcome_reads_as_the_plain_word():
     assert o == "bonded" and o in {"landed", "bonded", "aborted"}
     assert str(o) == f"{o}" == "bonded" and json.dumps({"outcome": o}, indent=2) == '{\n  "outcome": "bonded"\n}'
     assert {x.value for x in Outcome} == {"landed", "bonded", "aborted", "crashed", "failsafe"}
+
+
+def test_a_refused_disarm_is_asked_again_then_forced_once_the_vehicle_is_still():
+    s, out = step(state(Phase.DISARM, 10.0), inp(10.0, ON_GROUND), CFG)
+    assert out.requests == (Request.INTERLOCK_LOW, Request.DISARM)
+    t = 10.0
+    while t < 10.0 + CFG.disarm_force_after_s - 0.05:
+        t += 0.1
+        s, out = step(s, inp(t, ON_GROUND), CFG)
+        assert Request.FORCE_DISARM not in out.requests
+    moving = est([0.0, 0.0, -0.16], [0.0, 0.0, 0.5])
+    s, out = step(s, inp(10.0 + CFG.disarm_force_after_s + 0.5, moving), CFG)
+    assert Request.FORCE_DISARM not in out.requests          # not while mocap sees it move
+    s, out = step(s, inp(10.0 + CFG.disarm_force_after_s + 3.0, ON_GROUND), CFG)
+    assert out.requests == (Request.INTERLOCK_LOW, Request.FORCE_DISARM)
+    s, out = step(s, inp(10.0 + CFG.disarm_force_after_s + 3.1, ON_GROUND, armed=False), CFG)
+    assert s.phase is Phase.DONE

@@ -155,6 +155,7 @@ class SequencerConfig:
     bonded_settle_s: float = 0.5
     corridor_lookahead_s: float = 0.5
     link_lost_watch_s: float = 60.0
+    disarm_force_after_s: float = 10.0    # DISARM refused this long with the vehicle still: force it
     brake_decel_m_s2: float = 6.0
 
     @property
@@ -590,10 +591,20 @@ def _land(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tu
 
 
 def _disarm(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
+    """Interlock low and DISARM, again every ``request_retry_s``, until the heartbeat shows the
+    vehicle disarmed (an ACK is not the state). ArduPilot refuses a plain disarm until its own
+    land detector says landed (``AP_Arming_Copter::disarm``); the rotor is already stopped by
+    the interlock, so the ground station keeps asking, and only after ``disarm_force_after_s``
+    with mocap showing the vehicle still does it force the disarm."""
     t = inp.t_s
     if not inp.armed:
         outcome = Outcome.BONDED if st.bonded else (Outcome.ABORTED if st.after_abort else Outcome.LANDED)
         return _go(st, Phase.DONE, t, outcome=outcome), Output(Silent(), (), ("disarmed",))
+    e = inp.est
+    still = e is not None and inp.est_fresh and float(np.linalg.norm(e.vel_ned_m_s)) < 0.1
+    if t - st.t_phase_s >= cfg.disarm_force_after_s and still and _retry(st, t, cfg):
+        return replace(st, t_request_s=t), Output(_idle(cfg), (Request.INTERLOCK_LOW, Request.FORCE_DISARM),
+                                                  ("vehicle still armed on the ground: forcing the disarm",))
     if _retry(st, t, cfg):
         return _requested(st, t, _idle(cfg), Request.INTERLOCK_LOW, Request.DISARM)
     return st, Output(_idle(cfg))
