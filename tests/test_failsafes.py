@@ -21,15 +21,15 @@ SLOPE60 = MISSIONS / "slope60.yaml"
 
 # fault, expected outcome, expected abort reason, SITL verdict
 CASES = [
-    ("mocap_dropout@11s:1s", "failsafe", "mocap_lost", "landed"),       # in the hover
-    ("mocap_dropout@13.8s:1s", "failsafe", "mocap_lost", "landed"),     # in the approach, 1.5 m from the pad
-    ("mocap_freeze@13.7s:0.5s", "failsafe", "mocap_lost", "landed"),    # repeated timestamps
-    ("mocap_jump@13.5s", "bonded", "landing_sequence", "bonded"),       # one 1.5 m outlier, rejected
-    ("link_loss@11s:1s", "bonded", "landing_sequence", "bonded"),       # short loss in the hover
-    ("link_loss@11s:5s", "failsafe", "link_lost", "landed"),            # vehicle GUID_TIMEOUT lands it
-    ("battery_low@12.5s", "aborted", "low_battery", "landed"),          # no landing attempt below reserve
-    ("battery_low@13.3s", "aborted", "low_battery", "landed"),          # low battery during the approach
-    ("gust@13.2s:1s", "aborted", "corridor", "landed"),                 # predicted breach in the approach
+    ("mocap_dropout@liftoff+5.1s:1s", "failsafe", "mocap_lost", "landed"),       # in the hover
+    ("mocap_dropout@liftoff+7.9s:1s", "failsafe", "mocap_lost", "landed"),     # in the approach, 1.5 m from the pad
+    ("mocap_freeze@liftoff+7.8s:0.5s", "failsafe", "mocap_lost", "landed"),    # repeated timestamps
+    ("mocap_jump@liftoff+7.6s", "bonded", "landing_sequence", "bonded"),       # one 1.5 m outlier, rejected
+    ("link_loss@liftoff+5.1s:1s", "bonded", "landing_sequence", "bonded"),       # short loss in the hover
+    ("link_loss@liftoff+5.1s:5s", "failsafe", "link_lost", "landed"),            # vehicle GUID_TIMEOUT lands it
+    ("battery_low@liftoff+6.6s", "aborted", "low_battery", "landed"),          # no landing attempt below reserve
+    ("battery_low@liftoff+7.4s", "aborted", "low_battery", "landed"),          # low battery during the approach
+    ("gust@liftoff+7.3s:1s", "aborted", "corridor", "landed"),                 # predicted breach in the approach
 ]
 
 
@@ -45,14 +45,14 @@ def test_fault_during_slope60_ends_safe(tmp_path, fault, outcome, reason, verdic
         assert s["corridor"]["violated"] is False
     if fault.startswith("mocap_jump"):
         assert s["mocap"]["rejected"] >= 1
-    if fault.startswith("battery_low@12.5"):
+    if fault.startswith("battery_low@liftoff+6.6"):
         assert "APPROACH" not in [p["name"] for p in s["phases"]]
 
 
 def test_strong_gust_in_the_hover_is_an_abort_and_the_breach_is_recorded(tmp_path):
     """At the corridor's narrow end a 0.43 g step gust pushes the vehicle out before the
     cascade can hold it (docs/reliability.md): the abort still recovers, and the summary says so."""
-    code, s, log = run_gcs(tmp_path, SLOPE60, "--lockstep", "--inject", "gust@11s:2s")
+    code, s, log = run_gcs(tmp_path, SLOPE60, "--lockstep", "--inject", "gust@liftoff+5.1s:2s")
     assert code == 0, log
     assert (s["outcome"], s["abort_reason"]) == ("aborted", "corridor")
     assert s["corridor"]["violated"] is True and s["corridor"]["max_excursion_m"] > 0.0
@@ -61,7 +61,7 @@ def test_strong_gust_in_the_hover_is_an_abort_and_the_breach_is_recorded(tmp_pat
 
 def test_link_loss_in_the_last_second_of_the_approach_is_reported_as_the_crash_it_is(tmp_path):
     """The one window the table calls unavoidable: the vehicle cannot hear the abort."""
-    code, s, log = run_gcs(tmp_path, SLOPE60, "--lockstep", "--inject", "link_loss@13.6s:1s")
+    code, s, log = run_gcs(tmp_path, SLOPE60, "--lockstep", "--inject", "link_loss@liftoff+7.7s:1s")
     assert code == 1
     assert s["outcome"] == "crashed" and s["sitl_truth"]["verdict"] == "crashed"
 
@@ -73,12 +73,14 @@ def test_link_loss_in_lockstep_trips_the_stale_link_rule(tmp_path):
     channel the ground station sees the silence: 0.3 s into the loss (``LINK_STALE_S``) the
     approach aborts (link_lost); the vehicle, which hears nothing, levels on its GUID_TIMEOUT,
     and once the link is back it is recovered and landed away from the pad."""
-    code, s, log = run_gcs(tmp_path, SLOPE60, "--lockstep", "--inject", "link_loss@13.1s:2s")
+    code, s, log = run_gcs(tmp_path, SLOPE60, "--lockstep", "--inject", "link_loss@liftoff+7.2s:2s")
     assert s is not None, log
     assert (s["outcome"], s["abort_reason"]) == ("aborted", "link_lost"), log
     phases = {p["name"]: p["t_start_s"] for p in s["phases"]}
-    assert phases["APPROACH"] < 13.1
-    assert 13.1 + 0.3 <= phases["ABORT"] <= 13.1 + 0.3 + 0.05     # the stale-link rule, not the 3 s heartbeat
+    loss = next(e["t_s"] for e in s["sitl_truth"]["events"] if e["kind"] == "liftoff") + 7.2
+    assert phases["APPROACH"] < loss
+    # the stale-link rule (within a 10 ms frame of 0.3 s), not the 3 s heartbeat
+    assert loss + 0.3 - 0.011 <= phases["ABORT"] <= loss + 0.3 + 0.05
     assert "FLARE" not in phases and "BONDED" not in phases and "LINK_LOST" not in phases
     assert s["sitl_truth"]["verdict"] == "landed"
     assert not any(e["kind"] == "crash" for e in s["sitl_truth"]["events"])
@@ -167,8 +169,8 @@ def _tlog(path) -> list:
 
 
 def test_a_stream_that_never_arrives_refuses_to_arm(tmp_path):
-    """The vehicle ACKs the RPM request but never sends RPM (stream_refused: ArduPilot without an
-    RPM sensor): the ground station re-requests it, never arms, and names the stream."""
+    """The vehicle ACKs the EXTENDED_SYS_STATE request but never sends it (stream_refused): the
+    ground station re-requests it, never arms, and names the stream."""
     m = yaml.safe_load(SLOPE60.read_text())
     m["limits"] = {**m.get("limits", {}), "preflight_timeout_s": 5.0}
     m["vehicle"] = str(MISSIONS.parent / "vehicles" / "eolo-pro.yaml")     # the copy lives elsewhere
@@ -177,12 +179,13 @@ def test_a_stream_that_never_arrives_refuses_to_arm(tmp_path):
     code, s, log = run_gcs(tmp_path, mission, "--lockstep", "--inject", "stream_refused@0s")
     assert code == 0, log                                   # aborted before arming is a safe end
     assert (s["outcome"], s["abort_reason"]) == ("aborted", "preflight"), log
-    assert s["preflight_failure"] == "streams (RPM 0.0 Hz of 5 Hz)"
-    assert "preflight failed: streams (RPM 0.0 Hz of 5 Hz)" in log
+    assert s["preflight_failure"] == "streams (EXTENDED_SYS_STATE 0.0 Hz of 2 Hz)"
+    assert "preflight failed: streams (EXTENDED_SYS_STATE 0.0 Hz of 2 Hz)" in log
     assert [p["name"] for p in s["phases"]] == ["PREFLIGHT", "DONE"]
     msgs = _tlog(tmp_path / "log" / "telemetry.tlog")
-    rpm_asks = [x for x in msgs if x.get_type() == "COMMAND_LONG" and x.command == 511 and int(x.param1) == mavlink.MAVLINK_MSG_ID_RPM]
-    assert len(rpm_asks) >= 2                               # asked at connect, asked again at the retry
-    assert not any(x.get_type() == "RPM" for x in msgs)
+    asks = [x for x in msgs if x.get_type() == "COMMAND_LONG" and x.command == 511
+            and int(x.param1) == mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE]
+    assert len(asks) >= 2                                   # asked at connect, asked again at the retry
+    assert not any(x.get_type() == "EXTENDED_SYS_STATE" for x in msgs)
     assert not any(x.get_type() == "COMMAND_LONG" and x.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM for x in msgs)   # never armed
     assert s["sitl_truth"]["verdict"] != "crashed"

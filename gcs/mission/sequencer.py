@@ -140,7 +140,7 @@ class SequencerConfig:
     liftoff_thrust_start: float = 0.85    # take-off thrust ramp on the ground, in weights: start ..
     liftoff_thrust_max: float = 1.3       # .. most (the vehicle file's weight may be off)
     liftoff_thrust_per_s: float = 0.25    # weights per second
-    takeoff_climb_m_s: float = 0.5        # the altitude target rises at this rate after lift-off
+    takeoff_climb_m_s: float = 0.8        # the altitude target rises at this rate after lift-off (vz_max)
     glide_rad: float | None = None
     switch_offset_tol_m: float = 0.15     # switch only when the predicted contact is this near the centre
     go_around_contact_s: float = 0.25     # no flare solution this close to the pad: abort

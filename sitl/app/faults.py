@@ -10,14 +10,23 @@ class Schedule:
     def __init__(self, faults: list[Fault]):
         self.faults = list(faults)
         self._fired: set[int] = set()
+        self._anchors: dict[str, float] = {}     # anchor event -> when it first happened
+
+    def saw(self, event_kind: str, t_s: float) -> None:
+        """A world event happened (``liftoff``): faults anchored to it are timed from its first time."""
+        self._anchors.setdefault(event_kind, t_s)
+
+    def _anchor_t(self, f: Fault) -> float | None:
+        return self._anchors.get(f.anchor) if f.anchor else 0.0
 
     def active(self, kind: str, t_s: float) -> bool:
-        return any(f.kind == kind and f.active(t_s) for f in self.faults)
+        return any(f.kind == kind and f.active(t_s, self._anchor_t(f)) for f in self.faults)
 
     def fire_once(self, kind: str, t_s: float) -> bool:
         """True exactly once, at the first step at or after a one-shot fault's start."""
         for i, f in enumerate(self.faults):
-            if f.kind == kind and t_s >= f.start_s and i not in self._fired:
+            a = self._anchor_t(f)
+            if f.kind == kind and a is not None and t_s >= f.start_s + a and i not in self._fired:
                 self._fired.add(i)
                 return True
         return False

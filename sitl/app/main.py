@@ -37,7 +37,7 @@ from sitl.physics.world import Verdict, World
 
 GUST_NED_N = np.array([0.0, 5.5, 0.0])     # the injected gust: eastward, 0.43 g on 1.3 kg
 MOCAP_JUMP_NED_M = np.array([0.0, 1.5, 0.0])  # the injected mocap outlier
-REFUSED_STREAMS = frozenset({"RPM"})          # the stream_refused fault: RPM never sent
+REFUSED_STREAMS = frozenset({"EXTENDED_SYS_STATE"})   # the stream_refused fault: never sent, though ACKed
 
 
 class _Stop(BaseException):
@@ -132,6 +132,7 @@ def run(args) -> int:
             while n_events < len(world.events):
                 ev = world.events[n_events]
                 n_events += 1
+                faults.saw(ev.kind, ev.t_s)
                 log(ev.text, ev.kind)
                 link.send(link.mav.statustext_encode(4 if ev.kind == "crash" else 6, f"SITL: {ev.text}".encode()[:50]))
             if step % steps_per_frame == 0:
