@@ -11,7 +11,10 @@ from contract import lockstep
 
 
 def _frames(rng: np.random.Generator) -> list[bytes]:
-    """A pool of valid frames that must all be ignored: other systems, other targets, old setpoints."""
+    """A pool of valid frames that must all be ignored: other systems' telemetry, commands for
+    another target system (ArduPilot only forwards those), malformed setpoints. A valid command
+    *for this vehicle* from any system is acted on, as by ArduPilot (GCS_MAVLINK::accept_packet
+    with MAV_OPTIONS 0), so the pool has none; nor does ArduPilot order setpoints by time_boot_ms."""
     other = mavlink.MAVLink(None, srcSystem=77, srcComponent=1)
     mocap_other = mavlink.MAVLink(None, srcSystem=99, srcComponent=1)
     gcs_like = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
@@ -19,9 +22,9 @@ def _frames(rng: np.random.Generator) -> list[bytes]:
         other.heartbeat_encode(mavlink.MAV_TYPE_HELICOPTER, 3, 129, 20, 4).pack(other),
         other.attitude_encode(1, 1.0, 1.0, 1.0, 0, 0, 0).pack(other),
         other.statustext_encode(2, b"SITL: rotor_fwd strike on pad").pack(other),
-        other.command_long_encode(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 21196, 0, 0, 0, 0, 0).pack(other),
+        other.command_long_encode(9, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 21196, 0, 0, 0, 0, 0).pack(other),
         other.command_long_encode(9, 1, mavlink.MAV_CMD_DO_SET_MODE, 0, 1, 9, 0, 0, 0, 0, 0).pack(other),
-        other.set_attitude_target_encode(10**6, 1, 1, 7, [0.0, 1.0, 0.0, 0.0], 0, 0, 0, 0.0).pack(other),
+        other.set_attitude_target_encode(10**6, 9, 1, 7, [0.0, 1.0, 0.0, 0.0], 0, 0, 0, 0.0).pack(other),
         mocap_other.att_pos_mocap_encode(1, [1, 0, 0, 0], 9.0, 9.0, -9.0).pack(mocap_other),
         other.att_pos_mocap_encode(1, [1, 0, 0, 0], 9.0, 9.0, -9.0).pack(other),
         gcs_like.heartbeat_encode(mavlink.MAV_TYPE_GCS, 8, 0, 0, 4).pack(gcs_like),
@@ -29,8 +32,8 @@ def _frames(rng: np.random.Generator) -> list[bytes]:
     # well-formed lockstep datagrams from the wrong address: a far-future frame, a forged answer
     pool.append(lockstep.encode(lockstep.Frame(10**9, 0, 0)))
     pool.append(lockstep.encode(lockstep.Answer(10**9, 255, 0)))
-    for ms in range(1, 9):   # out-of-order / duplicate setpoints: older than any real one
-        pool.append(gcs_like.set_attitude_target_encode(ms, 1, 1, 7, [0.0, 1.0, 0.0, 0.0], 0, 0, 0, 0.0).pack(gcs_like))
+    for ms in range(1, 9):   # setpoints with a quaternion that is not unit length: refused
+        pool.append(gcs_like.set_attitude_target_encode(ms, 1, 1, 7, [0.5, 0.5, 0.5, 0.6], 0, 0, 0, 0.0).pack(gcs_like))
     return pool
 
 

@@ -113,7 +113,7 @@ def target(q=Q_OK, mask=0b111, thrust=0.5, system=1):
 
 
 def autopilot(mode=GUIDED_NOGPS) -> Autopilot:
-    ap = Autopilot(mavlink.MAVLink(None, srcSystem=1), hover_collective=0.56, runup_time_s=3.0,
+    ap = Autopilot(mavlink.MAVLink(None, srcSystem=1), hover_collective=0.56,
                    governed_rpm=2600.0)
     ap.handle(wire(MAV.set_mode_encode(1, 1, mode)), 0.0)
     assert ap.mode == mode

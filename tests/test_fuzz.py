@@ -59,7 +59,7 @@ def test_flight_survives_100k_datagrams_per_process(tmp_path):
     assert abs(td["normal_speed_m_s"] - td0["normal_speed_m_s"]) < 0.1
     # and the garbage was seen, counted and not acted on
     assert truth["bad_packets"] > 10_000 and s["link"]["bad_packets"] > 10_000 and s["mocap"]["bad"] > 10_000
-    assert truth["foreign_commands"] > 0 and truth["stale_setpoints"] + truth["rejected_setpoints"] > 0
+    assert truth["rejected_setpoints"] > 0
     assert s["link"]["foreign"] > 0
     # the lockstep channel: garbage counted, forged frames from another address ignored (one at
     # t = 1000 s would have moved the ground station's clock there; a lost command's retries

@@ -33,9 +33,13 @@ def wire(msg):
 
 
 def autopilot(**params) -> Autopilot:
-    ap = Autopilot(mavlink.MAVLink(None, srcSystem=1), hover_collective=HOVER, runup_time_s=3.0, governed_rpm=2600.0)
+    """Armed in GUIDED_NOGPS with its EKF ready at boot: a vehicle that flies when airborne
+    (on the ground it waits for the run-up: tests/test_emulator_rsc.py)."""
+    ap = Autopilot(mavlink.MAVLink(None, srcSystem=1), hover_collective=HOVER, governed_rpm=2600.0, ekf_ready_s=0.0)
     ap.params.update(params)
     ap.handle(wire(MAV.set_mode_encode(1, 1, GUIDED_NOGPS)), 0.0)
+    ap.handle(wire(MAV.command_long_encode(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)), 0.0)
+    assert ap.armed
     return ap
 
 

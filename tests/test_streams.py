@@ -35,7 +35,9 @@ def command(cmd, *params):
 
 
 def autopilot() -> Autopilot:
-    return Autopilot(mavlink.MAVLink(None, srcSystem=1), hover_collective=0.56, runup_time_s=3.0, governed_rpm=2600.0)
+    # RPM1_TYPE 10 as ArduPilot's SITL heli (copter-heli.parm): with the default 0, RPM is never sent
+    return Autopilot(mavlink.MAVLink(None, srcSystem=1), hover_collective=0.56, governed_rpm=2600.0,
+                     params={"RPM1_TYPE": 10})
 
 
 def run(ap: Autopilot, t0: float, t1: float) -> list:
@@ -111,14 +113,6 @@ def test_a_message_it_cannot_send_is_refused(cmd, result, msg_id):
     out = run(ap, 0.0, 1.0)
     assert acks(out) == [(cmd, result)]
     assert kinds(out) == {"HEARTBEAT": 1, "COMMAND_ACK": 1}
-
-
-def test_request_data_stream_is_refused_with_a_text():
-    ap = autopilot()
-    ap.handle(wire(MAV.request_data_stream_encode(1, 1, mavlink.MAV_DATA_STREAM_ALL, 10, 1)), 0.0)
-    out = run(ap, 0.0, 1.0)
-    assert kinds(out) == {"HEARTBEAT": 1, "STATUSTEXT": 1}
-    assert [m.text for m in out if m.get_type() == "STATUSTEXT"] == ["Use SET_MESSAGE_INTERVAL, not REQUEST_DATA_STREAM"]
 
 
 def test_a_silent_stream_is_acked_but_never_sent():

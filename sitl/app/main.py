@@ -67,8 +67,8 @@ def run(args) -> int:
         if args.verbose:
             print(f"[sitl {rec['t_s']:8.3f}] {text}", flush=True)
 
-    ap = Autopilot(link.mav, params.hover_collective, params.runup_time_s, params.governed_rpm,
-                   log=lambda t: log(t, "statustext"))
+    ap = Autopilot(link.mav, params.hover_collective, params.governed_rpm, log=lambda t: log(t, "statustext"),
+                   params=spec.autopilot.params, ekf_ready_s=spec.autopilot.ekf_ready_s)
     lock = None
     if args.lockstep:
         lhost, _, lport = args.lockstep.rpartition(":")
@@ -183,8 +183,6 @@ def run(args) -> int:
             "bad_packets": link.bad_packets,
             "rejected_unsigned": link.rejected_unsigned,
             "rejected_setpoints": ap.rejected_setpoints,
-            "stale_setpoints": ap.stale_setpoints,
-            "foreign_commands": ap.foreign_commands,
             "handler_errors": ap.handler_errors,
             "mocap_dropped": mocap.dropped,
             "lockstep": None if lock is None else lock.stats(),

@@ -17,6 +17,7 @@ from types import MappingProxyType
 import numpy as np
 
 from contract.schema import MISSION_KEYS, F, FileError, check_section, load_yaml
+from sitl.autopilot.emulator import EKF_READY_S, PARAM_TYPES, stored_value
 from sitl.physics.airframe import HeliParams
 from sitl.physics.pad import PadGeometry
 from sitl.physics.world import World
@@ -72,6 +73,10 @@ SCHEMA = MappingProxyType({
         "dropout_prob": F("float", _NOISE.dropout_prob, 0.0, 0.5, "", "probability that a frame is lost"),
     },
     "faults": F("faults", [], doc="faults to inject, each KIND@START[:DURATION] (docs/reliability.md)"),
+    "autopilot": {
+        "params": F("params", {}, doc="the vehicle's onboard parameters as its owner left them: ArduPilot name -> value"),
+        "ekf_ready_s": F("float", EKF_READY_S, 0.0, 600.0, "s", "time after boot before the EKF lets the vehicle arm"),
+    },
 })
 
 _MISSION_ONLY = sorted(MISSION_KEYS - set(SCHEMA))
@@ -79,6 +84,13 @@ ELSEWHERE = MappingProxyType(
     {k: "is a mission key: the SITL reads only the world; what the operator knows goes in the mission "
         "(`gcs run --mission`)" for k in _MISSION_ONLY}
     | {"sim": "is the old mission `sim` section: in a world file its keys are mocap.*, faults and pad.center_ned_m"})
+
+
+@dataclass(frozen=True, slots=True)
+class AutopilotSpec:
+    """The vehicle's onboard configuration (the world's ``autopilot`` section)."""
+    params: MappingProxyType = dataclasses.field(default_factory=lambda: MappingProxyType({}))
+    ekf_ready_s: float = EKF_READY_S
 
 
 @dataclass(frozen=True, slots=True)
@@ -91,6 +103,20 @@ class WorldSpec:
     airframe: HeliParams
     mocap: MocapNoise
     faults: tuple[str, ...]
+    autopilot: AutopilotSpec = dataclasses.field(default_factory=AutopilotSpec)
+
+
+def _autopilot(file: str, d: dict) -> AutopilotSpec:
+    """Only parameters the emulator knows, each a value the vehicle would store as written
+    (``stored_value``: an integer parameter takes a whole number in its type's range)."""
+    for name, value in d["params"].items():
+        if name not in PARAM_TYPES:
+            raise WorldError(file, f"autopilot.params.{name}",
+                             f"not a parameter of the emulated autopilot (known: {', '.join(sorted(PARAM_TYPES))})")
+        if stored_value(value, PARAM_TYPES[name]) != float(np.float32(value)):
+            raise WorldError(file, f"autopilot.params.{name}", f"{value:g} is not a value of its type "
+                             f"(MAV_PARAM_TYPE {PARAM_TYPES[name]}: a whole number in range)")
+    return AutopilotSpec(MappingProxyType(dict(d["params"])), d["ekf_ready_s"])
 
 
 def parse_world(file: str, raw: dict) -> WorldSpec:
@@ -110,7 +136,7 @@ def parse_world(file: str, raw: dict) -> WorldSpec:
     noise = MocapNoise(rate_hz=m["rate_hz"], pos_sigma_m=m["pos_sigma_m"], att_sigma_rad=math.radians(m["att_sigma_deg"]),
                        latency_s=m["latency_s"], dropout_prob=m["dropout_prob"])
     return WorldSpec(file, d["name"], np.array(d["start_ned_m"]), math.radians(d["start_yaw_deg"]), pad, airframe,
-                     noise, d["faults"])
+                     noise, d["faults"], _autopilot(file, d["autopilot"]))
 
 
 def load_world(path: str | Path | None) -> WorldSpec:

@@ -19,12 +19,15 @@ class RotorControls:
     """Servo-level inputs. collective in [0, 1]; cyclic and rudder in [-1, 1].
 
     Positive pitch cyclic tilts the disc nose-up, positive roll cyclic tilts it right,
-    positive rudder demands a positive (nose-right) yaw rate from the gyro.
+    positive rudder demands a positive (nose-right) yaw rate from the gyro. ``throttle`` in
+    [0, 1] is the governor's demand (the autopilot's rotor speed controller output): the
+    headspeed runs up towards it, never past it.
     """
     collective: float = 0.0
     roll_cyclic: float = 0.0
     pitch_cyclic: float = 0.0
     rudder: float = 0.0
+    throttle: float = 1.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -43,11 +46,13 @@ class Wrench:
     power_w: float
 
 
-def spool_step(spool: float, running: bool, p: HeliParams, dt_s: float) -> float:
-    """Governor run-up/down: linear in headspeed, ArduPilot-style ramp times."""
-    if running:
-        return min(1.0, spool + dt_s / p.runup_time_s)
-    return max(0.0, spool - dt_s / p.spooldown_time_s)
+def spool_step(spool: float, running: bool, p: HeliParams, dt_s: float, throttle: float = 1.0) -> float:
+    """Governor run-up/down: linear in headspeed, ArduPilot-style ramp times; running, the
+    headspeed runs up to the throttle demand (and down to it, if above)."""
+    target = min(1.0, max(0.0, throttle)) if running else 0.0
+    if spool < target:
+        return min(target, spool + dt_s / p.runup_time_s)
+    return max(target, spool - dt_s / p.spooldown_time_s)
 
 
 def rotor_step(state: RotorState, u: RotorControls, omega_frd_rad_s: np.ndarray,
@@ -66,7 +71,7 @@ def rotor_step(state: RotorState, u: RotorControls, omega_frd_rad_s: np.ndarray,
         T = s^2 T_max theta_0 / theta_max + s m |Zw| w      (w: body z velocity, down positive)
     """
     c = min(1.0, max(0.0, u.collective))
-    s = spool_step(state.spool, running, p, dt_s)
+    s = spool_step(state.spool, running, p, dt_s, u.throttle)
     s2 = s * s
     pq_p, pq_q, pq_r = (float(x) for x in omega_frd_rad_s)
     vu, vv, vw = (float(x) for x in vel_air_frd_m_s)
