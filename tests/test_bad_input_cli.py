@@ -48,7 +48,7 @@ def test_bad_inject_spec_is_bad_input(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "gcs", "run", "--mission", str(ROOT / "missions" / "hover.yaml"),
                            "--inject", "mocap_dropout@soon", "--no-dashboard"], cwd=ROOT, capture_output=True,
                           text=True, timeout=60)
-    assert proc.returncode == 2 and "--inject" in proc.stderr and "KIND@START" in proc.stderr
+    assert proc.returncode == 2 and "--inject" in proc.stderr and "KIND@[liftoff+]START" in proc.stderr
 
 
 def test_unreadable_signing_key_is_bad_input(tmp_path):

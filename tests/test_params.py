@@ -163,7 +163,7 @@ def test_typed_comparison():
 
 def test_the_vehicle_file_asks_for_guid_options_bit_3():
     v = load_vehicle("vehicles/eolo-pro.yaml")
-    assert dict(v.autopilot_bits) == {"GUID_OPTIONS": 8} and dict(v.autopilot_params) == {"GUID_TIMEOUT": 0.5}
+    assert dict(v.autopilot_bits) == {"GUID_OPTIONS": 8} and dict(v.autopilot_params) == {"GUID_TIMEOUT": 0.5, "FS_GCS_ENABLE": 5.0}
 
 
 def test_bits_are_read_before_they_are_written():

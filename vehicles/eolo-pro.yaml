@@ -23,6 +23,11 @@ autopilot_params:
   # A vehicle that stops hearing the ground station mid-approach must level within half a
   # second, not hold a nose-down approach attitude for ArduPilot's default 3 s.
   GUID_TIMEOUT: 0.5
+  # After GUID_TIMEOUT ArduPilot only levels and holds altitude, and GUIDED_NOGPS holds no
+  # position: a vehicle that has lost the ground station would drift at height until its
+  # battery ran out. The GCS failsafe (off by default) lands it FS_GCS_TIMEOUT after the last
+  # ground-station heartbeat: 5 = Land (every action ends in Land without a position fix).
+  FS_GCS_ENABLE: 5
 autopilot_bits:
   # Bit 3 of GUID_OPTIONS: SET_ATTITUDE_TARGET thrust is a collective demand (ArduPilot's
   # default 0 reads it as a climb rate). The ground station reads GUID_OPTIONS, sets this
@@ -32,7 +37,26 @@ autopilot_checks:
   # Read before arming, never written: the operator owns these. The ground station waits out
   # the autopilot's own rotor run-up estimate before it asks for a take-off (ArduPilot holds a
   # landed heli on the ground until it completes, and reports it on no message).
+  H_RSC_RAMP_TIME:
+    min: 0
+    max: 30
+    why: "the run-up estimate lasts at least the ramp time + 1 s"
   H_RSC_RUNUP_TIME:
     min: 1
     max: 60
     why: "the take-off waits for the autopilot's run-up estimate; over 60 s is past the spool timeout"
+  DISARM_DELAY:
+    # ArduCopter engages the interlock 2 s after arming; a landed heli with the interlock off
+    # auto-disarms after DISARM_DELAY, so a shorter delay could disarm it before the run-up.
+    min: 5
+    max: 127
+    also: [0]
+    why: "auto-disarm must not fire between arming and the interlock engaging (0 = off)"
+  MAV_GCS_SYSID:
+    min: 255
+    max: 255
+    why: "the GCS failsafe (FS_GCS_ENABLE) watches only this system id's heartbeat: the ground station's, 255"
+  FS_GCS_TIMEOUT:
+    min: 0.5
+    max: 10
+    why: "a vehicle that lost the ground station lands this long after its last heartbeat"
