@@ -12,7 +12,6 @@ from scipy.spatial.transform import Rotation
 
 from gcs.io.link import VehicleLink
 from gcs.io.streams import STREAMS, Stream, StreamMonitor
-from gcs.io.vehicle_events import CommandAck
 from gcs.mission.sequencer import AbortReason, Phase, Request, SeqState, step
 from sitl.autopilot.emulator import STREAMABLE, Autopilot
 from sitl.physics.world import Battery
@@ -135,44 +134,14 @@ def test_every_requested_stream_is_one_the_emulator_can_send():
 
 
 # ================================================================= the ground station's bookkeeping
+# (the stream requests' queue, ACKs and retries: tests/test_link_commands.py)
 class Wire:
-    """A VehicleLink whose sends are captured, with an autopilot to answer them."""
+    """A VehicleLink whose sends are captured."""
 
     def __init__(self):
         self.link = VehicleLink("udpin:127.0.0.1:0")
         self.sent = []
         self.link._send = self.sent.append
-
-
-def test_link_requests_one_stream_at_a_time_and_credits_each_ack():
-    w = Wire()
-    w.link.request_streams(0.0)
-    assert [(m.command, m.param1) for m in w.sent] == [(SMI, getattr(mavlink, f"MAVLINK_MSG_ID_{STREAMS[0].name}"))]
-    assert w.sent[0].param2 == pytest.approx(1e6 / STREAMS[0].rate_hz)
-    for i, s in enumerate(STREAMS):
-        msg_id = getattr(mavlink, f"MAVLINK_MSG_ID_{s.name}")
-        assert w.sent[-1].param1 == msg_id and w.sent[-1].param2 == round(1e6 / s.rate_hz)
-        w.link._handle(CommandAck(SMI, mavlink.MAV_RESULT_ACCEPTED), 0.01 * (i + 1))
-    assert len(w.sent) == len(STREAMS)
-    assert w.link.pending == {} and w.link.queued.get(SMI) == []
-    assert w.link.acks == {(SMI, getattr(mavlink, f"MAVLINK_MSG_ID_{s.name}")): mavlink.MAV_RESULT_ACCEPTED
-                           for s in STREAMS}
-
-
-def test_link_retries_the_stream_in_flight_then_moves_on():
-    w = Wire()
-    two = STREAMS[:2]
-    w.link.request_streams(0.0, two)
-    for k in range(1, VehicleLink.MAX_TRIES):
-        w.link.service(k * VehicleLink.RETRY_S)
-    retries = [m for m in w.sent if m.get_type() == "COMMAND_LONG"]
-    assert len(retries) == VehicleLink.MAX_TRIES
-    assert {m.param1 for m in retries} == {getattr(mavlink, f"MAVLINK_MSG_ID_{two[0].name}")}
-    assert [m.confirmation for m in retries] == list(range(VehicleLink.MAX_TRIES))
-    w.link.service(VehicleLink.MAX_TRIES * VehicleLink.RETRY_S)      # gives up on the first: the second goes
-    assert w.link.failed_commands == [SMI]
-    last = [m for m in w.sent if m.get_type() == "COMMAND_LONG"][-1]
-    assert last.param1 == getattr(mavlink, f"MAVLINK_MSG_ID_{two[1].name}")
 
 
 def test_monitor_rate_check():

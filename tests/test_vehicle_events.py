@@ -31,6 +31,7 @@ ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED | mavlink.MAV_MODE_FLAG_CUSTOM_MODE_E
     (V.heartbeat_encode(mavlink.MAV_TYPE_HELICOPTER, 3, ARMED, 20, 4), ve.Heartbeat(1, 1, 20, True)),
     (V.heartbeat_encode(mavlink.MAV_TYPE_HELICOPTER, 3, 0, 0, 3), ve.Heartbeat(1, 1, 0, False)),
     (V.command_ack_encode(400, 4), ve.CommandAck(400, 4)),
+    (V.command_ack_encode(400, 0, 0, 0, 255, 190), ve.CommandAck(400, 0, 255, 190, 1)),
     (V.statustext_encode(6, b"SITL: liftoff"), ve.StatusText(6, "SITL: liftoff")),
     (V.extended_sys_state_encode(0, 2), ve.LandedState(2)),
     (V.rpm_encode(2522.0, 0.0), ve.Rpm(2522.0)),
@@ -55,7 +56,8 @@ def test_the_fold_is_pure_and_tracks_the_vehicle():
     s2 = ve.fold_all(s1, [ve.LandedState(1), ve.Rpm(2600.0), ve.Battery(11.9, 70), ve.ParamValue("GUID_TIMEOUT", 0.5),
                           ve.CommandAck(400, 0), ve.Telemetry("ATTITUDE")], 2.0)
     assert s2.on_ground and s2.rpm == 2600.0 and (s2.battery_v, s2.battery_pct) == (11.9, 70)
-    assert s2.params["GUID_TIMEOUT"] == 0.5 and s2.acks[400] == 0
+    assert s2.params["GUID_TIMEOUT"] == 0.5
+    assert s2.commands == {}            # a bare ACK settles nothing: the link's command book does
     assert s2.heartbeat_t_s == 1.5 and s2.last_rx_t_s == 2.0     # any message keeps the link fresh
     with pytest.raises(TypeError):
         s2.params["X"] = 1.0                                      # read-only views

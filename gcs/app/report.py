@@ -107,7 +107,7 @@ def summary(*, mission: str, st: SeqState, rec: FlightRecord, sim_time_s: float,
             straggler_timeouts: int, mocap_received: int | None, mocap_bad: int | None,
             mocap_rejected: int | None, tick_wall_s: Sequence[float], sitl_truth: dict | None,
             pad_rejected: int | None = None,
-            lockstep: dict | None = None) -> dict:
+            lockstep: dict | None = None, commands: dict | None = None) -> dict:
     """The flight summary (``summary.json``); ``log_dir`` is added by the command line."""
     margin = st.corridor_min_margin_m
     return {
@@ -129,6 +129,7 @@ def summary(*, mission: str, st: SeqState, rec: FlightRecord, sim_time_s: float,
                  "lockstep_straggler_timeouts": straggler_timeouts},
         "mocap": {"received": mocap_received, "bad": mocap_bad, "rejected": mocap_rejected,
                   "pad_rejected": pad_rejected},
+        "commands": commands,
         "preflight_failure": st.preflight_failure,
         "tick_wall_ms": None if not tick_wall_s else {
             "p50": 1e3 * float(np.percentile(tick_wall_s, 50)),

@@ -23,7 +23,7 @@ from gcs.estimation.estimator import Estimate, EstimatorConfig, PadEstimate, est
 from gcs.io.link import VehicleLink
 from gcs.io.mocap import wait_readable
 from gcs.io.streams import RateWindow
-from gcs.io.vehicle_events import StatusText, VehicleStatus, fold_all
+from gcs.io.vehicle_events import CommandResult, StatusText, VehicleStatus, fold_all
 from gcs.mission.params import actions as param_actions, problems as param_problems
 from gcs.mission.sequencer import Inputs, Phase, Request, SeqState, step
 from gcs.view.dashboard import plain_line
@@ -91,10 +91,13 @@ class Runner:
         events = self.link.poll(now)
         if events:
             self.vehicle = fold_all(self.vehicle, events, now)
-            if self.display is None:
-                for ev in events:
-                    if isinstance(ev, StatusText):
-                        self.out(f"[vehicle] {ev.text}")
+            for ev in events:
+                if isinstance(ev, StatusText) and self.display is None:
+                    self.out(f"[vehicle] {ev.text}")
+                elif isinstance(ev, CommandResult) and ev.failed:
+                    # refused or unanswered: said at once, whatever the vehicle's own STATUSTEXT says
+                    self.out(f"[{now:8.2f}] {ev.text}")
+                    self._events.append(f"{now:7.2f} {ev.text}")
         return heli_new
 
     def _inputs(self, now: float, dt: float, operator_abort: bool) -> Inputs:
@@ -257,7 +260,7 @@ class Runner:
             mocap_received=getattr(self.mocap, "received", None), mocap_bad=getattr(self.mocap, "bad", None),
             mocap_rejected=None if self.est is None else self.est.rejected, tick_wall_s=self.tick_wall_s,
             pad_rejected=None if self.pad is None else self.pad.rejected,
-            sitl_truth=sitl_truth, lockstep=lock)
+            sitl_truth=sitl_truth, lockstep=lock, commands=self.link.commands.summary())
 
 
 def write_json(path: str, data: dict) -> None:

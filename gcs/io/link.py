@@ -1,11 +1,10 @@
 """The ground station's MAVLink link to the vehicle (pymavlink): heartbeats, commands with
-ACK and retries, SET_ATTITUDE_TARGET out, and the vehicle's messages in as typed events
-(``gcs.io.vehicle_events``): no pymavlink type leaves this module. No wall clock: time is
-passed in by the runner."""
+ACK and retries (their bookkeeping is ``gcs.io.commands``), SET_ATTITUDE_TARGET out, and the
+vehicle's messages in as typed events (``gcs.io.vehicle_events``): no pymavlink type leaves
+this module. No wall clock: time is passed in by the runner."""
 from __future__ import annotations
 
 import socket
-from dataclasses import dataclass
 
 from contract.ids import (AUTOPILOT_COMPID, AUX_SWITCH_HIGH, AUX_SWITCH_LOW, FORCE_DISARM_MAGIC, GCS_COMPID,
                           GCS_SYSID, MOTOR_INTERLOCK_AUX, RATE_IGNORE_BITS, VEHICLE_SYSID)
@@ -13,17 +12,10 @@ from contract.mav import mavlink, mavutil
 from contract.signing import Verifier, enable_signing
 from contract.transport import Receiver
 from gcs.io.clock import unix_time_s
+from gcs.io.commands import CommandBook, Copy
 from gcs.io.streams import STREAMS, Stream, StreamMonitor
-from gcs.io.vehicle_events import (AttitudeTarget, Battery, CommandAck, Heartbeat, LandedState, ParamValue, Rpm,
-                                   StatusText, Telemetry, VehicleEvent)
-
-
-@dataclass
-class PendingCommand:
-    command: int
-    params: tuple
-    t_sent_s: float
-    tries: int = 1
+from gcs.io.vehicle_events import (AttitudeTarget, Battery, CommandAck, CommandResult, Heartbeat, LandedState,
+                                   ParamValue, Rpm, StatusText, Telemetry, VehicleEvent)
 
 
 def _text(v) -> str:
@@ -37,7 +29,8 @@ def vehicle_event(m) -> VehicleEvent:
         return Heartbeat(m.get_srcSystem(), m.get_srcComponent(), int(m.custom_mode),
                          bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED))
     if kind == "COMMAND_ACK":
-        return CommandAck(int(m.command), int(m.result))
+        return CommandAck(int(m.command), int(m.result), int(m.target_system), int(m.target_component),
+                          m.get_srcComponent())
     if kind == "STATUSTEXT":
         return StatusText(int(m.severity), _text(m.text))
     if kind == "EXTENDED_SYS_STATE":
@@ -53,15 +46,9 @@ def vehicle_event(m) -> VehicleEvent:
     return Telemetry(kind)
 
 
-# Commands several of which may be wanted at once, differing only in param1 (the message id).
-# COMMAND_ACK names only the command, so one of each is in flight at a time and the rest wait
-# in order; the ACK is credited to the one in flight, keyed (command, param1).
-QUEUED_COMMANDS = frozenset({mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAV_CMD_REQUEST_MESSAGE})
-
-
 class VehicleLink:
-    RETRY_S = 1.0
-    MAX_TRIES = 5
+    RETRY_S = CommandBook.RETRY_S
+    MAX_TRIES = CommandBook.MAX_TRIES
 
     def __init__(self, uri: str, target_system: int = VEHICLE_SYSID, signing_key: bytes | None = None):
         self.conn = mavutil.mavlink_connection(uri, source_system=GCS_SYSID, source_component=GCS_COMPID,
@@ -77,18 +64,20 @@ class VehicleLink:
         self.target = target_system
         self.sysid = GCS_SYSID
         self.vehicle_seen = False
-        self.pending: dict[int, PendingCommand] = {}       # in flight, one per command id
-        self.queued: dict[int, list[PendingCommand]] = {}   # QUEUED_COMMANDS waiting their turn
-        self.acks: dict[tuple[int, int], int] = {}          # (command, param1) -> result, QUEUED_COMMANDS
+        self.commands = CommandBook()                      # every COMMAND_LONG, its ACKs and its result
+        self._results: list[CommandResult] = []            # settled outside poll, handed out by the next one
         self.streams = StreamMonitor()
-        self.failed_commands: list[int] = []
         self.foreign = 0
         self.rx_count = 0
         self.rx_from_vehicle = 0
         self.tx_count = 0
         self._last_hb_sent = -1e9
         self.on_frame = None          # callback(msgbuf: bytes) for every frame in or out (the tlog)
-        self.rtt_s: float | None = None
+
+    @property
+    def rtt_s(self) -> float | None:
+        """The last command round trip (copy sent to its ACK), s."""
+        return self.commands.rtt_s
 
     @property
     def local_port(self) -> int:
@@ -111,9 +100,12 @@ class VehicleLink:
 
     # ---------------------------------------------------------------- receive
     def poll(self, now_s: float, max_datagrams: int = 5000) -> list[VehicleEvent]:
-        """Every message from the vehicle available now, as events, in order of arrival.
-        Traffic from other systems is counted in ``foreign`` and dropped."""
-        events = []
+        """Every message from the vehicle available now, as events, in order of arrival, each
+        ``CommandAck`` followed by the ``CommandResult`` it settles; results settled since the
+        last poll (unanswered after the last try) come first. Traffic from other systems is
+        counted in ``foreign`` and dropped."""
+        events: list[VehicleEvent] = list(self._results)
+        self._results = []
         for m in self._rx.drain(lambda: self.conn.recv(4096), max_datagrams):
             if m.get_srcSystem() != self.target:
                 self.foreign += 1
@@ -125,22 +117,21 @@ class VehicleLink:
                 self.on_frame(m.get_msgbuf())
             self.streams.received(m.get_type(), now_s)
             ev = vehicle_event(m)
-            self._handle(ev, now_s)
             events.append(ev)
+            events += self._handle(ev, now_s)
         return events
 
-    def _handle(self, ev: VehicleEvent, now_s: float) -> None:
-        """The link's own bookkeeping: a new vehicle is answered at once, ACKs end retries."""
+    def _handle(self, ev: VehicleEvent, now_s: float) -> list[CommandResult]:
+        """The link's own bookkeeping: a new vehicle is answered at once, ACKs go to the command
+        book (which may let the next command of that id go). Returns the results settled."""
         if isinstance(ev, Heartbeat) and ev.component == AUTOPILOT_COMPID and not self.vehicle_seen:
             self.vehicle_seen = True
             self._last_hb_sent = -1e9
         elif isinstance(ev, CommandAck):
-            pend = self.pending.pop(ev.command, None)
-            if pend is not None:
-                self.rtt_s = max(0.0, now_s - pend.t_sent_s)
-                if ev.command in QUEUED_COMMANDS:
-                    self.acks[(ev.command, int(pend.params[0]))] = ev.result
-                self._next_queued(ev.command, now_s)
+            copies, results = self.commands.ack(ev, now_s)
+            self._send_copies(copies)
+            return results
+        return []
 
     # ---------------------------------------------------------------- send
     def _send(self, msg) -> None:
@@ -158,37 +149,26 @@ class VehicleLink:
             self._last_hb_sent = now_s
             self._send(self.mav.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
                                                  mavlink.MAV_STATE_ACTIVE))
-        for cmd, p in list(self.pending.items()):
-            if now_s - p.t_sent_s >= self.RETRY_S:
-                if p.tries >= self.MAX_TRIES:
-                    del self.pending[cmd]
-                    self.failed_commands.append(cmd)
-                    self._next_queued(cmd, now_s)
-                    continue
-                p.tries += 1
-                p.t_sent_s = now_s
-                self._send(self.mav.command_long_encode(self.target, AUTOPILOT_COMPID, cmd, p.tries - 1, *p.params))
+        copies, results = self.commands.due(now_s)
+        self._send_copies(copies)
+        self._results += results
 
-    def command(self, cmd: int, params: tuple, now_s: float) -> None:
-        """COMMAND_LONG with retries until COMMAND_ACK (the result arrives as a ``CommandAck`` event)."""
-        params = tuple(float(v) for v in params) + (0.0,) * (7 - len(params))
-        busy = self.pending.get(cmd)
-        if cmd in QUEUED_COMMANDS and busy is not None and busy.params[0] != params[0]:
-            queue = self.queued.setdefault(cmd, [])
-            queue[:] = [q for q in queue if q.params[0] != params[0]] + [PendingCommand(cmd, params, now_s)]
-            return
-        self.pending[cmd] = PendingCommand(cmd, params, now_s)
-        self._send(self.mav.command_long_encode(self.target, AUTOPILOT_COMPID, cmd, 0, *params))
+    def _send_copies(self, copies: list[Copy]) -> None:
+        for c in copies:
+            self._send(self.mav.command_long_encode(self.target, AUTOPILOT_COMPID, c.command, c.confirmation,
+                                                    *c.params))
 
-    def _next_queued(self, cmd: int, now_s: float) -> None:
-        queue = self.queued.get(cmd)
-        if queue:
-            nxt = queue.pop(0)
-            self.command(cmd, nxt.params, now_s)
+    def command(self, cmd: int, params: tuple, now_s: float, urgent: bool = False) -> None:
+        """COMMAND_LONG with retries until its own COMMAND_ACK, one instance per command id at a
+        time (``gcs.io.commands``); the result arrives as a ``CommandResult`` event."""
+        copies, results = self.commands.request(cmd, params, now_s, urgent)
+        self._send_copies(copies)
+        self._results += results
 
     def request_streams(self, now_s: float, streams: tuple[Stream, ...] = STREAMS) -> None:
         """``MAV_CMD_SET_MESSAGE_INTERVAL`` for each stream (param1 message id, param2 interval in us),
-        one at a time through the command retries; results in ``acks[(511, msg_id)]``."""
+        one at a time through the command retries, in order; each result is a ``CommandResult``
+        of kind ``SET_MESSAGE_INTERVAL <name>``."""
         for s in streams:
             msg_id = getattr(mavlink, f"MAVLINK_MSG_ID_{s.name}")
             self.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, (msg_id, round(1e6 / s.rate_hz)), now_s)
@@ -197,7 +177,10 @@ class VehicleLink:
         self.command(mavlink.MAV_CMD_DO_SET_MODE, (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode), now_s)
 
     def arm(self, arm: bool, now_s: float, force: bool = False) -> None:
-        self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0 if arm else 0.0, float(FORCE_DISARM_MAGIC) if force else 0.0), now_s)
+        """Arm or disarm; a force-disarm (param2 21196) is an emergency and does not wait behind a
+        plain DISARM in flight. An accepted ACK is not the state: the vehicle's HEARTBEAT is."""
+        self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0 if arm else 0.0, float(FORCE_DISARM_MAGIC) if force else 0.0),
+                     now_s, urgent=force and not arm)
 
     def motor_interlock(self, high: bool, now_s: float) -> None:
         """ArduPilot heli motor interlock, aux function 32 (same as RC8 high/low)."""

@@ -27,7 +27,66 @@ class Heartbeat:
 @dataclass(frozen=True, slots=True)
 class CommandAck:
     command: int
-    result: int
+    result: int                 # MAV_RESULT
+    target_system: int = 0      # ArduPilot fills these with the commanding ground station's ids
+    target_component: int = 0
+    component: int = AUTOPILOT_COMPID   # the vehicle component that answered
+
+
+# Command kinds (``gcs.io.commands.kind_of``): what the status keeps the last result of
+ARM, DISARM, FORCE_DISARM = "ARM", "DISARM", "FORCE_DISARM"
+INTERLOCK_HIGH, INTERLOCK_LOW = "INTERLOCK_HIGH", "INTERLOCK_LOW"
+DISARM_KINDS = frozenset({DISARM, FORCE_DISARM})
+
+
+def mode_kind(mode_name: str) -> str:
+    """``MODE GUIDED_NOGPS``, ``MODE LAND``: a DO_SET_MODE to that mode."""
+    return f"MODE {mode_name}"
+
+
+def stream_kind(message: str) -> str:
+    """``SET_MESSAGE_INTERVAL RPM``: a stream request for that message."""
+    return f"SET_MESSAGE_INTERVAL {message}"
+
+
+@dataclass(frozen=True, slots=True)
+class CommandResult:
+    """One command instance settled by the ground station's command bookkeeping
+    (``gcs.io.commands``): not a message from the vehicle, so it does not keep the link fresh.
+    ``result`` is the MAV_RESULT that settled it, None when no ACK came after the last try
+    (or, superseded, none before an emergency request of the same id replaced it)."""
+    kind: str                         # ARM, DISARM, MODE LAND, SET_MESSAGE_INTERVAL RPM, ...
+    command: int                      # MAV_CMD
+    params: tuple[float, ...]
+    result: int | None
+    result_name: str                  # ACCEPTED, FAILED, ..., or "unanswered"
+    tries: int                        # copies sent
+    t_sent_s: float                   # first copy sent
+    t_settled_s: float
+    superseded: bool = False
+
+    @property
+    def accepted(self) -> bool:
+        return self.result == 0       # MAV_RESULT_ACCEPTED
+
+    @property
+    def unanswered(self) -> bool:
+        return self.result is None and not self.superseded
+
+    @property
+    def failed(self) -> bool:
+        return not self.accepted and not self.superseded
+
+    @property
+    def text(self) -> str:
+        """The operator's line for a failure, e.g. ``vehicle refused ARM: FAILED (after 1 try)``."""
+        tries = f"{self.tries} {'try' if self.tries == 1 else 'tries'}"
+        if self.unanswered:
+            return f"vehicle did not answer {self.kind} ({tries})"
+        if self.superseded:
+            return f"{self.kind} superseded after {tries}"
+        verb = "accepted" if self.accepted else "refused"
+        return f"vehicle {verb} {self.kind}: {self.result_name} (after {tries})"
 
 
 @dataclass(frozen=True, slots=True)
@@ -71,7 +130,7 @@ class Telemetry:
     kind: str
 
 
-VehicleEvent = Heartbeat | CommandAck | StatusText | LandedState | Rpm | Battery | ParamValue | AttitudeTarget | Telemetry
+VehicleEvent = Heartbeat | CommandAck | CommandResult | StatusText | LandedState | Rpm | Battery | ParamValue | AttitudeTarget | Telemetry
 
 
 def crash_text(text: str) -> bool:
@@ -91,7 +150,12 @@ class VehicleStatus:
     battery_v: float | None = None
     battery_pct: int | None = None
     statustext: tuple[tuple[float, str], ...] = ()     # the last STATUSTEXT_KEPT (t_s, text)
-    acks: Mapping[int, int] = field(default_factory=lambda: MappingProxyType({}))
+    # the last settled instance of each command kind; an ACK is never the vehicle's state:
+    # ``armed`` and ``mode`` change only with the vehicle's HEARTBEAT
+    commands: Mapping[str, CommandResult] = field(default_factory=lambda: MappingProxyType({}))
+    # when a DISARM or FORCE_DISARM was last ACCEPTED while the heartbeat still said armed;
+    # cleared by the first heartbeat that says disarmed (the disarm is confirmed only then)
+    disarm_accepted_t_s: float | None = None
     attitude_target: AttitudeTarget | None = None
     params: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))
     param_types: Mapping[str, int] = field(default_factory=lambda: MappingProxyType({}))   # MAV_PARAM_TYPE
@@ -106,9 +170,23 @@ class VehicleStatus:
     def on_ground(self) -> bool:
         return self.landed_state == LANDED_ON_GROUND
 
+    @property
+    def disarm_unconfirmed(self) -> bool:
+        """A disarm was accepted but no heartbeat has shown the vehicle disarmed since."""
+        return self.disarm_accepted_t_s is not None and self.armed
+
+    def refused(self, kind: str, since_s: float) -> CommandResult | None:
+        """The last ``kind`` command, first sent at or after ``since_s``, if it failed (refused or
+        unanswered); None if it was accepted, is still in flight, or was never sent since."""
+        r = self.commands.get(kind)
+        return r if r is not None and r.t_sent_s >= since_s and r.failed else None
+
 
 def fold(s: VehicleStatus, ev: VehicleEvent, t_s: float) -> VehicleStatus:
-    """The status after one event received at ``t_s`` (any message keeps the link fresh)."""
+    """The status after one event received at ``t_s`` (any message from the vehicle keeps the
+    link fresh; a ``CommandResult`` is the ground station's own bookkeeping and does not)."""
+    if isinstance(ev, CommandResult):
+        return replace(s, **_changes(s, ev, t_s))
     return replace(s, last_rx_t_s=t_s, **_changes(s, ev, t_s))
 
 
@@ -116,9 +194,13 @@ def _changes(s: VehicleStatus, ev: VehicleEvent, t_s: float) -> dict:
     if isinstance(ev, Heartbeat):
         if ev.component != AUTOPILOT_COMPID:
             return {}
-        return {"sysid": ev.sysid, "heartbeat_t_s": t_s, "mode": ev.custom_mode, "armed": ev.armed}
-    if isinstance(ev, CommandAck):
-        return {"acks": MappingProxyType({**s.acks, ev.command: ev.result})}
+        return {"sysid": ev.sysid, "heartbeat_t_s": t_s, "mode": ev.custom_mode, "armed": ev.armed,
+                "disarm_accepted_t_s": s.disarm_accepted_t_s if ev.armed else None}
+    if isinstance(ev, CommandResult):
+        ch = {"commands": MappingProxyType({**s.commands, ev.kind: ev})}
+        if ev.kind in DISARM_KINDS and ev.accepted and s.armed:
+            ch["disarm_accepted_t_s"] = t_s
+        return ch
     if isinstance(ev, StatusText):
         return {"statustext": (s.statustext + ((t_s, ev.text),))[-STATUSTEXT_KEPT:],
                 "crash_reported": s.crash_reported or crash_text(ev.text)}
