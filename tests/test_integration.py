@@ -146,9 +146,54 @@ def test_flight_log_is_readable_by_pymavlink(gcs, tmp_path):
     from gcs.io.streams import STREAMS
     assert asked == [(getattr(mavutil.mavlink, f"MAVLINK_MSG_ID_{x.name}"), round(1e6 / x.rate_hz)) for x in STREAMS]
     assert acked == [mavutil.mavlink.MAV_RESULT_ACCEPTED] * len(STREAMS)
+    _every_command_answered_or_reported(tmp_path / "log" / "telemetry.tlog", s["commands"])
     ticks = (tmp_path / "log" / "ticks.csv").read_text().splitlines()
     # one setpoint per control tick (minus the final DONE ticks that send nothing)
     assert abs(counts["SET_ATTITUDE_TARGET"] - (len(ticks) - 1)) <= 3
     assert counts["HEARTBEAT"] >= 2 * int(s["sim_time_s"]) - 2      # ours and the vehicle's, 1 Hz each
     assert counts["COMMAND_ACK"] >= 4                                # mode, arm, interlock, disarm
     assert counts["SCALED_IMU"] >= 9 * int(s["sim_time_s"])
+
+
+def test_commands_lost_with_the_link_are_retried_and_reported(gcs, tmp_path):
+    """A 6 s link loss across the preflight's requests: their copies are retried, whatever got no
+    ACK after the last try is reported (printed and in the summary), and the flight goes on."""
+    code, s, log = gcs(MISSIONS / "slope10.yaml", "--lockstep", "--inject", "link_loss@1.2s:6s")
+    assert code == 0, log
+    c = s["commands"]
+    assert c["copies"] > c["sent"]                                   # retries went out
+    for f in c["failures"]:
+        assert f"vehicle did not answer {f['command']} ({f['tries']} tries)" in log
+    assert log.count("vehicle did not answer") + log.count("vehicle refused") == c["failed"]
+    _every_command_answered_or_reported(tmp_path / "log" / "telemetry.tlog", c)
+
+def _every_command_answered_or_reported(tlog, commands: dict) -> None:
+    """Issue 9: no command left without an ACK or a reported failure. In the tlog a COMMAND_LONG
+    with confirmation 0 starts an instance, a higher one is its retry; the ground station keeps
+    one instance per command id in flight, so an ACK answers the latest instance of its id."""
+    from pymavlink import mavutil
+    from gcs.io.commands import kind_of, result_name
+    instances: list[dict] = []
+    latest: dict[int, dict] = {}
+    mlog = mavutil.mavlink_connection(str(tlog))
+    while (m := mlog.recv_match(type=["COMMAND_LONG", "COMMAND_ACK"])) is not None:
+        if m.get_type() == "COMMAND_LONG":
+            params = (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7)
+            if m.confirmation == 0:
+                latest[m.command] = {"kind": kind_of(m.command, params), "copies": 0, "results": []}
+                instances.append(latest[m.command])
+            latest[m.command]["copies"] += 1
+        elif m.result != mavutil.mavlink.MAV_RESULT_IN_PROGRESS:
+            assert m.command in latest, f"ACK of {m.command} with no command of that id sent"
+            latest[m.command]["results"].append(m.result)
+    assert instances and commands["sent"] == len(instances)
+    assert commands["copies"] == sum(i["copies"] for i in instances)
+    assert all(len(i["results"]) <= i["copies"] for i in instances)   # each copy answered at most once
+    failures = sorted((f["command"], f["result"]) for f in commands["failures"])
+    expected = sorted((i["kind"], result_name(i["results"][-1] if i["results"] else None)) for i in instances
+                      if mavutil.mavlink.MAV_RESULT_ACCEPTED not in i["results"])
+    if commands["open"] == 0:
+        assert failures == expected
+    else:                                  # an instance still in flight at the end is neither
+        assert [f for f in failures if f[1] != "unanswered"] == [f for f in expected if f[1] != "unanswered"]
+    assert commands["acked"] == sum(1 for i in instances if i["results"])
