@@ -12,7 +12,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from scipy.spatial.transform import Rotation
 
 from contract.frames import dcm_from_euler, q_wxyz_from_rotation, so3_log_matrix
-from sitl.autopilot.emulator import GUIDED_NOGPS, STABILIZE, AttitudeGains, Autopilot, attitude_law
+from sitl.autopilot.attitude import AttitudeGains, attitude_law
+from sitl.autopilot.emulator import GUIDED_NOGPS, STABILIZE, Autopilot
 from sitl.physics.rotor import RotorControls, RotorState, rotor_step
 from sitl.physics.airframe import HeliParams
 

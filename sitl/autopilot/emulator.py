@@ -5,8 +5,10 @@ HEARTBEAT with MAV_TYPE_HELICOPTER, custom modes STABILIZE 0 / LAND 9 / GUIDED_N
 COMMAND_LONG with COMMAND_ACK, the RC8 motor interlock, SET_ATTITUDE_TARGET in
 GUIDED_NOGPS (thrust a climb-rate demand with GUID_OPTIONS bit 3 clear, ArduPilot's default,
 and a collective demand with it set), GUID_TIMEOUT, and the parameter protocol with each
-parameter's real type. The attitude law is the paper's, with its sign corrected:
-``delta = -K vee(log(R_cmd^T R))`` (docs/control.md).
+parameter's real type. The attitude target is shaped as ArduPilot's (ATC_INPUT_TC, ATC_ACCEL_x_MAX,
+ATC_RATE_x_MAX; sitl/autopilot/attitude.py) and flown by the paper's law with its sign
+corrected, ``delta = -K vee(log(R_t^T R))`` plus a rate feedforward; ATC_RATE_FF_ENAB 0 gives
+the paper's own law on the command (docs/control.md).
 """
 from __future__ import annotations
 
@@ -22,6 +24,7 @@ from contract.ids import (ATTITUDE_IGNORE_BIT as _ATTITUDE_IGNORE, FORCE_DISARM_
                           MODE_NAMES, MOTOR_INTERLOCK_AUX, RATE_IGNORE_BITS as _RATE_BITS, STABILIZE,
                           THRUST_IGNORE_BIT as _THRUST_IGNORE)
 from contract.mav import mavlink
+from sitl.autopilot.attitude import AttitudeGains, Shaping, Target, shape, track
 from sitl.physics.rotor import RotorControls
 
 _Q_NORM_TOL = 1e-3
@@ -33,27 +36,6 @@ STREAMABLE = MappingProxyType({getattr(mavlink, f"MAVLINK_MSG_ID_{n}"): n for n 
     "SYS_STATUS", "ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "ATTITUDE_TARGET",
     "EXTENDED_SYS_STATE", "RPM", "SCALED_IMU", "SYSTEM_TIME")})
 MIN_INTERVAL_S = 1e-3      # one copy per 1 ms step: faster requests are capped to this
-
-
-@dataclass(frozen=True, slots=True)
-class AttitudeGains:
-    """Proportional cyclic/rudder gains per radian of attitude error (paper's k_phi, k_theta, k_psi)."""
-    k_roll: float = 3.0
-    k_pitch: float = 3.0
-    k_yaw: float = 1.5
-
-
-def attitude_law(dcm_cmd: np.ndarray, dcm: np.ndarray, g: AttitudeGains) -> tuple[float, float, float]:
-    """Paper eq. for delta_roll/pitch/rud with the sign corrected.
-
-    ``eps = vee(log(R_cmd^T R))`` is how far the body is rotated past the command, in body
-    axes; driving R towards R_cmd needs cyclic *against* it, so ``delta = -k eps``. The
-    paper prints ``+k eps``, which is positive feedback. Damping comes from the rotor
-    (Bell-Hillier bar) and the yaw gyro, as in the paper.
-    """
-    eps = so3_log_matrix(dcm_cmd.T @ dcm)
-    clip = lambda v: max(-1.0, min(1.0, v))  # noqa: E731
-    return clip(-g.k_roll * eps[0]), clip(-g.k_pitch * eps[1]), clip(-g.k_yaw * eps[2])
 
 
 @dataclass(frozen=True, slots=True)
@@ -77,6 +59,22 @@ PARAMS = MappingProxyType({
     "ATC_ANG_RLL_P": (AttitudeGains().k_roll, _F32),
     "ATC_ANG_PIT_P": (AttitudeGains().k_pitch, _F32),
     "ATC_ANG_YAW_P": (AttitudeGains().k_yaw, _F32),
+    # attitude shaping, ArduPilot's firmware defaults (AC_AttitudeControl.cpp var_info; the heli
+    # SITL's copter-heli.parm sets ATC_INPUT_TC 0.20): sitl/autopilot/attitude.py
+    "ATC_INPUT_TC": (0.15, _F32),         # s
+    "ATC_ACCEL_R_MAX": (110000.0, _F32),  # cdeg/s^2
+    "ATC_ACCEL_P_MAX": (110000.0, _F32),  # cdeg/s^2
+    "ATC_ACCEL_Y_MAX": (27000.0, _F32),   # cdeg/s^2
+    "ATC_RATE_R_MAX": (0.0, _F32),        # deg/s, 0 = unlimited
+    "ATC_RATE_P_MAX": (0.0, _F32),
+    "ATC_RATE_Y_MAX": (0.0, _F32),
+    "ATC_RATE_FF_ENAB": (1.0, _I8),       # 0: no shaping, the target is the command (the paper's law)
+    # rate feedforward, cyclic per rad/s of target rate (AC_AttitudeControl_Heli rate PIDs' FF;
+    # firmware default 0.15 or 0.06 by version): (emulator) tuned to the nominal rotor,
+    # flap_time_constant_s / cyclic_max_flap_rad = 0.05 / 0.2094, and the gyro's 4 rad/s at full rudder
+    "ATC_RAT_RLL_FF": (0.24, _F32),
+    "ATC_RAT_PIT_FF": (0.24, _F32),
+    "ATC_RAT_YAW_FF": (0.25, _F32),
     "WPNAV_SPEED_UP": (250.0, _F32),      # cm/s, ArduPilot's default: climb at thrust 1 (bit 3 clear)
     "WPNAV_SPEED_DN": (150.0, _F32),      # cm/s, ArduPilot's default: descent at thrust 0 (bit 3 clear)
     "LAND_SPEED": (50.0, _I16),           # cm/s, ArduPilot's default
@@ -127,7 +125,9 @@ class Autopilot:
         self._outbox: list = []
         self._next_due: dict[str, float] = {}
         self.last_controls = RotorControls()
-        self.gains = AttitudeGains()
+        self._attitude_from_params()
+        self.att_target: Target | None = None           # the shaped attitude target (sitl/autopilot/attitude.py)
+        self._att_t_s: float | None = None
         self.gcs_sysid: int | None = None
         self.last_setpoint_ms: int | None = None
         self.intervals_s: dict[str, float] = {}   # stream -> period, as requested (none by default)
@@ -197,9 +197,14 @@ class Autopilot:
             name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode()
             if name in self.params and math.isfinite(msg.param_value):
                 self.params[name] = stored_value(msg.param_value, PARAM_TYPES[name])
-                self.gains = AttitudeGains(self.params["ATC_ANG_RLL_P"], self.params["ATC_ANG_PIT_P"],
-                                           self.params["ATC_ANG_YAW_P"])
+                self._attitude_from_params()
                 self._outbox.append(self._param_value(name, self.params[name], list(self.params).index(name)))
+
+    def _attitude_from_params(self) -> None:
+        p = self.params
+        self.gains = AttitudeGains(p["ATC_ANG_RLL_P"], p["ATC_ANG_PIT_P"], p["ATC_ANG_YAW_P"],
+                                   p["ATC_RAT_RLL_FF"], p["ATC_RAT_PIT_FF"], p["ATC_RAT_YAW_FF"])
+        self.shaping = Shaping.from_params(p)
 
     def _param_value(self, name: str, value: float, index: int):
         """PARAM_VALUE: the value as a float (as MAVLink sends every type), the real type beside it."""
@@ -324,10 +329,20 @@ class Autopilot:
             pitch = -(rc(2) - 1500) / 500.0 * math.radians(45.0)
             rot_cmd = dcm_from_euler(roll, pitch, yaw)
             collective = min(1.0, max(0.0, (rc(3, 1000) - 1000) / 1000.0))
-        roll_c, pitch_c, rud = attitude_law(rot_cmd, dcm, self.gains)
-        if on_ground and collective < self.hover_collective * 0.8:
+        # ArduPilot shapes the target towards the command (AC_AttitudeControl::input_quaternion)
+        # and flies the shaped target; relaxed on the ground, the target is reset to the attitude
+        # with zero rates (AC_AttitudeControl::reset_target_and_rate). Across mode changes the
+        # target carries on, as ArduPilot keeps it so that modes change without a jump.
+        dt_s = 0.0 if self._att_t_s is None else min(0.02, max(0.0, t_s - self._att_t_s))
+        self._att_t_s = t_s
+        relaxed = on_ground and collective < self.hover_collective * 0.8
+        if relaxed or self.att_target is None:
+            self.att_target = Target(dcm)
+        self.att_target = shape(self.att_target, rot_cmd, self.shaping, dt_s)
+        roll_c, pitch_c, rud = track(self.att_target, dcm, self.gains)
+        if relaxed:
             roll_c, pitch_c, rud = 0.0, 0.0, 0.0   # no cyclic fighting the skids
-        self.last_rot_cmd = rot_cmd
+        self.last_rot_cmd = self.att_target.dcm
         self.last_controls = RotorControls(collective, roll_c, pitch_c, rud)
         return self.last_controls
 
