@@ -103,20 +103,26 @@ def check_feasible_plan(p: FlarePlan):
     assert 0.0 <= p.thrust_n <= m.thrust_max_n
 
 
+# A point of the feasible band, found by a scan (see the test below): 0.9 m from the touchdown
+# plane, at 3 m/s down the 30 deg line, level. The band lies further out (0.7..0.93 m) than
+# with the unshaped pitch response (0.5..0.8 m): the vehicle's shaping makes the pitch-up slower.
+H_FEASIBLE_M = 0.9
+
+
 def test_a_feasible_flare_from_the_glide_line_near_the_pad():
-    """0.65 m from the touchdown plane, at 3 m/s down the 30 deg line, level: found by a scan
-    (see the test below); the flare reaches the 60 deg plate aligned, near its centre, softly."""
-    pos, vel = on_glide_line(0.65)
+    """From H_FEASIBLE_M the flare reaches the 60 deg plate aligned, near its centre, softly."""
+    pos, vel = on_glide_line(H_FEASIBLE_M)
     p = plan(pos, vel)
     check_feasible_plan(p)
     assert abs(p.offset_m) <= CFG.switch_offset_tol_m   # the sequencer would switch to FLARE here
 
 
 def test_feasible_band_exists_about_half_a_metre_out():
-    hs = np.round(np.arange(0.45, 0.80, 0.01), 3)
+    hs = np.round(np.arange(0.45, 1.0, 0.01), 3)
     plans = {h: plan(*on_glide_line(h)) for h in hs}
     feasible = [h for h, p in plans.items() if p.feasible]
-    assert feasible, "no feasible flare anywhere 0.45..0.8 m from the touchdown plane"
+    assert feasible, "no feasible flare anywhere 0.45..1.0 m from the touchdown plane"
+    assert H_FEASIBLE_M in feasible
     for h in feasible:
         check_feasible_plan(plans[h])
     assert not plan(*on_glide_line(1.2)).feasible
@@ -144,14 +150,15 @@ def test_plan_depends_only_on_the_vehicle_relative_to_the_pad():
 
 def test_predicted_contact_offset_moves_upslope_as_the_vehicle_comes_down_the_line():
     """Short of the plate far out, past the centre close in: the offset changes sign and,
-    tick by tick along the line, mostly grows (the planner picks from a discrete grid)."""
-    hs = np.round(np.arange(1.5, 0.44, -0.05), 3)
+    tick by tick along the line, mostly grows (the planner picks from a discrete grid, whose
+    choices jump by up to 7 cm). From 1.5 m down to 0.6 m, below which no flare is feasible."""
+    hs = np.round(np.arange(1.5, 0.59, -0.05), 3)
     offsets = np.array([plan(*on_glide_line(h)).offset_m for h in hs])
     assert offsets[0] < -0.3
     assert offsets[-1] > 0.0
     steps = np.diff(offsets)
     assert np.mean(steps > 0.0) >= 0.8
-    assert steps.min() > -0.05
+    assert steps.min() > -0.07
     # one sign change from - to +
     signs = np.sign(offsets)
     assert np.count_nonzero(np.diff(signs) < 0) <= 1 and np.count_nonzero(np.diff(signs) > 0) >= 1
@@ -160,7 +167,7 @@ def test_predicted_contact_offset_moves_upslope_as_the_vehicle_comes_down_the_li
 def test_plan_uses_the_measured_pad_pitch():
     """The same state against a wall (90 deg) or a flat pad (0 deg) is not feasible: the
     planner filters the pitch towards the pad it is given, not a fixed one."""
-    pos, vel = on_glide_line(0.65)
+    pos, vel = on_glide_line(H_FEASIBLE_M)
     assert plan(pos, vel).feasible
     for other in (0.0, 90.0):
         assert not plan(pos, vel, pad_pitch=math.radians(other)).feasible

@@ -267,7 +267,7 @@ def test_approach_corridor_breach_aborts():
 
 
 def test_approach_switches_to_flare_online():
-    e = glide(0.65)
+    e = glide(0.9)
     s, out = step(state(Phase.APPROACH, 0.0, approach_vx_m_s=VX_TARGET), inp(1.0, e), CFG)
     assert s.phase is Phase.FLARE
     assert s.flare_plan is not None and s.flare_plan.feasible
@@ -278,7 +278,7 @@ def test_approach_switches_to_flare_online():
 
 
 def test_approach_does_not_switch_before_reaching_approach_speed():
-    s, out = step(state(Phase.APPROACH, 0.0, approach_vx_m_s=0.0), inp(1.0, glide(0.65)), CFG)
+    s, out = step(state(Phase.APPROACH, 0.0, approach_vx_m_s=0.0), inp(1.0, glide(0.9)), CFG)
     assert s.phase is Phase.APPROACH
 
 
@@ -684,10 +684,10 @@ def test_every_phase_is_reached_in_a_scripted_bonded_flight():
         t += 0.1
         s, _ = step(s, inp(t, glide(1.5), dt_s=0.1), CFG)
     assert s.phase is Phase.APPROACH and s.approach_vx_m_s == pytest.approx(VX_TARGET)
-    s, _ = step(s, inp(t + 0.1, glide(0.65), dt_s=0.1), CFG)
+    s, _ = step(s, inp(t + 0.1, glide(0.9), dt_s=0.1), CFG)
     assert s.phase is Phase.FLARE
     t_flare = t + 0.1
-    s, _ = step(s, inp(t_flare + s.flare_t_contact_s + 0.35, ON_THE_PAD), CFG)
+    s, _ = step(s, inp(t_flare + s.flare_t_contact_s + 0.35 + 1e-9, ON_THE_PAD), CFG)   # (float sums)
     assert s.phase is Phase.ABORT
     t_abort = s.t_phase_s
     s, _ = step(s, inp(t_abort + 0.01, ON_THE_PAD), CFG)

@@ -9,6 +9,7 @@ from contract.frames import GRAVITY_M_S2
 from gcs.control.cascade import Gains, VehicleModel
 from gcs.control.corridor import Corridor
 from gcs.control.flare import FlareModel
+from gcs.control.shaping import AttitudeShaping
 from gcs.mission.missionfile import Mission, vec
 from gcs.mission.sequencer import SequencerConfig
 
@@ -29,6 +30,14 @@ class StationConfig:
     mocap_timeout_s: float
     mocap_min_rate_hz: float
     battery_reserve_v: float
+
+
+def planner_shaping(known_params: Mapping[str, float]) -> AttitudeShaping:
+    """The vehicle's attitude shaping as the flare planner assumes it: ArduPilot's defaults
+    (AttitudeShaping()), overlaid by the ATC_* values the ground station sets on the vehicle
+    itself (the vehicle file's autopilot_params). Values read back from the vehicle go through
+    the same AttitudeShaping.from_params."""
+    return AttitudeShaping.from_params(known_params)
 
 
 def build_config(mission: Mission) -> StationConfig:
@@ -52,7 +61,8 @@ def build_config(mission: Mission) -> StationConfig:
         closed_loop_flare=fl["mode"] == "closed_loop", flare_tau_s=fl["pitch_time_constant_s"],
         flare_max_s=fl["max_duration_s"],
         flare_model=FlareModel(v.mass_kg, v.thrust_max_n, fl["pitch_time_constant_s"], v.attitude_gain_per_s,
-                               v.rate_lag_s, v.pitch_rate_max_rad_s, v.drag_per_s),
+                               v.rate_lag_s, v.pitch_rate_max_rad_s, v.drag_per_s,
+                               shaping=planner_shaping(v.autopilot_params)),
         skid_depth_m=v.skid_depth_m, zero_thrust_collective=v.collective_zero_thrust,
         takeoff_timeout_s=lim["takeoff_timeout_s"],
         preflight_timeout_s=lim["preflight_timeout_s"],
