@@ -157,7 +157,8 @@ def test_typed_comparison():
 
 def test_the_vehicle_file_asks_for_guid_options_bit_3():
     v = load_vehicle("vehicles/eolo-pro.yaml")
-    assert dict(v.autopilot_bits) == {"GUID_OPTIONS": 8} and dict(v.autopilot_params) == {"GUID_TIMEOUT": 0.5}
+    assert dict(v.autopilot_bits) == {"GUID_OPTIONS": 8} and dict(v.autopilot_params) == {"GUID_TIMEOUT": 0.5,
+                                                                                     "ATC_INPUT_TC": 0.05}
 
 
 def test_bits_are_read_before_they_are_written():

@@ -23,6 +23,11 @@ autopilot_params:
   # A vehicle that stops hearing the ground station mid-approach must level within half a
   # second, not hold a nose-down approach attitude for ArduPilot's default 3 s.
   GUID_TIMEOUT: 0.5
+  # ArduPilot shapes every attitude command with ATC_INPUT_TC (default 0.15 s): its last
+  # 25 deg of a 70 deg pitch-up then take about 0.45 s, and on the 60 and 75 deg pads the
+  # vehicle reaches the plate 8 to 10 deg short of aligned. 0.05 s is ArduPilot's "Very
+  # Crisp" setting; the flare planner models the value it sets (docs/control.md).
+  ATC_INPUT_TC: 0.05
 autopilot_bits:
   # Bit 3 of GUID_OPTIONS: SET_ATTITUDE_TARGET thrust is a collective demand (ArduPilot's
   # default 0 reads it as a climb rate). The ground station reads GUID_OPTIONS, sets this
