@@ -13,8 +13,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from scipy.spatial.transform import Rotation
 
 from contract.frames import dcm_from_euler, q_wxyz_from_rotation, so3_log_matrix
-from sitl.autopilot.attitude import (AttitudeGains, Shaping, Target, _exp_so3, attitude_law, shape, sqrt_controller,
-                                     track)
+from sitl.autopilot.attitude import (AttitudeGains, Shaping, Target, _exp_so3, _log_vee, attitude_law, shape,
+                                     sqrt_controller, track)
 from sitl.autopilot.emulator import DEFAULT_PARAMS, GUIDED_NOGPS, PARAM_TYPES, Autopilot
 
 DT = 0.001
@@ -46,7 +46,14 @@ def test_sqrt_controller_is_linear_near_zero_and_sqrt_beyond():
 
 def test_exp_matches_scipy():
     for w in ([0.1, -0.2, 0.3], [1e-9, 0, 0], [0.0, 2.5, 0.0]):
-        np.testing.assert_allclose(_exp_so3(*w), Rotation.from_rotvec(w).as_matrix(), atol=1e-12)
+        np.testing.assert_allclose(np.array(_exp_so3(*w)), Rotation.from_rotvec(w).as_matrix(), atol=1e-12)
+
+
+@settings(max_examples=100)
+@given(st.lists(st.floats(-3.1, 3.1), min_size=3, max_size=3))
+def test_plain_float_log_matches_the_contracts(v):
+    r = Rotation.from_rotvec(v).as_matrix()
+    np.testing.assert_allclose(_log_vee(r.tolist()), so3_log_matrix(r), atol=1e-9)
 
 
 # ---------------------------------------------------------------- step responses

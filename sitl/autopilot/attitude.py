@@ -115,18 +115,43 @@ def input_shaping_angle(error: float, input_tc_s: float, accel_max: float, targe
     return desired
 
 
-def _exp_so3(wx: float, wy: float, wz: float) -> np.ndarray:
-    """Exp([w]x) by Rodrigues' formula."""
+def _exp_so3(wx: float, wy: float, wz: float) -> list[list[float]]:
+    """Exp([w]x) by Rodrigues' formula, as nested lists (3x3 algebra in plain floats is
+    several times cheaper than NumPy's per-call overhead at this size)."""
     th2 = wx * wx + wy * wy + wz * wz
     if th2 < 1e-16:
-        return np.array([[1.0, -wz, wy], [wz, 1.0, -wx], [-wy, wx, 1.0]])
+        return [[1.0, -wz, wy], [wz, 1.0, -wx], [-wy, wx, 1.0]]
     th = math.sqrt(th2)
     a = math.sin(th) / th
     b = (1.0 - math.cos(th)) / th2
-    return np.array([
-        [1.0 - b * (wy * wy + wz * wz), b * wx * wy - a * wz, b * wx * wz + a * wy],
-        [b * wx * wy + a * wz, 1.0 - b * (wx * wx + wz * wz), b * wy * wz - a * wx],
-        [b * wx * wz - a * wy, b * wy * wz + a * wx, 1.0 - b * (wx * wx + wy * wy)]])
+    return [[1.0 - b * (wy * wy + wz * wz), b * wx * wy - a * wz, b * wx * wz + a * wy],
+            [b * wx * wy + a * wz, 1.0 - b * (wx * wx + wz * wz), b * wy * wz - a * wx],
+            [b * wx * wz - a * wy, b * wy * wz + a * wx, 1.0 - b * (wx * wx + wy * wy)]]
+
+
+def _mul(a, b) -> list[list[float]]:
+    """a b for 3x3 nested lists."""
+    return [[a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j] for j in range(3)] for i in range(3)]
+
+
+def _mul_tn(a, b) -> list[list[float]]:
+    """a^T b for 3x3 nested lists."""
+    return [[a[0][i] * b[0][j] + a[1][i] * b[1][j] + a[2][i] * b[2][j] for j in range(3)] for i in range(3)]
+
+
+def _log_vee(r) -> tuple[float, float, float]:
+    """vee(log R) for a 3x3 nested list; contract.frames.so3_log_matrix in plain floats (which
+    it falls back to near pi, where the skew part vanishes)."""
+    c = max(-1.0, min(1.0, 0.5 * (r[0][0] + r[1][1] + r[2][2] - 1.0)))
+    angle = math.acos(c)
+    wx, wy, wz = r[2][1] - r[1][2], r[0][2] - r[2][0], r[1][0] - r[0][1]
+    if angle < 1e-6:
+        return 0.5 * wx, 0.5 * wy, 0.5 * wz
+    if math.pi - angle < 1e-3:
+        e = so3_log_matrix(np.array(r))
+        return float(e[0]), float(e[1]), float(e[2])
+    k = angle / (2.0 * math.sin(angle))
+    return wx * k, wy * k, wz * k
 
 
 def shape(target: Target, dcm_cmd: np.ndarray, s: Shaping, dt_s: float) -> Target:
@@ -136,12 +161,16 @@ def shape(target: Target, dcm_cmd: np.ndarray, s: Shaping, dt_s: float) -> Targe
     if not s.enabled:
         return Target(dcm_cmd)
     wx, wy, wz = target.omega_rad_s
-    dcm = target.dcm @ _exp_so3(wx * dt_s, wy * dt_s, wz * dt_s) if (wx or wy or wz) else target.dcm
-    e = so3_log_matrix(dcm.T @ dcm_cmd)
+    if wx or wy or wz:
+        rt = _mul(target.dcm.tolist(), _exp_so3(wx * dt_s, wy * dt_s, wz * dt_s))
+        dcm = np.array(rt)
+    else:
+        rt, dcm = target.dcm.tolist(), target.dcm
+    e = _log_vee(_mul_tn(rt, dcm_cmd.tolist()))
     tc, acc, rmax = s.input_tc_s, s.accel_max_rad_s2, s.rate_max_rad_s
-    omega = (input_shaping_angle(float(e[0]), tc, acc[0], wx, rmax[0], dt_s),
-             input_shaping_angle(float(e[1]), tc, acc[1], wy, rmax[1], dt_s),
-             input_shaping_angle(float(e[2]), tc, acc[2], wz, rmax[2], dt_s))
+    omega = (input_shaping_angle(e[0], tc, acc[0], wx, rmax[0], dt_s),
+             input_shaping_angle(e[1], tc, acc[1], wy, rmax[1], dt_s),
+             input_shaping_angle(e[2], tc, acc[2], wz, rmax[2], dt_s))
     return Target(dcm, omega)
 
 
@@ -166,11 +195,12 @@ def track(target: Target, dcm: np.ndarray, g: AttitudeGains) -> tuple[float, flo
     wx, wy, wz = target.omega_rad_s
     if not (wx or wy or wz):
         return attitude_law(target.dcm, dcm, g)
-    r_bt = dcm.T @ target.dcm
-    eps = so3_log_matrix(r_bt.T)
-    fx = r_bt[0, 0] * wx + r_bt[0, 1] * wy + r_bt[0, 2] * wz
-    fy = r_bt[1, 0] * wx + r_bt[1, 1] * wy + r_bt[1, 2] * wz
-    fz = r_bt[2, 0] * wx + r_bt[2, 1] * wy + r_bt[2, 2] * wz
+    r_bt = _mul_tn(dcm.tolist(), target.dcm.tolist())          # R^T R_t
+    ex, ey, ez = _log_vee(r_bt)
+    eps = (-ex, -ey, -ez)                                       # vee(log(R_t^T R)) = -vee(log(R^T R_t))
+    fx = r_bt[0][0] * wx + r_bt[0][1] * wy + r_bt[0][2] * wz
+    fy = r_bt[1][0] * wx + r_bt[1][1] * wy + r_bt[1][2] * wz
+    fz = r_bt[2][0] * wx + r_bt[2][1] * wy + r_bt[2][2] * wz
     clip = lambda v: max(-1.0, min(1.0, v))  # noqa: E731
     return (clip(-g.k_roll * eps[0] + g.ff_roll * fx), clip(-g.k_pitch * eps[1] + g.ff_pitch * fy),
             clip(-g.k_yaw * eps[2] + g.ff_yaw * fz))
