@@ -19,7 +19,7 @@ from types import MappingProxyType
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from contract.frames import dcm_from_euler, q_wxyz_from_rotation, rotation_from_q_wxyz, so3_log_matrix
+from contract.frames import dcm_from_euler, q_wxyz_from_rotation, rotation_from_q_wxyz
 from contract.ids import (ATTITUDE_IGNORE_BIT as _ATTITUDE_IGNORE, FORCE_DISARM_MAGIC, GUIDED_NOGPS, LAND,
                           MODE_NAMES, MOTOR_INTERLOCK_AUX, RATE_IGNORE_BITS as _RATE_BITS, STABILIZE,
                           THRUST_IGNORE_BIT as _THRUST_IGNORE)
