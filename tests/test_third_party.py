@@ -28,11 +28,13 @@ ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.integration
 
 # MAVProxy re-sends its stream request (REQUEST_DATA_STREAM, MAV_DATA_STREAM_ALL at its
-# `streamrate`, 4 Hz) every 15 s (mavproxy.py: msg_period = periodic_event(1.0/15)), and once
-# at start-up only if a vehicle heartbeat is already waiting then. A vehicle that starts beside
-# it is therefore asked within 15 s, not at once: the window covers that with a margin.
-MAVPROXY_WINDOW_S = 22.0
+# `streamrate`, 4 Hz) every 15 s (mavproxy.py: msg_period = periodic_event(1.0/15), started just
+# after it prints "Connect"), and once at start-up only if a vehicle heartbeat is already waiting
+# then. A vehicle that starts beside it is therefore asked within 15 s, not at once: the window
+# runs that long after "Connect", plus a margin; MAVPROXY_START_S bounds its start-up.
 MAVPROXY_STREAM_REREQUEST_S = 15.0
+MAVPROXY_MARGIN_S = 6.0
+MAVPROXY_START_S = 15.0
 MIN_STREAMED = 4                # SYS_STATUS and ATTITUDE copies that must reach MAVProxy
 YAW_TOL_DEG = 1.0
 MAVSDK_SAMPLES = 5
@@ -103,9 +105,9 @@ def _require(ok: bool, message: str) -> None:
                    reason="the emulator does not yet honour REQUEST_DATA_STREAM (MAVProxy's stream request) "
                           "nor set the SYS_STATUS GEOFENCE health bit: issue 9's emulator change")
 def test_mavproxy_sees_streams_and_no_fence_breach(tmp_path):
-    """MAVProxy 1.8.74, headless, with its default modules (the fence module among them), for up
-    to MAVPROXY_WINDOW_S of real time. Its `--out` relays what the vehicle sent to a socket read
-    here; its tlog holds what it sent to the vehicle.
+    """MAVProxy 1.8.74, headless, with its default modules (the fence module among them), until
+    the streams have come, or for 21 s after it printed "Connect". Its `--out` relays what the
+    vehicle sent to a socket read here; its tlog holds what it sent to the vehicle.
 
     Needs from the emulator: REQUEST_DATA_STREAM honoured with ArduPilot's stream groups
     (EXT_STAT carries SYS_STATUS, EXTRA1 ATTITUDE), and SYS_STATUS with the GEOFENCE health bit
@@ -132,7 +134,12 @@ def test_mavproxy_sees_streams_and_no_fence_breach(tmp_path):
                 cwd=tmp_path, stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT,
                 start_new_session=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
         t0 = time.monotonic()
-        while time.monotonic() - t0 < MAVPROXY_WINDOW_S:
+        deadline = t0 + MAVPROXY_START_S
+        connected = False
+        while time.monotonic() < deadline:
+            if not connected and "Connect " in out_path.read_text(errors="replace"):
+                connected = True
+                deadline = time.monotonic() + MAVPROXY_STREAM_REREQUEST_S + MAVPROXY_MARGIN_S
             m = relay.recv_match(blocking=True, timeout=0.2)
             if m is None or m.get_srcSystem() != 1:
                 continue
