@@ -97,13 +97,6 @@ def _require(ok: bool, message: str) -> None:
 
 # ---------------------------------------------------------------------------------------- MAVProxy
 
-# Pending: the emulator change of issue 9 (sitl/autopilot/, another branch) adds REQUEST_DATA_STREAM
-# with ArduPilot's stream groups and the SYS_STATUS sensor bits. Until it lands this test fails,
-# and only with MissingArduPilotBehaviour (any other failure fails the suite); once it lands the
-# test passes, the strict xfail turns that into a failure, and this marker must go.
-@pytest.mark.xfail(raises=MissingArduPilotBehaviour, strict=True,
-                   reason="the emulator does not yet honour REQUEST_DATA_STREAM (MAVProxy's stream request) "
-                          "nor set the SYS_STATUS GEOFENCE health bit: issue 9's emulator change")
 def test_mavproxy_sees_streams_and_no_fence_breach(tmp_path):
     """MAVProxy 1.8.74, headless, with its default modules (the fence module among them), until
     the streams have come, or for 21 s after it printed "Connect". Its `--out` relays what the
@@ -173,7 +166,7 @@ def test_mavproxy_sees_streams_and_no_fence_breach(tmp_path):
         f"(wanted >= {MIN_STREAMED} each; all received: {counts}). The emulator must honour REQUEST_DATA_STREAM "
         "with ArduPilot's stream groups: MAV_DATA_STREAM_ALL sets every group but PARAMS, EXTENDED_STATUS "
         "(MAVn_EXT_STAT) streams SYS_STATUS, EXTRA1 streams ATTITUDE (GCS_MAVLINK::handle_request_data_stream, "
-        "libraries/GCS_MAVLink/GCS_Param.cpp; the STREAM_*_msgs lists in ArduCopter/GCS_MAVLink_Copter.cpp)"
+        "libraries/GCS_MAVLink/GCS_Param.cpp; the STREAM_*_msgs lists in libraries/GCS_MAVLink/GCS_MAVLink_Parameters.cpp)"
         + shown))
     _require("fence breach" not in output, (
         f"MAVProxy reported a fence breach: its fence module (mavproxy_fence.py handle_sys_status) says so when "
