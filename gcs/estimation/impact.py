@@ -1,0 +1,274 @@
+"""Impact and crash detection from the ground station's own data: the mocap estimate of the
+helicopter, the pad estimate and the vehicle's geometry. Pure: ``impact_step(state, est, pad,
+flags, cfg) -> (state, verdict)``, no I/O, no clock, no text from the vehicle.
+
+Why: a real autopilot does not say "rotor strike". The only crash report the ground station
+had was the SITL's STATUSTEXT (``gcs.io.vehicle_events.crash_text``), which no real vehicle
+sends. What the SITL judges (``sitl/physics/world.py``: a structure point that is not a skid
+touching the pad or the floor, a contact faster than 3 m/s along the surface normal) is, all
+of it, geometry and speed that mocap sees too. The rules, each with the reason it reports:
+
+* **strike** (``"rotor disc into the floor"``, ``"tail into the pad"``, ...): a point of the
+  rotor disc (its rim sampled every 30 deg, and the hub) or the tail end, placed from the
+  estimated pose and the vehicle's geometry, lies more than ``strike_depth_m`` beyond the floor
+  or inside the pad's plate (between its surface and ``pad_thickness_m`` behind it, within its
+  square), on ``confirm_n`` fresh estimates in a row. The skids may touch anything.
+* **hard contact** (``"impact 3.4 m/s into the pad"``): the skid plane (``skid_depth_m``
+  below the CG along body z) arrives on the floor or on the pad's plate with a closing speed
+  along the surface normal above ``hard_contact_speed_m_s``. Gentle contacts (a landing at
+  0.5 m/s, a bond at 1 m/s, a bounce) pass.
+* **impact** (``"impact 9.1 g deceleration away from the pad"``): the velocity changes by more
+  than ``impact_decel_m_s2`` (over ``decel_window_s``), on ``confirm_n`` estimates in a row,
+  while the CG is farther than ``pad_clear_m`` from the pad's plate: something the vehicle
+  file does not describe was hit. Near the plate a hard stop is the Velcro doing its job (a
+  bond stops the vehicle within one mocap frame), so there only the two rules above judge.
+* **tumbling** (``"tumbling 11.2 rad/s"``): |body rate| above ``tumble_rate_rad_s`` for
+  ``tumble_hold_s``. The flare's pitch rate is limited to the vehicle file's
+  ``pitch_rate_max_rad_s`` (4.5 rad/s for the Eolo Pro).
+* **tilt** (``"tilt 105 deg from upright"``): the thrust axis more than ``tilt_max_rad``
+  from upright for ``tilt_hold_s``: a 90 deg pad bonds at 90 deg, nothing the sequencer flies
+  goes beyond it.
+
+The rate-based rules (impact, tumbling) restart after a gap between estimates longer than
+``max_gap_s``, and stay quiet for ``settle_s`` after it (and after the first estimate): after a long gap the estimator
+restarts its velocity from zero (gcs/estimation/estimator.py), which looks like a jolt.
+
+Detection delay, from the first estimate that shows the event: strike and impact
+``confirm_n`` - 1 mocap frames (10 ms at 100 Hz), hard contact none, tumbling
+``tumble_hold_s``, tilt ``tilt_hold_s``; the estimate itself lags the truth by the mocap
+latency (8 ms in the SITL) and, for velocities and rates, by the estimator's ``tau_s``
+(25 ms).
+
+What the runner must pass, once per tick (wiring is not done here):
+
+* ``est``: the helicopter's current ``Estimate`` (``None`` before the first pose). The same
+  estimate passed again (no new pose: ``est.t_s`` not newer) changes nothing, so a stale
+  mocap freezes the detector instead of confusing it.
+* ``pad``: the current ``PadEstimate`` (``None``: no pad, the pad rules are off).
+* ``flags``: ``ImpactFlags(watching=..., bonded=...)``. ``watching`` is true in the phases in
+  which the rotor may turn and a crash must end the flight: SPOOL_UP, TAKEOFF, HOVER,
+  APPROACH, FLARE, ABORT, RECOVER, LAND, FAILSAFE_LAND, LINK_LOST and DISARM; false in
+  PREFLIGHT, ARM and DONE. ``bonded`` is the sequencer's own bond recognition (phase BONDED,
+  or ``SeqState.bonded``): a bonded vehicle is not judged (as ``_crash_reported`` already
+  ignores a crash report once bonded).
+* ``cfg``: ``ImpactConfig.for_vehicle(vehicle)``, built once.
+
+A ``Crash`` verdict is latched: it is returned on every later tick. The sequencer should act
+on it as it does on ``crash_reported`` today (``_crash_reported`` in GLOBAL_TRANSITIONS:
+DONE, outcome ``crashed``, interlock low, forced disarm) in the phases listed for
+``watching``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from contract.frames import GRAVITY_M_S2
+from gcs.estimation.estimator import Estimate, PadEstimate
+
+
+class VehicleGeometry(Protocol):
+    """What the detector needs from the vehicle file (``gcs.mission.vehiclefile.Vehicle``)."""
+    @property
+    def skid_depth_m(self) -> float: ...
+
+
+# Geometry the vehicle file does not hold yet (proposed keys; see ImpactConfig). The values are
+# the Robbe Eolo Pro's, from the paper (870 mm rotor) and its 256 mm height and 725 mm length.
+DEFAULT_ROTOR_RADIUS_M = 0.435
+DEFAULT_HUB_HEIGHT_M = 0.096
+DEFAULT_TAIL_LENGTH_M = 0.55
+DEFAULT_PAD_SIZE_M = 1.2
+RIM_POINTS = 12                        # rotor rim sampled every 30 deg (includes fore, aft, left, right)
+
+
+@dataclass(frozen=True, slots=True)
+class ImpactConfig:
+    """Geometry and thresholds. Lengths in metres, body FRD from the CG.
+
+    ``skid_depth_m`` comes from the vehicle file. ``rotor_radius_m``, ``hub_height_m`` and
+    ``tail_length_m`` should too (proposed keys ``rotor.radius_m``, ``rotor.hub_height_m``,
+    ``tail_length_m``); ``pad_size_m`` belongs in the mission's ``pad`` section (``size_m``).
+    Until they exist the defaults are the Eolo Pro's and the shipped pad's.
+    """
+    skid_depth_m: float
+    rotor_radius_m: float = DEFAULT_ROTOR_RADIUS_M
+    hub_height_m: float = DEFAULT_HUB_HEIGHT_M
+    tail_length_m: float = DEFAULT_TAIL_LENGTH_M
+    pad_size_m: float = DEFAULT_PAD_SIZE_M
+    floor_down_m: float = 0.0               # NED down of the floor (the mocap origin is on it)
+    strike_depth_m: float = 0.01            # a point this far beyond a surface is in it (noise: ~3 mm)
+    pad_thickness_m: float = 0.10           # the plate: from its surface to this far behind it
+    contact_height_m: float = 0.03          # skid plane this close to a surface: in contact
+    hard_contact_speed_m_s: float = 3.0     # closing speed at contact that breaks the airframe
+    impact_decel_m_s2: float = 5.0 * GRAVITY_M_S2
+    decel_window_s: float = 0.03
+    pad_clear_m: float = 0.3                # CG this far from the plate: "away from the pad"
+    tumble_rate_rad_s: float = 9.0
+    tumble_hold_s: float = 0.05
+    tilt_max_rad: float = math.radians(100.0)
+    tilt_hold_s: float = 0.1
+    confirm_n: int = 2                      # strike and impact: this many fresh estimates in a row
+    max_gap_s: float = 0.1                  # a longer gap between estimates restarts the rate rules
+    settle_s: float = 0.15                  # ... which then wait this long (6 estimator tau)
+    points_frd_m: np.ndarray = field(init=False, repr=False, compare=False)   # (3, N): hub, rim, tail
+
+    def __post_init__(self) -> None:
+        a = np.arange(RIM_POINTS) * (2.0 * math.pi / RIM_POINTS)
+        r, h = self.rotor_radius_m, self.hub_height_m
+        rim = np.stack([r * np.cos(a), r * np.sin(a), np.full(RIM_POINTS, -h)])
+        pts = np.column_stack([[0.0, 0.0, -h], rim, [-self.tail_length_m, 0.0, 0.0]])
+        object.__setattr__(self, "points_frd_m", pts)
+
+    @classmethod
+    def for_vehicle(cls, vehicle: VehicleGeometry, **overrides) -> "ImpactConfig":
+        return cls(skid_depth_m=vehicle.skid_depth_m, **overrides)
+
+
+POINT_NAMES = ("rotor hub",) + ("rotor disc",) * RIM_POINTS + ("tail",)
+
+
+@dataclass(frozen=True, slots=True)
+class ImpactFlags:
+    """What the sequencer tells the detector each tick (see the module docstring)."""
+    watching: bool
+    bonded: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class ImpactVerdict:
+    crash: bool = False
+    reason: str = ""
+    t_s: float | None = None          # estimate (capture) time of the detection
+
+    def __bool__(self) -> bool:
+        return self.crash
+
+
+NO_IMPACT = ImpactVerdict()
+
+
+@dataclass(frozen=True, slots=True)
+class ImpactState:
+    last_t_s: float = -math.inf
+    hist_t_s: tuple[float, ...] = ()                 # recent estimate times, oldest first
+    hist_vel: tuple[tuple[float, float, float], ...] = ()   # their NED velocities, m/s
+    quiet_until_s: float = -math.inf                 # rate rules wait after a gap
+    strike_n: int = 0
+    decel_n: int = 0
+    tumble_since_s: float | None = None
+    tilt_since_s: float | None = None
+    on_floor: bool = True                            # skid plane on the floor (it starts there)
+    on_pad: bool = False
+    closing_floor_m_s: float = 0.0                   # closing speed on the previous estimate
+    closing_pad_m_s: float = 0.0
+    verdict: ImpactVerdict = NO_IMPACT
+
+
+def impact_step(state: ImpactState, est: Estimate | None, pad: PadEstimate | None, flags: ImpactFlags,
+                cfg: ImpactConfig) -> tuple[ImpactState, ImpactVerdict]:
+    """One tick. Returns the new state and the verdict (latched once a crash is seen)."""
+    if state.verdict.crash:
+        return state, state.verdict
+    if est is None or est.t_s <= state.last_t_s:
+        return state, NO_IMPACT
+    t = est.t_s
+    gap = t - state.last_t_s > cfg.max_gap_s
+    quiet_until = t + cfg.settle_s if gap else state.quiet_until_s     # the first estimate too
+    vel = est.vel_ned_m_s
+    vel_t = (float(vel[0]), float(vel[1]), float(vel[2]))
+    if gap:
+        hist_t, hist_v = (t,), (vel_t,)
+    else:      # the window, plus the one sample just beyond it
+        old_t, first = state.hist_t_s, 0
+        while first + 1 < len(old_t) and t - old_t[first + 1] >= cfg.decel_window_s - 1e-9:
+            first += 1
+        hist_t, hist_v = old_t[first:] + (t,), state.hist_vel[first:] + (vel_t,)
+
+    r = est.rot.as_matrix()
+    cg = est.pos_ned_m
+    z_body = r[:, 2]
+    pts = r @ cfg.points_frd_m                               # (3, N) NED, from the CG
+    pts += cg[:, None]
+    skid = cg + cfg.skid_depth_m * z_body                    # centre of the skid plane
+
+    # floor: heights above it, positive up
+    floor_i = int(pts[2].argmax())
+    floor_depth = float(pts[2, floor_i]) - cfg.floor_down_m  # deepest point below the floor
+    closing_floor = vel_t[2]                                 # down is towards the floor
+    on_floor = cfg.floor_down_m - float(skid[2]) < cfg.contact_height_m
+
+    # pad: coordinates in its frame (x up the slope, y lateral, z into the plate)
+    strike_pad = -1
+    on_pad, closing_pad, pad_dist = False, 0.0, math.inf
+    if pad is not None:
+        rp_t = pad.rot.as_matrix().T
+        half = 0.5 * cfg.pad_size_m
+        local = rp_t @ (pts - pad.center_ned_m[:, None])
+        in_plate = ((np.abs(local[:2]) <= half).all(axis=0) & (local[2] > cfg.strike_depth_m)
+                    & (local[2] < cfg.pad_thickness_m))
+        strike_pad = int(in_plate.argmax()) if in_plate.any() else -1
+        s = rp_t @ (skid - pad.center_ned_m)
+        c = rp_t @ (cg - pad.center_ned_m)
+        closing_pad = float(rp_t[2] @ vel)                   # into the plate: along the pad's +z
+        on_pad = (abs(s[0]) <= half and abs(s[1]) <= half
+                  and -cfg.contact_height_m < float(s[2]) < cfg.pad_thickness_m)
+        pad_dist = math.hypot(max(abs(float(c[0])) - half, 0.0), max(abs(float(c[1])) - half, 0.0), float(c[2]))
+
+    if not flags.watching or flags.bonded:
+        return ImpactState(t, hist_t, hist_v, quiet_until, 0, 0, None, None, on_floor, on_pad,
+                           closing_floor, closing_pad), NO_IMPACT
+
+    reason = None
+    # strike: a rotor or tail point in the floor or in the plate
+    strike_reason = None
+    if floor_depth > cfg.strike_depth_m:
+        strike_reason = f"{POINT_NAMES[floor_i]} into the floor"
+    elif strike_pad >= 0:
+        strike_reason = f"{POINT_NAMES[strike_pad]} into the pad"
+    strike_n = state.strike_n + 1 if strike_reason else 0
+    if strike_n >= cfg.confirm_n:
+        reason = strike_reason
+
+    # hard contact: the skids arrive on a surface too fast (closing speed before or at contact)
+    if reason is None and on_floor and not state.on_floor:
+        v = max(closing_floor, state.closing_floor_m_s)
+        if v > cfg.hard_contact_speed_m_s:
+            reason = f"impact {v:.1f} m/s into the floor"
+    if reason is None and on_pad and not state.on_pad:
+        v = max(closing_pad, state.closing_pad_m_s)
+        if v > cfg.hard_contact_speed_m_s:
+            reason = f"impact {v:.1f} m/s into the pad"
+
+    # impact: a jolt away from the pad
+    decel_n = 0
+    if t >= quiet_until and len(hist_t) >= 2 and hist_t[-1] - hist_t[0] > 0.5 * cfg.decel_window_s:
+        decel = math.dist(hist_v[-1], hist_v[0]) / (hist_t[-1] - hist_t[0])
+        if decel > cfg.impact_decel_m_s2 and pad_dist > cfg.pad_clear_m:
+            decel_n = state.decel_n + 1
+            if reason is None and decel_n >= cfg.confirm_n:
+                reason = f"impact {decel / GRAVITY_M_S2:.1f} g deceleration away from the pad"
+
+    # tumbling
+    w = est.omega_frd_rad_s
+    rate = math.sqrt(float(w @ w))
+    tumble_since = None
+    if t >= quiet_until and rate > cfg.tumble_rate_rad_s:
+        tumble_since = state.tumble_since_s if state.tumble_since_s is not None else t
+        if reason is None and t - tumble_since >= cfg.tumble_hold_s - 1e-9:
+            reason = f"tumbling {rate:.1f} rad/s"
+
+    # tilt: thrust axis (-z body) against up (-z NED): cos(tilt) = z_body . down
+    tilt = math.acos(max(-1.0, min(1.0, float(z_body[2]))))
+    tilt_since = None
+    if tilt > cfg.tilt_max_rad:
+        tilt_since = state.tilt_since_s if state.tilt_since_s is not None else t
+        if reason is None and t - tilt_since >= cfg.tilt_hold_s - 1e-9:
+            reason = f"tilt {math.degrees(tilt):.0f} deg from upright"
+
+    verdict = NO_IMPACT if reason is None else ImpactVerdict(True, reason, t)
+    return ImpactState(t, hist_t, hist_v, quiet_until, strike_n, decel_n, tumble_since, tilt_since, on_floor,
+                       on_pad, closing_floor, closing_pad, verdict), verdict
