@@ -191,6 +191,13 @@ def test_a_contact_faster_than_3_m_s_is_an_impact(surface):
     assert 1.0 <= t <= 1.03
 
 
+def test_a_2_9_m_s_floor_contact_is_not_a_crash():
+    """The SITL's airframe survives up to 3 m/s; the estimate reads 6.6 g at 2.9 m/s,
+    so the deceleration rule must leave the floor to the contact rule."""
+    out, _ = fly(lambda t: (np.array([1.0, 0.0, REST_Z + 2.9 * min(t - 1.0, 0.0)]), LEVEL), 2.0)
+    assert_no_crash(out)
+
+
 def test_a_bond_just_under_the_crash_speed_is_not_an_impact():
     a = math.radians(75)
     n, rot = pad_normal(a), rotation_from_euler(0.0, a, 0.0)
@@ -216,13 +223,19 @@ def test_the_same_dead_stop_at_the_pad_is_left_to_the_pad_rules():
     assert_no_crash(out)
 
 
-def test_spinning_at_12_rad_s_is_tumbling():
+def test_spinning_at_14_rad_s_is_tumbling_and_at_10_rad_s_for_a_moment_is_not():
     def traj(t):
-        return np.array([1.0, 0.0, -2.0]), Rotation.from_rotvec([12.0 * max(t - 1.0, 0.0), 0.0, 0.0])
+        return np.array([1.0, 0.0, -2.0]), Rotation.from_rotvec([14.0 * max(t - 1.0, 0.0), 0.0, 0.0])
     out, _ = fly(traj, 2.0)
     t, v = first_crash(out)
     assert v.reason.startswith("tumbling")
     assert 1.0 + CFG.tumble_hold_s < t <= 1.0 + CFG.tumble_hold_s + 0.08
+
+    def flick(t):      # a 10 rad/s pitch flick of 0.2 s at 2 m (20 deg and back, a hard flare)
+        s = min(max(t - 1.0, 0.0), 0.1) - min(max(t - 1.1, 0.0), 0.1)
+        return np.array([1.0, 0.0, -2.0]), rotation_from_euler(0.0, 10.0 * s, 0.0)
+    out, _ = fly(flick, 2.0)
+    assert_no_crash(out)
 
 
 def test_rolling_past_100_deg_is_a_tilt_crash_and_a_90_deg_pad_bond_is_not():

@@ -19,12 +19,16 @@ of it, geometry and speed that mocap sees too. The rules, each with the reason i
   0.5 m/s, a bond at 1 m/s, a bounce) pass.
 * **impact** (``"impact 9.1 g deceleration away from the pad"``): the velocity changes by more
   than ``impact_decel_m_s2`` (over ``decel_window_s``), on ``confirm_n`` estimates in a row,
-  while the CG is farther than ``pad_clear_m`` from the pad's plate: something the vehicle
-  file does not describe was hit. Near the plate a hard stop is the Velcro doing its job (a
-  bond stops the vehicle within one mocap frame), so there only the two rules above judge.
-* **tumbling** (``"tumbling 11.2 rad/s"``): |body rate| above ``tumble_rate_rad_s`` for
+  while the CG is farther than ``clear_m`` from the pad's plate and the vehicle's lowest point
+  farther than ``clear_m`` above the floor: something the mission does not describe was hit.
+  Near the plate a hard stop is the Velcro doing its job (a bond stops the vehicle within one
+  mocap frame), and on the floor a 2.9 m/s touchdown, which the airframe survives, reads 6.6 g
+  in the estimate; there the two rules above judge.
+* **tumbling** (``"tumbling 14.2 rad/s"``): |body rate| above ``tumble_rate_rad_s`` for
   ``tumble_hold_s``. The flare's pitch rate is limited to the vehicle file's
-  ``pitch_rate_max_rad_s`` (4.5 rad/s for the Eolo Pro).
+  ``pitch_rate_max_rad_s`` (4.5 rad/s for the Eolo Pro); the most seen in a flight the SITL
+  judged safe was 7.3 rad/s held for 50 ms (a gust in the flare, a bounce off the pad and a
+  1.4 m/s floor contact at 38 deg of roll, recovered: docs/reliability.md).
 * **tilt** (``"tilt 105 deg from upright"``): the thrust axis more than ``tilt_max_rad``
   from upright for ``tilt_hold_s``: a 90 deg pad bonds at 90 deg, nothing the sequencer flies
   goes beyond it.
@@ -106,8 +110,8 @@ class ImpactConfig:
     hard_contact_speed_m_s: float = 3.0     # closing speed at contact that breaks the airframe
     impact_decel_m_s2: float = 5.0 * GRAVITY_M_S2
     decel_window_s: float = 0.03
-    pad_clear_m: float = 0.3                # CG this far from the plate: "away from the pad"
-    tumble_rate_rad_s: float = 9.0
+    clear_m: float = 0.3                    # CG this far from the plate, lowest point above the floor: "away"
+    tumble_rate_rad_s: float = 12.0
     tumble_hold_s: float = 0.05
     tilt_max_rad: float = math.radians(100.0)
     tilt_hold_s: float = 0.1
@@ -198,6 +202,7 @@ def impact_step(state: ImpactState, est: Estimate | None, pad: PadEstimate | Non
     # floor: heights above it, positive up
     floor_i = int(pts[2].argmax())
     floor_depth = float(pts[2, floor_i]) - cfg.floor_down_m  # deepest point below the floor
+    floor_clear = cfg.floor_down_m - max(float(pts[2, floor_i]), float(skid[2]))   # lowest point's height
     closing_floor = vel_t[2]                                 # down is towards the floor
     on_floor = cfg.floor_down_m - float(skid[2]) < cfg.contact_height_m
 
@@ -247,7 +252,7 @@ def impact_step(state: ImpactState, est: Estimate | None, pad: PadEstimate | Non
     decel_n = 0
     if t >= quiet_until and len(hist_t) >= 2 and hist_t[-1] - hist_t[0] > 0.5 * cfg.decel_window_s:
         decel = math.dist(hist_v[-1], hist_v[0]) / (hist_t[-1] - hist_t[0])
-        if decel > cfg.impact_decel_m_s2 and pad_dist > cfg.pad_clear_m:
+        if decel > cfg.impact_decel_m_s2 and pad_dist > cfg.clear_m and floor_clear > cfg.clear_m:
             decel_n = state.decel_n + 1
             if reason is None and decel_n >= cfg.confirm_n:
                 reason = f"impact {decel / GRAVITY_M_S2:.1f} g deceleration away from the pad"
