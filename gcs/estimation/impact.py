@@ -104,7 +104,7 @@ class ImpactConfig:
     tail_length_m: float = DEFAULT_TAIL_LENGTH_M
     pad_size_m: float = DEFAULT_PAD_SIZE_M
     floor_down_m: float = 0.0               # NED down of the floor (the mocap origin is on it)
-    strike_depth_m: float = 0.01            # a point this far beyond a surface is in it (noise: ~3 mm)
+    strike_depth_m: float = 0.005           # a point this far beyond a surface is in it (noise: ~3 mm)
     pad_thickness_m: float = 0.10           # the plate: from its surface to this far behind it
     contact_height_m: float = 0.03          # skid plane this close to a surface: in contact
     hard_contact_speed_m_s: float = 3.0     # closing speed at contact that breaks the airframe
