@@ -27,15 +27,17 @@ of it, geometry and speed that mocap sees too. The rules, each with the reason i
 * **tumbling** (``"tumbling 14.2 rad/s"``): |body rate| above ``tumble_rate_rad_s`` for
   ``tumble_hold_s``. The flare's pitch rate is limited to the vehicle file's
   ``pitch_rate_max_rad_s`` (4.5 rad/s for the Eolo Pro); the most seen in a flight the SITL
-  judged safe was 7.3 rad/s held for 50 ms (a gust in the flare, a bounce off the pad and a
-  1.4 m/s floor contact at 38 deg of roll, recovered: docs/reliability.md).
+  judged safe was 7.3 rad/s held for 50 ms (a gust in the flare: a bounce off the pad, 38 deg
+  of roll half a metre above the floor, a 1.4 m/s floor contact, recovered:
+  docs/reliability.md).
 * **tilt** (``"tilt 105 deg from upright"``): the thrust axis more than ``tilt_max_rad``
   from upright for ``tilt_hold_s``: a 90 deg pad bonds at 90 deg, nothing the sequencer flies
   goes beyond it.
 
 The rate-based rules (impact, tumbling) restart after a gap between estimates longer than
-``max_gap_s``, and stay quiet for ``settle_s`` after it (and after the first estimate): after a long gap the estimator
-restarts its velocity from zero (gcs/estimation/estimator.py), which looks like a jolt.
+``max_gap_s`` and stay quiet for ``settle_s`` after it and after the first estimate: after a
+long gap the estimator restarts its velocity from zero (gcs/estimation/estimator.py), which
+looks like a jolt.
 
 Detection delay, from the first estimate that shows the event: strike and impact
 ``confirm_n`` - 1 mocap frames (10 ms at 100 Hz), hard contact none, tumbling
@@ -57,10 +59,10 @@ What the runner must pass, once per tick (wiring is not done here):
   ignores a crash report once bonded).
 * ``cfg``: ``ImpactConfig.for_vehicle(vehicle)``, built once.
 
-A ``Crash`` verdict is latched: it is returned on every later tick. The sequencer should act
-on it as it does on ``crash_reported`` today (``_crash_reported`` in GLOBAL_TRANSITIONS:
-DONE, outcome ``crashed``, interlock low, forced disarm) in the phases listed for
-``watching``.
+A crash verdict (``ImpactVerdict.crash``) is latched: it is returned on every later tick.
+The sequencer should act on it as it does on ``crash_reported`` today (``_crash_reported`` in
+GLOBAL_TRANSITIONS: DONE, outcome ``crashed``, interlock low, forced disarm) in the phases
+listed for ``watching``.
 """
 from __future__ import annotations
 
