@@ -22,7 +22,8 @@ from contract.faults import parse_fault
 MISSION_KEYS = frozenset({"name", "vehicle", "start_ned_m", "hover", "pad", "corridor", "approach", "flare",
                           "abort", "gains", "limits"})
 WORLD_KEYS = frozenset({"name", "start_ned_m", "start_yaw_deg", "pad", "airframe", "mocap", "faults", "autopilot"})
-VEHICLE_KEYS = frozenset({"name", "mass_kg", "skid_depth_m", "collective", "drag", "rotor", "attitude_response",
+VEHICLE_KEYS = frozenset({"name", "mass_kg", "skid_depth_m", "tail_length_m", "collective", "drag", "rotor",
+                          "attitude_response",
                           "autopilot_params", "autopilot_bits", "autopilot_checks"})
 
 

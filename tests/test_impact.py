@@ -19,7 +19,8 @@ from gcs.estimation.impact import ImpactConfig, ImpactFlags, ImpactState, impact
 from gcs.estimation.pad_frame import pad_normal
 
 SKID_M = 0.16
-CFG = ImpactConfig(skid_depth_m=SKID_M)
+# the Eolo Pro's geometry (vehicles/eolo-pro.yaml) and the shipped 1.2 m pad
+CFG = ImpactConfig(skid_depth_m=SKID_M, rotor_radius_m=0.435, hub_height_m=0.096, tail_length_m=0.55, pad_size_m=1.2)
 DT = 0.01                                   # 100 Hz mocap
 WATCH = ImpactFlags(watching=True)
 PAD_C = np.array([4.5, 0.0, -1.2])
@@ -280,6 +281,8 @@ def test_config_takes_the_skid_depth_from_the_vehicle_file():
     from gcs.mission.vehiclefile import load_vehicle
     from procs import ROOT
     v = load_vehicle(ROOT / "vehicles" / "eolo-pro.yaml")
-    cfg = ImpactConfig.for_vehicle(v)
-    assert cfg.skid_depth_m == v.skid_depth_m
+    cfg = ImpactConfig.for_vehicle(v, 1.2)
+    assert (cfg.skid_depth_m, cfg.rotor_radius_m, cfg.hub_height_m, cfg.tail_length_m, cfg.pad_size_m) == (
+        v.skid_depth_m, v.rotor_radius_m, v.hub_height_m, v.tail_length_m, 1.2)
+    assert cfg == CFG                      # the tests' geometry is the shipped vehicle's
     assert cfg.points_frd_m.shape == (3, 14)

@@ -657,8 +657,8 @@ def test_approach_towards_the_far_end_is_not_a_corridor_breach():
 
 
 @pytest.mark.parametrize("phase", [p for p in Phase if p not in (Phase.DONE, Phase.BONDED)])
-def test_crash_reported_ends_the_flight(phase):
-    s, out = step(state(phase, 0.0), inp(1.0, AT_HOVER, crash_reported=True), CFG)
+def test_a_detected_crash_ends_the_flight(phase):
+    s, out = step(state(phase, 0.0), inp(1.0, AT_HOVER, crash="rotor disc into the pad"), CFG)
     assert s.phase is Phase.DONE
     assert s.outcome == "crashed" and s.abort_reason is AbortReason.CRASH
     assert out.requests == (Request.INTERLOCK_LOW, Request.FORCE_DISARM)
@@ -666,18 +666,18 @@ def test_crash_reported_ends_the_flight(phase):
 
 def test_crash_report_while_bonded_is_ignored():
     """A hard bond can trip the vehicle's impact detector; that is not a crash."""
-    s, _ = step(state(Phase.BONDED, 0.0), inp(0.1, ON_THE_PAD, crash_reported=True), CFG)
+    s, _ = step(state(Phase.BONDED, 0.0), inp(0.1, ON_THE_PAD, crash="rotor disc into the pad"), CFG)
     assert s.phase is Phase.BONDED and s.outcome is None
-    s, _ = step(s, inp(0.2, ON_THE_PAD, crash_reported=True, armed=False), CFG)
+    s, _ = step(s, inp(0.2, ON_THE_PAD, crash="rotor disc into the pad", armed=False), CFG)
     assert s.phase is Phase.DISARM and s.bonded
 
 
 def test_impact_reported_during_the_bond_does_not_turn_the_bond_into_a_crash():
-    s, _ = step(state(Phase.BONDED, 0.0), inp(0.1, ON_THE_PAD, crash_reported=True), CFG)
-    s, _ = step(s, inp(CFG.bonded_settle_s, ON_THE_PAD, crash_reported=True), CFG)
+    s, _ = step(state(Phase.BONDED, 0.0), inp(0.1, ON_THE_PAD, crash="rotor disc into the pad"), CFG)
+    s, _ = step(s, inp(CFG.bonded_settle_s, ON_THE_PAD, crash="rotor disc into the pad"), CFG)
     assert s.phase is Phase.DISARM
-    s, _ = step(s, inp(CFG.bonded_settle_s + 0.1, ON_THE_PAD, crash_reported=True), CFG)   # flag is sticky
-    s, _ = step(s, inp(CFG.bonded_settle_s + 0.2, ON_THE_PAD, crash_reported=True, armed=False), CFG)
+    s, _ = step(s, inp(CFG.bonded_settle_s + 0.1, ON_THE_PAD, crash="rotor disc into the pad"), CFG)   # flag is sticky
+    s, _ = step(s, inp(CFG.bonded_settle_s + 0.2, ON_THE_PAD, crash="rotor disc into the pad", armed=False), CFG)
     assert s.phase is Phase.DONE
     assert s.outcome == "bonded"
 
@@ -708,7 +708,7 @@ REASONS = {
     AbortReason.NO_FLARE_SOLUTION: (state(Phase.APPROACH, approach_vx_m_s=VX_TARGET), inp(1.0, glide(0.2)), CFG,
                                     Phase.ABORT),
     AbortReason.MISSED: (flare_state(), inp(0.05, est(P_TD + 0.5 * N, 0.5 * N)), CFG, Phase.ABORT),
-    AbortReason.CRASH: (state(Phase.FLARE), inp(0.05, glide(0.3), crash_reported=True), CFG, Phase.DONE),
+    AbortReason.CRASH: (state(Phase.FLARE), inp(0.05, glide(0.3), crash="rotor disc into the pad"), CFG, Phase.DONE),
 }
 
 
@@ -762,7 +762,7 @@ ESTIMATES = [None, ON_GROUND, AT_HOVER, AT_RECOVER, ON_THE_PAD, glide(0.3), glid
 any_inputs = st.builds(
     Inputs, t_s=st.floats(0.0, 1e4), est=st.sampled_from(ESTIMATES), est_fresh=st.booleans(),
     pad=st.sampled_from([None, PAD]), link_ok=st.booleans(), armed=st.booleans(), guided=st.booleans(),
-    rpm_ok=st.sampled_from([None, False, True]), landed=st.booleans(), operator_abort=st.booleans(), crash_reported=st.booleans(),
+    rpm_ok=st.sampled_from([None, False, True]), landed=st.booleans(), operator_abort=st.booleans(), crash=st.sampled_from([None, "tumbling 14 rad/s"]),
     battery_low=st.booleans(), dt_s=st.floats(1e-3, 0.1), mocap_rate_ok=st.booleans())
 
 
@@ -815,7 +815,7 @@ EDGES = frozenset({
     *((p, Phase.RECOVER) for p in (Phase.TAKEOFF, Phase.HOVER)),                    # corridor predicted
 })
 # healthy inputs too (no crash, link up, mocap fresh), so that the phases' own rules get a turn
-healthy_inputs = st.builds(lambda i, e: replace(i, est=e, crash_reported=False, link_ok=True, est_fresh=True),
+healthy_inputs = st.builds(lambda i, e: replace(i, est=e, crash=None, link_ok=True, est_fresh=True),
                            any_inputs, st.sampled_from(ESTIMATES[1:] + [est(P_TD + 0.5 * N, 0.5 * N)]))  # + receding
 
 

@@ -68,15 +68,15 @@ def test_a_heartbeat_of_another_component_is_not_the_vehicle_s():
     assert s.heartbeat_t_s is None and not s.armed and s.sysid is None and s.last_rx_t_s == 3.0
 
 
-def test_status_texts_keep_the_last_twelve_and_spot_a_crash():
+def test_status_texts_keep_the_last_twelve_and_decide_nothing():
     s = ve.VehicleStatus()
     for i in range(20):
         s = ve.fold(s, ve.StatusText(6, f"text {i}"), float(i))
     assert len(s.statustext) == ve.STATUSTEXT_KEPT and s.statustext[-1] == (19.0, "text 19")
-    assert not s.crash_reported
-    assert not ve.fold(s, ve.StatusText(6, "rotor strike"), 20.0).crash_reported       # not a SITL world event
-    assert ve.fold(s, ve.StatusText(2, "SITL: rotor_fwd strike on pad"), 20.0).crash_reported
-    assert ve.fold(s, ve.StatusText(2, "SITL: crashed (rotor/tail strike or impact)"), 20.0).crash_reported
+    # a crash is the ground station's own finding (gcs.estimation.impact), never a vehicle's text
+    after = ve.fold(s, ve.StatusText(2, "SITL: rotor_fwd strike on pad"), 20.0)
+    assert after == dataclasses.replace(s, statustext=after.statustext, last_rx_t_s=20.0)
+    assert not hasattr(after, "crash_reported")
 
 
 def test_the_link_returns_events_only_and_counts_foreign_traffic():

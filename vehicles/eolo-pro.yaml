@@ -14,6 +14,9 @@ drag:
   heave_damping_n_s_m: 0.78   # -Z_w m = 0.6 /s x 1.3 kg
 rotor:
   governed_rpm: 2600          # 450-class electric head speed
+  radius_m: 0.435             # paper: 870 mm rotor
+  hub_height_m: 0.096         # rotor plane above the CG
+tail_length_m: 0.55           # CG to the tail end, along -x (paper: 725 mm long)
 attitude_response:            # what the flare planner assumes of the pitch response
   gain_per_s: 12.5            # onboard P loop: k_theta x flap per cyclic / tau_flap
   rate_lag_s: 0.05            # tip-path-plane lag between cyclic and body rate

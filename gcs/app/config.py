@@ -10,6 +10,7 @@ from contract.schema import ParamCheck
 from gcs.control.cascade import Gains, VehicleModel
 from gcs.control.corridor import Corridor
 from gcs.control.flare import FlareModel
+from gcs.estimation.impact import ImpactConfig
 from gcs.control.shaping import AttitudeShaping
 from gcs.mission.missionfile import Mission, vec
 from gcs.mission.sequencer import SequencerConfig
@@ -27,6 +28,7 @@ class StationConfig:
     vehicle_params: Mapping[str, float]   # set on the vehicle and verified before arming
     vehicle_bits: Mapping[str, int]       # bits set (others kept) in these bitmask parameters before arming
     vehicle_checks: Mapping[str, ParamCheck]   # read before arming, required in range, never written
+    impact: ImpactConfig                  # the crash detector's geometry: the vehicle file's and the pad's
     governed_rpm: float
     link_stale_s: float
     mocap_timeout_s: float
@@ -74,6 +76,7 @@ def build_config(mission: Mission) -> StationConfig:
     return StationConfig(mission_name=mission.name, mission_text=mission.raw_text, seq=cfg, model=model, gains=gains,
                          vehicle_params=v.autopilot_params,
                          vehicle_bits=v.autopilot_bits, vehicle_checks=v.autopilot_checks,
+                         impact=ImpactConfig.for_vehicle(v, 0.0 if pad is None else pad["size_m"]),
                          governed_rpm=v.governed_rpm, link_stale_s=LINK_STALE_S,
                          mocap_timeout_s=lim["mocap_timeout_s"], mocap_min_rate_hz=lim["mocap_min_rate_hz"],
                          battery_reserve_v=lim["battery_reserve_v"])

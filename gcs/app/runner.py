@@ -20,12 +20,13 @@ from gcs.app.pacer import FreeRunning, Lockstep
 from gcs.control.cascade import ControlState
 from gcs.control.guidance import guide
 from gcs.estimation.estimator import Estimate, EstimatorConfig, PadEstimate, estimate_step, pad_step
+from gcs.estimation.impact import NO_IMPACT, ImpactFlags, ImpactState, ImpactVerdict, impact_step
 from gcs.io.link import VehicleLink
 from gcs.io.mocap import wait_readable
 from gcs.io.streams import RateWindow
 from gcs.io.vehicle_events import CommandResult, StatusText, VehicleStatus, fold_all
 from gcs.mission.params import actions as param_actions, problems as param_problems, runup_estimate_s
-from gcs.mission.sequencer import Inputs, Phase, Request, SeqState, step
+from gcs.mission.sequencer import IMPACT_WATCHED, Inputs, Phase, Request, SeqState, step
 from gcs.view.dashboard import plain_line
 
 
@@ -54,6 +55,8 @@ class Runner:
         self.est: Estimate | None = None
         self.pad: PadEstimate | None = None
         self.vehicle = VehicleStatus()
+        self.impact = ImpactState()
+        self.crash: ImpactVerdict = NO_IMPACT
         self._bits_written: dict[str, float] = {}     # bitmask parameter -> the value last written
         self.seq = SeqState()
         self.cs = ControlState()
@@ -102,6 +105,10 @@ class Runner:
 
     def _inputs(self, now: float, dt: float, operator_abort: bool) -> Inputs:
         s, c = self.vehicle, self.config
+        watching = self.seq.phase in IMPACT_WATCHED
+        self.impact, self.crash = impact_step(self.impact, self.est, self.pad,
+                                              ImpactFlags(watching, self.seq.bonded or self.seq.phase is Phase.BONDED),
+                                              c.impact)
         fresh = self.est is not None and self.est.age_s(now) <= c.mocap_timeout_s
         preflight = self.seq.phase is Phase.PREFLIGHT       # parameters and streams are checked before arming
         params_missing = (param_problems(s.params, s.param_types, c.vehicle_params, c.vehicle_bits, c.vehicle_checks)
@@ -111,7 +118,7 @@ class Runner:
         link_ok = s.heartbeat_t_s is not None and now - s.heartbeat_t_s <= self.cfg.link_timeout_s and not self.child_died
         return Inputs(t_s=now, est=self.est, est_fresh=fresh, pad=self.pad, link_ok=link_ok, armed=s.armed,
                       guided=s.mode == GUIDED_NOGPS, runup_s=runup_estimate_s(s.params), rpm_ok=rpm_ok,
-                      landed=s.on_ground, operator_abort=operator_abort, crash_reported=s.crash_reported,
+                      landed=s.on_ground, operator_abort=operator_abort, crash=self.crash.reason if self.crash else None,
                       battery_low=s.battery_v is not None and s.battery_v < c.battery_reserve_v, dt_s=dt,
                       mocap_rate_ok=self._heli_rate.rate_hz(now) >= c.mocap_min_rate_hz,
                       params_ok=not params_missing, params_missing=params_missing,

@@ -57,7 +57,7 @@ What the runner must pass, once per tick (wiring is not done here):
   PREFLIGHT, ARM and DONE. ``bonded`` is the sequencer's own bond recognition (phase BONDED,
   or ``SeqState.bonded``): a bonded vehicle is not judged (as ``_crash_reported`` already
   ignores a crash report once bonded).
-* ``cfg``: ``ImpactConfig.for_vehicle(vehicle)``, built once.
+* ``cfg``: ``ImpactConfig.for_vehicle(vehicle, pad_size_m)``, built once.
 
 A crash verdict (``ImpactVerdict.crash``) is latched: it is returned on every later tick.
 The sequencer should act on it as it does on ``crash_reported`` today (``_crash_reported`` in
@@ -78,33 +78,25 @@ from gcs.estimation.estimator import Estimate, PadEstimate
 
 class VehicleGeometry(Protocol):
     """What the detector needs from the vehicle file (``gcs.mission.vehiclefile.Vehicle``)."""
-    @property
-    def skid_depth_m(self) -> float: ...
+    skid_depth_m: float
+    rotor_radius_m: float
+    hub_height_m: float
+    tail_length_m: float
 
 
-# Geometry the vehicle file does not hold yet (proposed keys; see ImpactConfig). The values are
-# the Robbe Eolo Pro's, from the paper (870 mm rotor) and its 256 mm height and 725 mm length.
-DEFAULT_ROTOR_RADIUS_M = 0.435
-DEFAULT_HUB_HEIGHT_M = 0.096
-DEFAULT_TAIL_LENGTH_M = 0.55
-DEFAULT_PAD_SIZE_M = 1.2
 RIM_POINTS = 12                        # rotor rim sampled every 30 deg (includes fore, aft, left, right)
 
 
 @dataclass(frozen=True, slots=True)
 class ImpactConfig:
-    """Geometry and thresholds. Lengths in metres, body FRD from the CG.
-
-    ``skid_depth_m`` comes from the vehicle file. ``rotor_radius_m``, ``hub_height_m`` and
-    ``tail_length_m`` should too (proposed keys ``rotor.radius_m``, ``rotor.hub_height_m``,
-    ``tail_length_m``); ``pad_size_m`` belongs in the mission's ``pad`` section (``size_m``).
-    Until they exist the defaults are the Eolo Pro's and the shipped pad's.
-    """
+    """Geometry and thresholds. Lengths in metres, body FRD from the CG. The geometry is the
+    vehicle file's (``skid_depth_m``, ``rotor.radius_m``, ``rotor.hub_height_m``,
+    ``tail_length_m``) and the mission's (``pad.size_m``); the thresholds are the detector's."""
     skid_depth_m: float
-    rotor_radius_m: float = DEFAULT_ROTOR_RADIUS_M
-    hub_height_m: float = DEFAULT_HUB_HEIGHT_M
-    tail_length_m: float = DEFAULT_TAIL_LENGTH_M
-    pad_size_m: float = DEFAULT_PAD_SIZE_M
+    rotor_radius_m: float
+    hub_height_m: float
+    tail_length_m: float
+    pad_size_m: float
     floor_down_m: float = 0.0               # NED down of the floor (the mocap origin is on it)
     strike_depth_m: float = 0.005           # a point this far beyond a surface is in it (noise: ~3 mm)
     pad_thickness_m: float = 0.10           # the plate: from its surface to this far behind it
@@ -130,8 +122,10 @@ class ImpactConfig:
         object.__setattr__(self, "points_frd_m", pts)
 
     @classmethod
-    def for_vehicle(cls, vehicle: VehicleGeometry, **overrides) -> "ImpactConfig":
-        return cls(skid_depth_m=vehicle.skid_depth_m, **overrides)
+    def for_vehicle(cls, vehicle: VehicleGeometry, pad_size_m: float, **overrides) -> "ImpactConfig":
+        return cls(skid_depth_m=vehicle.skid_depth_m, rotor_radius_m=vehicle.rotor_radius_m,
+                   hub_height_m=vehicle.hub_height_m, tail_length_m=vehicle.tail_length_m,
+                   pad_size_m=pad_size_m, **overrides)
 
 
 POINT_NAMES = ("rotor hub",) + ("rotor disc",) * RIM_POINTS + ("tail",)

@@ -13,7 +13,6 @@ from types import MappingProxyType
 from contract.ids import AUTOPILOT_COMPID, LANDED_ON_GROUND, MODE_NAMES, PARAM_REAL32
 
 STATUSTEXT_KEPT = 12
-CRASH_WORDS = ("strike", "impact", "crashed")
 
 
 @dataclass(frozen=True, slots=True)
@@ -133,10 +132,6 @@ class Telemetry:
 VehicleEvent = Heartbeat | CommandAck | CommandResult | StatusText | LandedState | Rpm | Battery | ParamValue | AttitudeTarget | Telemetry
 
 
-def crash_text(text: str) -> bool:
-    """A world event from the SITL that reports a crash (rotor or tail strike, impact)."""
-    return text.startswith("SITL: ") and any(w in text for w in CRASH_WORDS)
-
 
 @dataclass(frozen=True, slots=True)
 class VehicleStatus:
@@ -160,7 +155,6 @@ class VehicleStatus:
     params: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))
     param_types: Mapping[str, int] = field(default_factory=lambda: MappingProxyType({}))   # MAV_PARAM_TYPE
     last_rx_t_s: float | None = None
-    crash_reported: bool = False
 
     @property
     def mode_name(self) -> str:
@@ -202,8 +196,7 @@ def _changes(s: VehicleStatus, ev: VehicleEvent, t_s: float) -> dict:
             ch["disarm_accepted_t_s"] = t_s
         return ch
     if isinstance(ev, StatusText):
-        return {"statustext": (s.statustext + ((t_s, ev.text),))[-STATUSTEXT_KEPT:],
-                "crash_reported": s.crash_reported or crash_text(ev.text)}
+        return {"statustext": (s.statustext + ((t_s, ev.text),))[-STATUSTEXT_KEPT:]}
     if isinstance(ev, LandedState):
         return {"landed_state": ev.state}
     if isinstance(ev, Rpm):

@@ -41,6 +41,7 @@ SCHEMA: dict[str, Any] = {
     "pad": {
         "center_ned_m": F("vec3", unit="m", doc="nominal pad centre, NED (mocap measures the real one)"),
         "pitch_deg": F("float", lo=0.0, hi=90.0, unit="deg", doc="pad pitch, facing the approach"),
+        "size_m": F("float", 1.2, 0.1, 10.0, "m", "side of the square plate (crash detection: its edges)"),
         "size_m": F("float", 1.2, 0.3, 5.0, "m", "side of the square plate"),
     },
     "corridor": {

@@ -15,7 +15,7 @@ absorbing.
 This module owns the phases, the transitions between them and the reasons for them. A tick
 flows down once: ``step`` resolves the tick's geometry (``situation``: the pad frame, the CG's
 height above the touchdown plane, the alignment with the pad, the corridor margins now and
-ahead), tries the global transitions in order (crash reported, link lost, mocap lost,
+ahead), tries the global transitions in order (crash detected, link lost, mocap lost,
 corridor breach predicted), and if none is taken calls the current phase's handler from
 ``HANDLERS``. Every handler is a small pure function ``(state, inputs, cfg, situation) ->
 (state, output)``. What they call lives in the layers below: pad geometry in
@@ -180,7 +180,7 @@ class Inputs:
     # only with RPM1_TYPE set): a reading confirms the run-up, its absence does not block it
     rpm_ok: bool | None = None
     operator_abort: bool = False
-    crash_reported: bool = False
+    crash: str | None = None             # the impact detector's reason (gcs.estimation.impact), None: no crash
     battery_low: bool = False
     dt_s: float = 0.01
     mocap_rate_ok: bool = True
@@ -229,6 +229,7 @@ FAILSAFE_PHASES = frozenset({Phase.FAILSAFE_LAND, Phase.LINK_LOST})   # the vehi
 # the corridor margin is still recorded whenever mocap sees it, so a failsafe that ends outside is reported
 LINK_WATCHED = FLIGHT_PHASES | {Phase.FAILSAFE_LAND}          # losing the heartbeat here: LINK_LOST
 CORRIDOR_WATCHED = frozenset({Phase.TAKEOFF, Phase.HOVER, Phase.APPROACH, Phase.RECOVER})   # look-ahead checked
+IMPACT_WATCHED = FLIGHT_PHASES | FAILSAFE_PHASES | {Phase.SPOOL_UP, Phase.DISARM}   # the rotor may turn
 
 
 def _go(st: SeqState, phase: Phase, t: float, **kw) -> SeqState:
@@ -306,13 +307,14 @@ def situation(phase: Phase, inp: Inputs, cfg: SequencerConfig) -> Situation:
 Taken = tuple[SeqState, Output] | None
 
 
-def _crash_reported(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> Taken:
-    """The vehicle says it crashed: rotor down, force the disarm. Once bonded, an impact
-    report is the bond itself (a hard bond trips the detector), not a crash."""
-    if not inp.crash_reported or st.outcome is not None or st.phase is Phase.BONDED or st.bonded:
+def _crash_detected(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> Taken:
+    """The ground station's own impact detector (mocap and geometry, gcs.estimation.impact) saw
+    a crash: rotor down, force the disarm. The detector does not judge a bonded vehicle; once
+    bonded nothing here ends the flight as a crash either."""
+    if inp.crash is None or st.outcome is not None or st.phase is Phase.BONDED or st.bonded:
         return None
     st = _go(st, Phase.DONE, inp.t_s, outcome=Outcome.CRASHED, abort_reason=AbortReason.CRASH)
-    return st, Output(_idle(cfg), (Request.INTERLOCK_LOW, Request.FORCE_DISARM), ("crash reported by the vehicle",))
+    return st, Output(_idle(cfg), (Request.INTERLOCK_LOW, Request.FORCE_DISARM), (f"crash: {inp.crash}",))
 
 
 def _link_lost(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> Taken:
@@ -344,7 +346,7 @@ def _corridor_breach_predicted(st: SeqState, inp: Inputs, cfg: SequencerConfig, 
     return st, Output(_stop_here(inp.est, cfg), (), ("corridor breach predicted: abort",))
 
 
-GLOBAL_TRANSITIONS = (_crash_reported, _link_lost, _mocap_lost, _corridor_breach_predicted)
+GLOBAL_TRANSITIONS = (_crash_detected, _link_lost, _mocap_lost, _corridor_breach_predicted)
 
 
 # ------------------------------------------------------------------ per-phase handlers

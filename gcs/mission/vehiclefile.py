@@ -23,6 +23,7 @@ SCHEMA = MappingProxyType({
     "name": F("str", doc="the helicopter's name"),
     "mass_kg": F("float", lo=0.1, hi=20.0, unit="kg", doc="all-up mass"),
     "skid_depth_m": F("float", lo=0.0, hi=1.0, unit="m", doc="CG to the skid plane along body z"),
+    "tail_length_m": F("float", lo=0.05, hi=5.0, unit="m", doc="CG to the tail end along body -x (crash detection)"),
     "collective": {
         "zero_thrust": F("float", lo=0.0, hi=0.9, doc="collective (0..1) giving zero thrust"),
         "thrust_per_unit_n": F("float", lo=1.0, hi=1000.0, unit="N", doc="k_coll: thrust per unit collective above zero thrust"),
@@ -34,6 +35,8 @@ SCHEMA = MappingProxyType({
     },
     "rotor": {
         "governed_rpm": F("float", lo=100.0, hi=20000.0, unit="rpm", doc="head speed the governor holds"),
+        "radius_m": F("float", lo=0.05, hi=5.0, unit="m", doc="main rotor radius (crash detection)"),
+        "hub_height_m": F("float", lo=0.0, hi=2.0, unit="m", doc="rotor plane above the CG along -body z (crash detection)"),
     },
     "attitude_response": {
         "gain_per_s": F("float", lo=0.1, hi=100.0, unit="1/s", doc="pitch-rate demand per radian of attitude error"),
@@ -62,6 +65,9 @@ class Vehicle:
     name: str
     mass_kg: float
     skid_depth_m: float
+    tail_length_m: float
+    rotor_radius_m: float
+    hub_height_m: float
     collective_zero_thrust: float
     thrust_per_collective_n: float
     drag_u_n_s2_m2: float
@@ -87,6 +93,8 @@ def load_vehicle(path: str | Path) -> Vehicle:
     d = check_section(file, "", SCHEMA, raw, elsewhere=ELSEWHERE)
     c, dr, ar = d["collective"], d["drag"], d["attitude_response"]
     v = Vehicle(file=file, name=d["name"], mass_kg=d["mass_kg"], skid_depth_m=d["skid_depth_m"],
+                tail_length_m=d["tail_length_m"], rotor_radius_m=d["rotor"]["radius_m"],
+                hub_height_m=d["rotor"]["hub_height_m"],
                 collective_zero_thrust=c["zero_thrust"], thrust_per_collective_n=c["thrust_per_unit_n"],
                 drag_u_n_s2_m2=dr["u_n_s2_m2"], drag_v_n_s2_m2=dr["v_n_s2_m2"],
                 heave_damping_n_s_m=dr["heave_damping_n_s_m"], governed_rpm=d["rotor"]["governed_rpm"],

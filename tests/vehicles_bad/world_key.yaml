@@ -11,6 +11,9 @@ drag:
   heave_damping_n_s_m: 0.78
 rotor:
   governed_rpm: 2600
+  radius_m: 0.435
+  hub_height_m: 0.096
+tail_length_m: 0.55
 attitude_response:
   gain_per_s: 12.5
   rate_lag_s: 0.05
