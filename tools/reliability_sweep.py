@@ -20,17 +20,17 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 FAULTS = [
     ("none", None),
-    ("mocap dropout 1 s, hover", "mocap_dropout@11s:1s"),
-    ("mocap dropout 1 s, approach 1.5 m from the pad", "mocap_dropout@13.8s:1s"),
-    ("mocap frozen 0.5 s (repeated timestamps), approach", "mocap_freeze@13.7s:0.5s"),
-    ("mocap outlier 1.5 m, approach", "mocap_jump@13.5s"),
-    ("link loss 1 s, hover", "link_loss@11s:1s"),
-    ("link loss 5 s, hover", "link_loss@11s:5s"),
-    ("link loss 1 s, last second of the approach", "link_loss@13.6s:1s"),
-    ("battery below reserve, hover", "battery_low@12.5s"),
-    ("battery below reserve, approach", "battery_low@13.3s"),
-    ("gust 0.43 g, 1 s, approach", "gust@13.2s:1s"),
-    ("gust 0.43 g, 2 s, hover (narrow end)", "gust@11s:2s"),
+    ("mocap dropout 1 s, hover", "mocap_dropout@liftoff+5.1s:1s"),
+    ("mocap dropout 1 s, approach 1.5 m from the pad", "mocap_dropout@liftoff+7.9s:1s"),
+    ("mocap frozen 0.5 s (repeated timestamps), approach", "mocap_freeze@liftoff+7.8s:0.5s"),
+    ("mocap outlier 1.5 m, approach", "mocap_jump@liftoff+7.6s"),
+    ("link loss 1 s, hover", "link_loss@liftoff+5.1s:1s"),
+    ("link loss 5 s, hover", "link_loss@liftoff+5.1s:5s"),
+    ("link loss 1 s, last second of the approach", "link_loss@liftoff+7.7s:1s"),
+    ("battery below reserve, hover", "battery_low@liftoff+6.6s"),
+    ("battery below reserve, approach", "battery_low@liftoff+7.4s"),
+    ("gust 0.43 g, 1 s, approach", "gust@liftoff+7.3s:1s"),
+    ("gust 0.43 g, 2 s, hover (narrow end)", "gust@liftoff+5.1s:2s"),
     ("pad not seen by mocap", "pad_hidden@0s"),
 ]
 

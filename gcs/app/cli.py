@@ -200,7 +200,7 @@ def main(argv=None) -> int:
                    help="MAVLink 2 signing key (64 hex digits or a passphrase; docs/security.md)")
     r.add_argument("--sitl-signing-key", metavar="FILE", help=argparse.SUPPRESS)  # tests: a different key
     r.add_argument("--inject", action="append", metavar="KIND@T[:D]",
-                   help="embedded SITL: inject a fault, e.g. mocap_dropout@12.5s:0.5s (docs/reliability.md)")
+                   help="embedded SITL: inject a fault, e.g. mocap_dropout@12.5s:0.5s or gust@liftoff+7.3s:1s (docs/reliability.md)")
     r.add_argument("--quiet", action="store_true", help="no progress output")
     r.add_argument("--max-wall-time", type=float, default=900.0, help="give up after this many wall seconds")
     pl = sub.add_parser("plot", help="write the paper's figures for a recorded flight")

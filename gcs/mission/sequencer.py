@@ -321,7 +321,7 @@ def _link_lost(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) 
     if st.phase not in LINK_WATCHED or inp.link_ok:
         return None
     st = _go(st, Phase.LINK_LOST, inp.t_s, abort_reason=AbortReason.LINK_LOST)
-    return st, Output(Silent(), (), ("vehicle heartbeat lost: stop commanding (vehicle GUID_TIMEOUT lands it)",))
+    return st, Output(Silent(), (), ("vehicle heartbeat lost: stop commanding (the vehicle levels on GUID_TIMEOUT, its GCS failsafe lands it)",))
 
 
 def _mocap_lost(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> Taken:

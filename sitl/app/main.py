@@ -266,7 +266,7 @@ def main(argv=None) -> int:
     r.add_argument("--event-log", help="append JSON-lines events here")
     r.add_argument("--truth-json", help="write the SITL's verdict here on exit")
     r.add_argument("--inject", action="append", metavar="KIND@T[:D]",
-                   help="inject a fault, e.g. mocap_dropout@12.5s:0.5s (repeatable; docs/reliability.md)")
+                   help="inject a fault, e.g. mocap_dropout@12.5s:0.5s or gust@liftoff+7.3s:1s (repeatable; docs/reliability.md)")
     r.add_argument("--exit-with-parent", action="store_true",
                    help="when the parent process dies, fly the failsafe and exit once disarmed")
     r.add_argument("--signing-key", metavar="FILE",
