@@ -91,6 +91,7 @@ def test_link_loss_in_lockstep_trips_the_stale_link_rule(tmp_path):
 def test_preflight_refuses_to_arm_without_the_pad_in_mocap(tmp_path):
     m = MISSIONS / "slope60.yaml"
     code, s, log = run_gcs(tmp_path, m, "--lockstep", "--inject", "pad_hidden@0s")
+    assert code == 2, log                                   # refused: nothing was armed
     assert s["abort_reason"] == "preflight" and s["preflight_failure"] == "pad"
     names = [p["name"] for p in s["phases"]]
     assert "ARM" not in names
@@ -177,7 +178,7 @@ def test_a_stream_that_never_arrives_refuses_to_arm(tmp_path):
     mission = tmp_path / "slope60_short_preflight.yaml"
     mission.write_text(yaml.safe_dump(m))
     code, s, log = run_gcs(tmp_path, mission, "--lockstep", "--inject", "stream_refused@0s")
-    assert code == 0, log                                   # aborted before arming is a safe end
+    assert code == 2, log                                   # refused before arming: nothing was armed
     assert (s["outcome"], s["abort_reason"]) == ("aborted", "preflight"), log
     assert s["preflight_failure"] == "streams (EXTENDED_SYS_STATE 0.0 Hz of 2 Hz)"
     assert "preflight failed: streams (EXTENDED_SYS_STATE 0.0 Hz of 2 Hz)" in log
@@ -188,4 +189,31 @@ def test_a_stream_that_never_arrives_refuses_to_arm(tmp_path):
     assert len(asks) >= 2                                   # asked at connect, asked again at the retry
     assert not any(x.get_type() == "EXTENDED_SYS_STATE" for x in msgs)
     assert not any(x.get_type() == "COMMAND_LONG" and x.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM for x in msgs)   # never armed
+    assert s["sitl_truth"]["verdict"] != "crashed"
+
+
+def test_a_required_parameter_the_vehicle_cannot_take_refuses_the_flight(tmp_path):
+    """The vehicle file needs a parameter this autopilot does not have (an older firmware, a
+    typo): PARAM_SET goes unanswered, so preflight refuses with the fix named, exit 2, and
+    nothing is ever armed."""
+    v = yaml.safe_load((ROOT / "vehicles" / "eolo-pro.yaml").read_text())
+    v["autopilot_params"] = {**v["autopilot_params"], "FS_OPTIONS": 16}
+    vehicle = tmp_path / "eolo-pro-fs-options.yaml"
+    vehicle.write_text(yaml.safe_dump(v))
+    m = yaml.safe_load(SLOPE60.read_text())
+    m["limits"] = {**m.get("limits", {}), "preflight_timeout_s": 5.0}
+    m["vehicle"] = str(vehicle)
+    mission = tmp_path / "slope60.yaml"
+    mission.write_text(yaml.safe_dump(m))
+    code, s, log = run_gcs(tmp_path, mission, "--lockstep")
+    assert code == 2, log
+    assert (s["outcome"], s["abort_reason"]) == ("aborted", "preflight"), log
+    fix = "FS_OPTIONS not reported, needs 16: set FS_OPTIONS to 16 on the autopilot"
+    assert fix in s["preflight_failure"] and fix in log
+    assert "nothing was armed" in log
+    assert [p["name"] for p in s["phases"]] == ["PREFLIGHT", "DONE"]
+    msgs = _tlog(tmp_path / "log" / "telemetry.tlog")
+    sets = [x for x in msgs if x.get_type() == "PARAM_SET" and x.param_id == "FS_OPTIONS"]
+    assert len(sets) >= 2                                   # written, and written again at the retry
+    assert not any(x.get_type() == "COMMAND_LONG" and x.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM for x in msgs)
     assert s["sitl_truth"]["verdict"] != "crashed"

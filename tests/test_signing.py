@@ -124,6 +124,7 @@ def test_ground_station_with_the_wrong_key_cannot_fly_the_vehicle(tmp_path):
     mission = tmp_path / "hover_short_preflight.yaml"
     mission.write_text(yaml.safe_dump(m))
     code, s, log = run_gcs(tmp_path, mission, "--signing-key", str(a), "--sitl-signing-key", str(b), timeout=120)
+    assert code == 2, log                                   # refused: nothing was armed
     assert s["abort_reason"] == "preflight" and "link" in s["preflight_failure"]
     assert "ARM" not in [p["name"] for p in s["phases"]]
     assert s["sitl_truth"]["rejected_unsigned"] > 0

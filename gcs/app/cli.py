@@ -156,6 +156,11 @@ def cmd_run(args) -> int:
         write_json(args.summary_json, summary)
     out(f"outcome: {summary['outcome']} (reason {summary['abort_reason']}), sim {summary['sim_time_s']:.1f} s, "
         f"wall {summary['wall_time_s']:.1f} s")
+    if summary["abort_reason"] == "preflight":
+        # the vehicle or the lab is not fit to fly as set up (a parameter that cannot be set, a
+        # stream that never comes, no pad in mocap): refused, nothing was armed
+        print(f"gcs: preflight refused: {summary['preflight_failure']}; nothing was armed", file=sys.stderr)
+        return EXIT_BAD_INPUT
     return EXIT_SAFE if summary["outcome"] in SAFE_OUTCOMES else EXIT_UNSAFE
 
 
