@@ -135,9 +135,12 @@ def test_flight_log_is_readable_by_pymavlink(gcs, tmp_path):
     assert code == 0, log
     counts: dict[str, int] = {}
     asked, acked = [], []                  # SET_MESSAGE_INTERVAL: (message id, interval us), ACK results
+    guid = []                              # the GUID_OPTIONS exchange, in order
     mlog = mavutil.mavlink_connection(str(tmp_path / "log" / "telemetry.tlog"))
     while (m := mlog.recv_match()) is not None:
         counts[m.get_type()] = counts.get(m.get_type(), 0) + 1
+        if m.get_type() in ("PARAM_REQUEST_READ", "PARAM_SET", "PARAM_VALUE") and m.param_id == "GUID_OPTIONS":
+            guid.append((m.get_type(), getattr(m, "param_value", None)))
         if m.get_type() == "COMMAND_LONG" and m.command == mavutil.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             asked.append((int(m.param1), int(m.param2)))
         if m.get_type() == "COMMAND_ACK" and m.command == mavutil.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
@@ -147,6 +150,9 @@ def test_flight_log_is_readable_by_pymavlink(gcs, tmp_path):
     assert asked == [(getattr(mavutil.mavlink, f"MAVLINK_MSG_ID_{x.name}"), round(1e6 / x.rate_hz)) for x in STREAMS]
     assert acked == [mavutil.mavlink.MAV_RESULT_ACCEPTED] * len(STREAMS)
     _every_command_answered_or_reported(tmp_path / "log" / "telemetry.tlog", s["commands"])
+    # GUID_OPTIONS read (ArduPilot's default 0), written with bit 3 and the other bits kept, read back
+    assert guid[:3] == [("PARAM_REQUEST_READ", None), ("PARAM_VALUE", 0.0), ("PARAM_SET", 8.0)], guid
+    assert ("PARAM_VALUE", 8.0) in guid[3:] and all(v == 8.0 for k, v in guid[3:] if k == "PARAM_VALUE")
     ticks = (tmp_path / "log" / "ticks.csv").read_text().splitlines()
     # one setpoint per control tick (minus the final DONE ticks that send nothing)
     assert abs(counts["SET_ATTITUDE_TARGET"] - (len(ticks) - 1)) <= 3

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import concurrent.futures
 import json
 import subprocess
 import sys
@@ -59,13 +60,16 @@ def main() -> None:
     print("| fault (slope60) | runs | ground station outcome (reason) | SITL verdict | crashes | corridor violated "
           "(seen by the GCS) | worst margin seen (m) | final position margin, truth (m) |")
     print("|---|---|---|---|---|---|---|---|")
+    # two flights at a time: each is two processes taking turns (lockstep), so two fill two cores
+    with concurrent.futures.ThreadPoolExecutor(max_workers=2) as pool:
+        flights = {(f, seed): pool.submit(run, f, seed) for _, f in FAULTS for seed in args.seeds}
     for label, fault in FAULTS:
         outs, verdicts = collections.Counter(), collections.Counter()
         crashes = violated = 0
         worst = float("inf")
         final = float("inf")
         for seed in args.seeds:
-            s = run(fault, seed)
+            s = flights[(fault, seed)].result()
             final = min(final, corridor.margin_m(s["sitl_truth"]["final_pos_ned_m"]))
             outs[f"{s['outcome']} ({s['abort_reason']})"] += 1
             verdicts[s["sitl_truth"]["verdict"]] += 1
