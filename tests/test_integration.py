@@ -110,17 +110,23 @@ def test_real_time_flight_without_lockstep(gcs, name, outcome):
     station's clock runs on: a pose gap no real vehicle causes. The SITL measures how far it fell
     behind (``realtime_lag_max_s``); a flight that failed while the SITL was more than half the
     mocap timeout behind is not a verdict on the ground station and is flown again (at most
-    three flights). A flight that failed with the SITL keeping time fails the test at once."""
+    three flights). A flight that failed with the SITL keeping time fails the test at once. If
+    every flight was stalled so (a machine too busy to run anything in real time), the test is
+    skipped and says so; a SITL more than 2 s behind is too slow for real time itself, a failure."""
     timeout_s = build_config(load_mission(MISSIONS / f"{name}.yaml")).mocap_timeout_s
     attempts = []
     for _ in range(3):
         code, s, log = gcs(MISSIONS / f"{name}.yaml")
         lag = s["sitl_truth"]["realtime_lag_max_s"] if s and s.get("sitl_truth") else None
-        attempts.append((code, s and s["outcome"], lag))
+        attempts.append((code, s and s["outcome"], s and s["abort_reason"], lag))
         if code == 0 and s["outcome"] == outcome:
             break
         if lag is None or lag < 0.5 * timeout_s:
             break
+        assert lag < 2.0, f"the SITL cannot keep real time: {attempts}\n{log}"
+    else:
+        pytest.skip(f"machine too busy for a real-time flight: the SITL stalled past half the mocap timeout "
+                    f"in each of 3 flights (code, outcome, reason, lag): {attempts}")
     assert code == 0, f"{attempts}\n{log}"
     assert s["outcome"] == outcome, f"{attempts}\n{log}"
     assert s["sitl_truth"]["verdict"] == outcome
