@@ -101,3 +101,11 @@ def test_gcs_failsafe_lands_on_mav_gcs_sysid_heartbeat_loss_only():
     sim.step([heartbeat(255)])
     sim.step()
     assert "GCS Failsafe Cleared" in sim.texts()
+
+
+def test_a_command_ack_is_addressed_to_the_commands_sender():
+    ap = autopilot(ekf_ready_s=0.0)
+    sim = Sim(ap)
+    sim.step([command(ARM, 1, src=42)])
+    acks = [m for m in sim.out if m.get_type() == "COMMAND_ACK"]
+    assert (acks[-1].target_system, acks[-1].target_component) == (42, 190)

@@ -161,6 +161,7 @@ class Autopilot:
         self._timed_out = False
         self._log = log
         self._outbox: list = []
+        self._command_from = (0, 0)        # (sysid, compid) of the message being handled: ACKs go back to it
         self._next_due: dict[str, float] = {}
         self.last_controls = RotorControls()
         self._attitude_from_params()
@@ -190,7 +191,10 @@ class Autopilot:
         self._log(text)
 
     def _ack(self, command: int, result: int) -> None:
-        self._outbox.append(self.mav.command_ack_encode(command, result))
+        """COMMAND_ACK addressed to the command's sender, as ArduPilot's ``handle_command_long``
+        (``mavlink_msg_command_ack_send(chan, command, result, 0, 0, msg.sysid, msg.compid)``)."""
+        sysid, compid = self._command_from
+        self._outbox.append(self.mav.command_ack_encode(command, result, 0, 0, sysid, compid))
 
     @property
     def motor_interlock(self) -> bool:
@@ -222,6 +226,7 @@ class Autopilot:
         target = getattr(msg, "target_system", self.sysid)
         if target not in (0, self.sysid):
             return
+        self._command_from = (msg.get_srcSystem(), msg.get_srcComponent())
         if kind == "HEARTBEAT":
             if msg.type == mavlink.MAV_TYPE_GCS and self.gcs_sysid is None:
                 self.gcs_sysid = msg.get_srcSystem()
