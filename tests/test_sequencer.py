@@ -862,3 +862,21 @@ def test_a_refused_disarm_is_asked_again_then_forced_once_the_vehicle_is_still()
     assert out.requests == (Request.INTERLOCK_LOW, Request.FORCE_DISARM)
     s, out = step(s, inp(10.0 + CFG.disarm_force_after_s + 3.1, ON_GROUND, armed=False), CFG)
     assert s.phase is Phase.DONE
+
+
+def test_after_a_mocap_loss_a_vehicle_seen_down_and_still_is_disarmed_by_the_ground_station():
+    """ArduPilot's LAND does not disarm a heli with the interlock high: once mocap is back and
+    shows it down and still for 1 s, the ground station lowers the interlock and disarms."""
+    s = state(Phase.FAILSAFE_LAND, 0.0, abort_reason=AbortReason.MOCAP_LOST)
+    s, out = step(s, inp(0.5, None, est_fresh=False), CFG)
+    assert out.requests == (Request.MODE_LAND,)
+    s, out = step(s, inp(3.0, ON_GROUND), CFG)
+    assert Request.DISARM not in out.requests                 # seen down, not yet for 1 s
+    s, out = step(s, inp(4.1, ON_GROUND), CFG)
+    assert out.requests == ()                                 # at the next request round
+    s, out = step(s, inp(5.1, ON_GROUND), CFG)
+    assert out.requests == (Request.INTERLOCK_LOW, Request.DISARM)
+    s, out = step(s, inp(4.1 + CFG.disarm_force_after_s + 0.1, ON_GROUND), CFG)
+    assert out.requests == (Request.INTERLOCK_LOW, Request.FORCE_DISARM)
+    s, out = step(s, inp(16.0, ON_GROUND, armed=False), CFG)
+    assert s.phase is Phase.DONE and s.outcome == "failsafe"

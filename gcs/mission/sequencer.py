@@ -612,15 +612,33 @@ def _disarm(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> 
     return st, Output(_idle(cfg))
 
 
+def _down_and_still(inp: Inputs, cfg: SequencerConfig) -> bool:
+    """Mocap (fresh) shows the vehicle on the floor and not moving."""
+    e = inp.est
+    return (e is not None and inp.est_fresh and float(-e.pos_ned_m[2]) < cfg.skid_depth_m + 0.1
+            and float(np.linalg.norm(e.vel_ned_m_s)) < 0.1)
+
+
 def _failsafe_land(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
-    """Mocap lost: the open-loop brake planned on entry, then the vehicle's own LAND mode."""
+    """Mocap lost: the open-loop brake planned on entry, then the vehicle's own LAND mode. Once
+    mocap is back and shows the vehicle down and still for 1 s, the rotor comes down and the
+    vehicle is disarmed as in DISARM (ArduPilot's LAND does not disarm a heli whose interlock is
+    still high): interlock low and DISARM every ``request_retry_s``, forced after
+    ``disarm_force_after_s`` more."""
     t = inp.t_s
     if not inp.armed:
         st = _go(st, Phase.DONE, t, outcome=Outcome.FAILSAFE)
-        return st, Output(Silent(), (), ("vehicle landed and disarmed itself",))
+        return st, Output(Silent(), (), ("vehicle down and disarmed",))
     plan = st.failsafe_brake
     if plan is not None and t - st.t_phase_s < plan.duration_s:
         return st, Output(plan.guidance)
+    st = _settling(st, t, _down_and_still(inp, cfg))
+    if st.still_since_s is not None and t - st.still_since_s >= 1.0:
+        if not _retry(st, t, cfg):
+            return st, Output(_idle(cfg))
+        force = t - st.still_since_s >= 1.0 + cfg.disarm_force_after_s
+        disarm = Request.FORCE_DISARM if force else Request.DISARM
+        return _requested(st, t, _idle(cfg), Request.INTERLOCK_LOW, disarm)
     if _retry(st, t, cfg):
         return _requested(st, t, Silent(), Request.MODE_LAND)
     return st, Output(Silent())
@@ -628,9 +646,8 @@ def _failsafe_land(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situati
 
 def _link_lost_watch(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
     """No heartbeat: command nothing, watch the vehicle land itself (or give up watching)."""
-    t, e = inp.t_s, inp.est
-    on_ground = e is not None and inp.est_fresh and float(-e.pos_ned_m[2]) < cfg.skid_depth_m + 0.1 \
-        and float(np.linalg.norm(e.vel_ned_m_s)) < 0.1
+    t = inp.t_s
+    on_ground = _down_and_still(inp, cfg)
     watched_out = t - st.t_phase_s > cfg.link_lost_watch_s
     st = _settling(st, t, on_ground or watched_out)
     if st.still_since_s is not None and (t - st.still_since_s >= 1.0 or watched_out):

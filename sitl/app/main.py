@@ -97,7 +97,7 @@ def run(args) -> int:
     step = 0
     n_events = 0
     wall0 = time.monotonic()
-    max_lag_s = 0.0          # free-running: how far the simulation fell behind the wall clock at worst
+    max_lag_s = 0.0          # free-running, while armed: how far the simulation fell behind the wall clock at worst
     log(f"sitl start: lockstep={args.lockstep} speedup={args.speedup} seed={args.seed} "
         f"pad={'none' if world.pad is None else f'{math.degrees(world.pad.pitch_rad):.0f} deg'}")
     try:
@@ -162,7 +162,7 @@ def run(args) -> int:
                     lag = wall0 + t / args.speedup - time.monotonic()
                     if lag > 0:
                         time.sleep(lag)
-                    else:
+                    elif ap.armed:            # start-up costs on the ground are not flight
                         max_lag_s = max(max_lag_s, -lag)
             if orphan_check(step):
                 break
