@@ -40,7 +40,8 @@ def hover_mission():
 
 
 # Real-time flights are timing-sensitive: a 100 ms stall of either process is a mocap loss, as
-# it would be on a real machine that busy (docs/performance.md). Under `pytest -n 2` they
+# it would be on a real machine that busy (docs/performance.md). They run in their own serial
+# pass (`pytest -m realtime`); should they be selected into a parallel run (`-n 2`), they
 # therefore run alone: a real-time test holds an exclusive lock, every other test a shared one
 # (one lock file for all xdist workers of a run).
 _FLIGHT_LOCK = Path(tempfile.gettempdir()) / f"gcs-slope-landing-flights-{os.getppid()}.lock"
