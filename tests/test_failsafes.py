@@ -14,6 +14,8 @@ import yaml
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from gcs.app.config import build_config
+from gcs.mission.missionfile import load_mission
 from procs import MISSIONS, ROOT, run_gcs
 
 pytestmark = pytest.mark.integration
@@ -130,13 +132,43 @@ def test_sitl_killed_mid_flight_is_noticed_and_reported(tmp_path):
     assert len(ticks) > 500 and ticks[0].startswith("t_s,")
 
 
+def _fly_until(proc, marker: str) -> tuple[int | None, list[str]]:
+    """Read the ground station's output until ``marker``; the SITL's pid as soon as it runs."""
+    sitl, lines = None, []
+    for line in proc.stdout:
+        lines.append(line)
+        if sitl is None:
+            out = subprocess.run(["pgrep", "-P", str(proc.pid), "-f", "m sitl run"],
+                                 capture_output=True, text=True).stdout.split()
+            sitl = int(out[0]) if out else None
+        if marker in line:
+            return sitl, lines
+    return None, lines                       # the flight ended before the marker
+
+
 @pytest.mark.realtime
 def test_gcs_killed_mid_flight_leaves_readable_logs_and_a_vehicle_that_lands_itself(tmp_path):
-    proc = _start(tmp_path)          # real time, so the orphaned SITL flies its failsafe on its own
-    for line in proc.stdout:
-        if "phase TAKEOFF -> HOVER" in line:
+    """Real time, so the orphaned SITL flies its failsafe on its own. As in the other real-time
+    flights, a flight that ended before the hover while the SITL was stalled past half the mocap
+    timeout (a busy machine, not the ground station) is flown again, at most three times."""
+    attempts = []
+    for k in range(3):
+        run = tmp_path / f"flight{k}"
+        run.mkdir()
+        proc = _start(run)
+        sitl, lines = _fly_until(proc, "phase TAKEOFF -> HOVER")
+        if sitl is not None:
             break
-    sitl = _sitl_pid(proc.pid)
+        proc.wait(timeout=60)
+        summary = run / "summary.json"
+        s = json.loads(summary.read_text()) if summary.exists() else None
+        lag = s["sitl_truth"]["realtime_lag_max_s"] if s and s.get("sitl_truth") else None
+        attempts.append((proc.returncode, s and s["outcome"], s and s["abort_reason"], lag))
+        if lag is None or lag < 0.5 * build_config(load_mission(SLOPE60)).mocap_timeout_s:
+            pytest.fail(f"the flight ended before the hover with the SITL keeping time: {attempts}\n"
+                        + "".join(lines))
+    else:
+        pytest.skip(f"machine too busy for a real-time flight: {attempts}")
     time.sleep(1.5)
     proc.kill()
     proc.wait()
@@ -149,14 +181,13 @@ def test_gcs_killed_mid_flight_leaves_readable_logs_and_a_vehicle_that_lands_its
     else:
         os.kill(sitl, signal.SIGKILL)
         pytest.fail("orphaned SITL did not exit")
-    from pymavlink import mavutil
-    tlog = tmp_path / "log" / "telemetry.tlog"
+    tlog = run / "log" / "telemetry.tlog"
     mlog = mavutil.mavlink_connection(str(tlog))
     n = 0
     while mlog.recv_match() is not None:
         n += 1
     assert n > 100                                  # everything up to the last flush is readable
-    rows = (tmp_path / "log" / "ticks.csv").read_text().splitlines()
+    rows = (run / "log" / "ticks.csv").read_text().splitlines()
     last_t = float(rows[-1].split(",")[0]) if len(rows) > 1 else 0.0
     assert last_t > 8.0                             # at most the last second lost
 
