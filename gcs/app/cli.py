@@ -14,6 +14,7 @@ from pathlib import Path
 from gcs.mission.missionfile import MissionError, load_mission
 
 EXIT_SAFE, EXIT_UNSAFE, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_TIMEOUT = 3      # the simulated-time limit (--max-sim-time) ended a flight that had not finished
 
 
 def _world_args(args, mission) -> list[str]:
@@ -78,6 +79,9 @@ def cmd_run(args) -> int:
         print("gcs: --world describes the embedded SITL's world (no --connect: start `sitl run --world` yourself)",
               file=sys.stderr)
         return EXIT_BAD_INPUT
+    if args.max_sim_time is not None and (args.connect or not args.max_sim_time > 0):
+        print("gcs: --max-sim-time needs the embedded SITL (no --connect) and a positive limit", file=sys.stderr)
+        return EXIT_BAD_INPUT
     from contract.faults import parse_fault
     for spec in args.inject or []:
         try:
@@ -118,7 +122,7 @@ def cmd_run(args) -> int:
     log_dir = args.log_dir or os.path.join("logs", f"{local_stamp()}-{mission.name}")
     recorder = Recorder(log_dir, epoch_us=int(unix_time_s() * 1e6))
     runner = Runner(build_config(mission), link, mocap, clock, lockstep, out=out, child=child, recorder=recorder,
-                    operator=keyboard, display=display)
+                    operator=keyboard, display=display, max_sim_s=args.max_sim_time)
     try:
         runner.run(max_wall_s=args.max_wall_time)
     except KeyboardInterrupt:
@@ -161,6 +165,8 @@ def cmd_run(args) -> int:
         # stream that never comes, no pad in mocap): refused, nothing was armed
         print(f"gcs: preflight refused: {summary['preflight_failure']}; nothing was armed", file=sys.stderr)
         return EXIT_BAD_INPUT
+    if summary["outcome"] == "timeout":
+        return EXIT_TIMEOUT
     return EXIT_SAFE if summary["outcome"] in SAFE_OUTCOMES else EXIT_UNSAFE
 
 
@@ -208,6 +214,9 @@ def main(argv=None) -> int:
                    help="embedded SITL: inject a fault, e.g. mocap_dropout@12.5s:0.5s or gust@liftoff+7.3s:1s (docs/reliability.md)")
     r.add_argument("--quiet", action="store_true", help="no progress output")
     r.add_argument("--max-wall-time", type=float, default=900.0, help="give up after this many wall seconds")
+    r.add_argument("--max-sim-time", type=float, default=None, metavar="S",
+                   help="embedded SITL: end a flight not finished after S s of simulated time as outcome timeout "
+                        "(exit 3; default: no limit)")
     pl = sub.add_parser("plot", help="write the paper's figures for a recorded flight")
     pl.add_argument("log_dir")
     pl.add_argument("--out", help="output directory (default: the log directory)")

@@ -32,9 +32,10 @@ from gcs.view.dashboard import plain_line
 
 class Runner:
     def __init__(self, config: StationConfig, link: VehicleLink, mocap, clock, lockstep=None, out=print,
-                 child=None, operator=None, recorder=None, display=None):
+                 child=None, operator=None, recorder=None, display=None, max_sim_s: float | None = None):
         """``lockstep``: the ground station's ``gcs.io.lockstep.LockstepPort`` (the clock must then be
-        a SimClock), or None to run free on the wall clock."""
+        a SimClock), or None to run free on the wall clock. ``max_sim_s``: the simulated-time limit
+        (``gcs run --max-sim-time``): past it the loop ends and the summary's outcome is ``timeout``."""
         self.config = config
         self.cfg, self.model, self.gains = config.seq, config.model, config.gains
         self.link = link
@@ -74,6 +75,8 @@ class Runner:
         self._rate_marks = (0.0, 0, 0, 0)       # t, rx, tx, mocap count at the last rate update
         self._rates = (0.0, 0.0, 0.0)
         self.tick_wall_s: list[float] = []      # wall time of each tick (performance figures)
+        self.max_sim_s = max_sim_s
+        self.sim_limit_reached = False
         if recorder is not None:
             recorder.write_text("mission.yaml", config.mission_text)
             link.on_frame = lambda buf: recorder.mavlink(buf, self.clock.now())
@@ -200,6 +203,13 @@ class Runner:
             if self.clock.wall() - self.wall_start > max_wall_s:
                 self.out("ground station: wall-time limit reached, stopping")
                 break
+            if self.max_sim_s is not None and self.clock.now() > self.max_sim_s and self.seq.phase is not Phase.DONE:
+                # a simulation limit, not a flight event: the flight is ended where it is (the
+                # command line then stops the SITL), and it is reported as a hang, `timeout`
+                self.sim_limit_reached = True
+                self.out(f"[{self.clock.now():8.2f}] ground station: simulated-time limit {self.max_sim_s:g} s "
+                         f"reached in {self.seq.phase.value}, stopping")
+                break
             fds, timeout_s = self.pacer.waits_on()
             wait_readable(fds + extra_fds, timeout_s)
             tick = self.pacer.poll()
@@ -262,7 +272,7 @@ class Runner:
     # --------------------------------------------------------------- summary
     def summary(self, sitl_truth: dict | None) -> dict:
         lock = self.pacer.stats()
-        return report.summary(
+        out = report.summary(
             mission=self.config.mission_name, st=self.seq, rec=self.rec, sim_time_s=self.clock.now(),
             wall_time_s=self.clock.wall() - self.wall_start, pad_nominal_pitch_rad=self.cfg.pad_nominal_pitch_rad,
             link_rx=self.link.rx_count, link_tx=self.link.tx_count, link_bad=self.link.bad_packets,
@@ -271,6 +281,10 @@ class Runner:
             mocap_rejected=None if self.est is None else self.est.rejected, tick_wall_s=self.tick_wall_s,
             pad_rejected=None if self.pad is None else self.pad.rejected,
             sitl_truth=sitl_truth, lockstep=lock, commands=self.link.commands.summary())
+        if self.sim_limit_reached:
+            out["outcome"] = "timeout"
+        out["max_sim_time_s"] = self.max_sim_s
+        return out
 
 
 def write_json(path: str, data: dict) -> None:
