@@ -170,6 +170,61 @@ def cmd_run(args) -> int:
     return EXIT_SAFE if summary["outcome"] in SAFE_OUTCOMES else EXIT_UNSAFE
 
 
+def _fan_out_args(p) -> None:
+    p.add_argument("--mission", required=True, help="mission YAML file")
+    p.add_argument("--world", metavar="FILE", help="world file to draw from (default worlds/lab.yaml, the realistic "
+                                                   "lab set); the mission's pad and start where it has none")
+    p.add_argument("--seed", type=int, default=0, help="run k flies seed SEED+k")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                   help="local flights at a time (default: the CPU count); ignored with --scheduler")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on this dask.distributed scheduler's workers")
+    p.add_argument("--max-sim-time", type=float, default=None, metavar="S",
+                   help="each run's simulated-time limit (gcs run --max-sim-time; default 180 s)")
+    p.add_argument("--run-wall-limit", type=float, default=None, metavar="S",
+                   help="a run still going after this many wall seconds is killed and counted as a hang (default 600)")
+    p.add_argument("--no-progress", action="store_true", help="one plain line per run instead of the progress bar")
+
+
+def _fan_out_kw(args, argv) -> dict:
+    from gcs.app.campaign import DEFAULT_MAX_SIM_S, DEFAULT_RUN_WALL_S
+    return dict(mission=args.mission, world=args.world, seed=args.seed, out=args.out, workers=args.workers,
+                scheduler=args.scheduler, plain=args.no_progress,
+                max_sim_s=DEFAULT_MAX_SIM_S if args.max_sim_time is None else args.max_sim_time,
+                wall_limit_s=DEFAULT_RUN_WALL_S if args.run_wall_limit is None else args.run_wall_limit,
+                command=["gcs", *argv])
+
+
+def cmd_campaign(args, argv) -> int:
+    from gcs.app.campaign import CampaignError, run_campaign
+    try:
+        rep = run_campaign(runs=args.runs, **_fan_out_kw(args, argv))
+    except CampaignError as e:
+        print(f"gcs campaign: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    lo, hi = rep["success_ci95"]
+    print(f"{rep['runs']} runs: success {rep['successes']}/{rep['runs']} = {rep['success_rate']:.2f} "
+          f"(95 % {lo:.2f}-{hi:.2f}), crashes {rep['crashes']}, timeouts {rep['timeouts']}, hangs {rep['hangs']}, "
+          f"disagreements {rep['truth_disagreements']['runs']}, corridor {rep['corridor_violations']['runs']}; "
+          f"{rep['wall_time_s']:.0f} s wall, {rep['runs_per_min']:.1f} runs/min; {args.out}/report.json")
+    return EXIT_SAFE
+
+
+def cmd_sweep(args, argv) -> int:
+    from gcs.app.campaign import CampaignError, parse_values, run_sweep
+    try:
+        res = run_sweep(param=args.param, values=parse_values(args.values), runs_per_value=args.runs_per_value,
+                        **_fan_out_kw(args, argv))
+    except CampaignError as e:
+        print(f"gcs sweep: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    for p in res["points"]:
+        lo, hi = p["success_ci95"]
+        print(f"{args.param} = {p['value']:g}: success {p['successes']}/{p['runs']} (95 % {lo:.2f}-{hi:.2f})")
+    print(f"{args.out}/sweep.json")
+    return EXIT_SAFE
+
+
 def cmd_replay(args) -> int:
     from gcs.view.replay import replay
     from gcs.view.terminal import LiveDashboard, interactive
@@ -217,6 +272,16 @@ def main(argv=None) -> int:
     r.add_argument("--max-sim-time", type=float, default=None, metavar="S",
                    help="embedded SITL: end a flight not finished after S s of simulated time as outcome timeout "
                         "(exit 3; default: no limit)")
+    c = sub.add_parser("campaign", help="fly many seeded lockstep landings and judge them against the SITL's truth")
+    _fan_out_args(c)
+    c.add_argument("--runs", type=int, default=10, help="number of runs (default 10)")
+    sw = sub.add_parser("sweep", help="a small campaign per value of one world key; success rate against it")
+    _fan_out_args(sw)
+    sw.add_argument("--param", required=True, metavar="KEY",
+                    help="world key path, e.g. airframe.servo_delay_s, mocap.att_sigma_deg; pad.pitch_deg moves the "
+                         "mission's survey too")
+    sw.add_argument("--values", required=True, metavar="A:B:STEP|v1,v2,...", help="the values")
+    sw.add_argument("--runs-per-value", type=int, default=5, help="runs at each value (default 5)")
     pl = sub.add_parser("plot", help="write the paper's figures for a recorded flight")
     pl.add_argument("log_dir")
     pl.add_argument("--out", help="output directory (default: the log directory)")
@@ -224,9 +289,14 @@ def main(argv=None) -> int:
     rp.add_argument("log_dir")
     rp.add_argument("--speed", type=float, default=1.0, help="playback speed factor (1 = real time)")
     rp.add_argument("--no-dashboard", action="store_true", help="plain lines")
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = ap.parse_args(argv)
     if args.cmd == "run":
         return cmd_run(args)
+    if args.cmd == "campaign":
+        return cmd_campaign(args, argv)
+    if args.cmd == "sweep":
+        return cmd_sweep(args, argv)
     if args.cmd == "replay":
         return cmd_replay(args)
     if args.cmd == "plot":
