@@ -116,7 +116,7 @@ def _fixture_runs():
 
 def test_judge_rows_follow_the_rules():
     rows = [judge.judge_run(r, CORRIDOR, has_pad=True) for r in _fixture_runs()]
-    assert [r["success"] for r in rows] == [True, False, True, False, False, False]
+    assert [r["success"] for r in rows] == [True, False, False, False, False, False]
     assert [r["disagreement"] for r in rows] == [False, False, True, True, False, False]
     assert [r["contact_from"] for r in rows] == ["first_contact", "first_contact", "touchdown", None, None, None]
     assert rows[0]["pos_err_m"] == pytest.approx(0.5)                   # hypot(0.3, 0.4): the first contact's
@@ -131,9 +131,9 @@ def test_judge_rows_follow_the_rules():
 def test_report_aggregates_fixture_runs():
     rows = [judge.judge_run(r, CORRIDOR, has_pad=True) for r in _fixture_runs()]
     rep = judge.aggregate(rows, has_pad=True, wall_time_s=120.0)
-    assert rep["runs"] == 6 and rep["successes"] == 2
-    assert rep["success_rate"] == pytest.approx(2 / 6)
-    assert rep["success_ci95"] == list(judge.wilson_ci95(2, 6))
+    assert rep["runs"] == 6 and rep["successes"] == 1
+    assert rep["success_rate"] == pytest.approx(1 / 6)
+    assert rep["success_ci95"] == list(judge.wilson_ci95(1, 6))
     assert rep["outcomes"]["sitl_verdict"] == {"None": 2, "bonded": 2, "crashed": 1, "landed": 1}
     assert rep["outcomes"]["gcs_outcome"] == {"None": 1, "bonded": 2, "crashed": 1, "hang": 1, "timeout": 1}
     assert rep["outcomes"]["run_status"] == {"error": 1, "hang": 1, "ok": 4}
@@ -155,6 +155,8 @@ def test_report_aggregates_fixture_runs():
 def test_hover_success_is_landed_and_mapping_is_total():
     row = judge.judge_run(_rec(0, "landed", _truth("landed")), CORRIDOR, has_pad=False)
     assert row["success"] and not row["disagreement"]
+    on_the_ground = judge.judge_run(_rec(0, "timeout", _truth("landed")), CORRIDOR, has_pad=False)
+    assert not on_the_ground["success"] and not on_the_ground["disagreement"]     # timed out before take-off
     assert judge.judge_run(_rec(0, "landed", _truth("landed")), CORRIDOR, has_pad=True)["success"] is False
     from gcs.mission.sequencer import Outcome
     assert {o.value for o in Outcome} | {"timeout"} == set(judge.CLAIMED_VERDICTS)
@@ -220,7 +222,8 @@ def _check_campaign(out: Path, runs: int, seed: int) -> dict:
     assert rep["runs"] == runs == len(rows)
     assert rep["seeds"] == [seed + k for k in range(runs)] == [int(r["seed"]) for r in rows]
     assert sum(rep["outcomes"]["sitl_verdict"].values()) == runs == sum(rep["outcomes"]["gcs_outcome"].values())
-    assert rep["successes"] == sum(r["verdict"] == "bonded" for r in rows) == sum(r["success"] == "True" for r in rows)
+    assert rep["successes"] == sum(r["verdict"] == "bonded" and r["outcome"] != "timeout" for r in rows) \
+        == sum(r["success"] == "True" for r in rows)
     assert rep["success_ci95"] == list(judge.wilson_ci95(rep["successes"], runs))
     assert rep["crashes"] == sum(r["verdict"] == "crashed" for r in rows)
     for k in range(runs):
@@ -327,7 +330,7 @@ def test_sweep_of_pad_pitch_two_values_one_run(tmp_path):
         s = json.loads((vdir / "runs" / "000" / "summary.json").read_text())
         assert s["pad_pitch_deg"] == p["value"]                   # the ground station flew the moved survey
         assert yaml.safe_load((vdir / "world.yaml").read_text())["pad"]["pitch_deg"] == p["value"]
-        assert p["successes"] == (s["sitl_truth"]["verdict"] == "bonded") and p["timeouts"] == 1
+        assert p["successes"] == 0 and p["timeouts"] == 1 and s["outcome"] == "timeout"
     assert (out / "sweep.png").stat().st_size > 10_000
 
 

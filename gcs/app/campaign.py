@@ -368,7 +368,7 @@ def run_sweep(*, mission: str, world: str | None, param: str, values: Sequence[f
     result = {"mission": str(Path(mission).resolve()), "world": str(src.resolve()), "param": param,
               "values": list(values), "runs_per_value": runs_per_value,
               "seeds": [seed + k for k in range(runs_per_value)], "points": points,
-              "success_definition": f"SITL verdict {judge.success_verdict(m.has_pad)}",
+              "success_definition": f"SITL verdict {judge.success_verdict(m.has_pad)} in a finished run",
               "wall_time_s": wall, "runs_per_min": 60.0 * len(specs) / wall if wall > 0 else None,
               "command": list(command), "fan_out": {"scheduler": scheduler} if scheduler else {"local_workers": workers},
               "max_sim_time_s": max_sim_s, "run_wall_limit_s": wall_limit_s}

@@ -5,7 +5,8 @@ Pure functions of plain values (a run record is a dict: ``index``, ``seed``, ``s
 those of docs/campaign.md, "The judge's rules":
 
 * success is the SITL's truth verdict, never the ground station's word: ``bonded`` for a
-  mission with a pad, ``landed`` for one without (a hover);
+  mission with a pad, ``landed`` for one without (a hover), in a run the ground station
+  finished (not a timeout, a hang or an error);
 * touchdown figures are the FIRST pad contact's (``sitl_truth.first_contact``; a truth JSON
   without it falls back to ``sitl_truth.touchdown``);
 * the corridor is judged from the true CG track (``sitl_truth.track_ned_m``) with the ground
@@ -133,6 +134,15 @@ def flat_drawn(drawn: Mapping | None) -> dict[str, float]:
     return out
 
 
+def finished(record: Mapping) -> bool:
+    """The run ended by itself and the ground station finished the flight: not a hang, not an
+    error, not a timeout (a vehicle the SITL shows down while its ground station is still
+    flying it is not a landing an operator has; for a hover, ``landed`` is also the verdict of
+    a vehicle that never took off)."""
+    s = record.get("summary") or {}
+    return record["status"] == "ok" and s.get("outcome") not in (None, "timeout")
+
+
 def judge_run(record: Mapping, corridor: Corridor, has_pad: bool) -> dict:
     """One run's row: its seed, status, the ground station's outcome, the SITL's verdict,
     success, the first contact's figures, bounces, the corridor excursion from truth, the drawn
@@ -147,7 +157,7 @@ def judge_run(record: Mapping, corridor: Corridor, has_pad: bool) -> dict:
     bounces = None if truth is None or truth.get("bounces") is None else int(truth["bounces"])
     row = {"run": record["index"], "seed": record["seed"], "status": record["status"],
            "exit": record.get("exit"), "outcome": outcome, "abort_reason": s.get("abort_reason"),
-           "verdict": verdict, "success": verdict == success_verdict(has_pad) and record["status"] == "ok",
+           "verdict": verdict, "success": finished(record) and verdict == success_verdict(has_pad),
            "disagreement": record["status"] == "ok" and disagrees(outcome, verdict),
            "contact_from": source, **contact_figures(contact),
            "contact_upslope_m": None if contact is None or contact.get("pos_pad_m") is None else float(contact["pos_pad_m"][0]),
@@ -179,7 +189,7 @@ def aggregate(rows: Sequence[Mapping], *, has_pad: bool, wall_time_s: float) -> 
     disagreements = [r for r in rows if r["disagreement"]]
     return {
         "runs": n,
-        "success_definition": f"SITL verdict {success_verdict(has_pad)}",
+        "success_definition": f"SITL verdict {success_verdict(has_pad)} in a finished run (no timeout, hang or error)",
         "successes": k,
         "success_rate": k / n if n else None,
         "success_ci95": [lo, hi],
