@@ -164,6 +164,17 @@ def test_hover_success_is_landed_and_mapping_is_total():
     assert judge.disagrees("timeout", "crashed") and not judge.disagrees("timeout", "landed")
 
 
+def test_figures_from_fixture_runs(tmp_path):
+    from gcs.view.campaign import plot_campaign
+    rows = [judge.judge_run(r, CORRIDOR, has_pad=True) for r in _fixture_runs()]
+    files = plot_campaign(rows, str(tmp_path), 1.2, "fixture")
+    assert [Path(f).name for f in files] == ["touchdown.png", "histograms.png", "drawn.png"]
+    assert all(Path(f).stat().st_size > 10_000 for f in files)
+    (tmp_path / "none").mkdir()
+    no_contact = plot_campaign(rows[3:], str(tmp_path / "none"), None, "no contact")
+    assert [Path(f).name for f in no_contact] == ["touchdown.png", "histograms.png"]     # nothing drawn
+
+
 # ------------------------------------------------------------------ files
 def test_values_grammar():
     assert campaign.parse_values("0:90:15") == [0, 15, 30, 45, 60, 75, 90]
@@ -208,6 +219,13 @@ def test_bad_input_flies_nothing(tmp_path, capsys):
                  "--values", "9:1:1", "--out", str(out)]) == 2
     assert "gcs campaign:" in capsys.readouterr().err
     assert not (out / "runs").exists()
+
+
+def test_an_unreachable_scheduler_is_bad_input(tmp_path):
+    spec = campaign.RunSpec(0, 0, str(SLOPE10), str(lab_world(tmp_path)), str(tmp_path / "r"), None, 60.0)
+    with pytest.raises(campaign.CampaignError, match="cannot reach the dask scheduler"):
+        campaign.execute([spec], 1, f"tcp://127.0.0.1:{_free_port()}", lambda rec: None, connect_timeout_s=1.0)
+    assert not (tmp_path / "r").exists()
 
 
 # ------------------------------------------------------------------ real campaigns

@@ -104,7 +104,7 @@ def run_one(spec: RunSpec) -> dict:
 
 
 def execute(specs: Sequence[RunSpec], workers: int, scheduler: str | None,
-            on_done: Callable[[dict], None]) -> list[dict]:
+            on_done: Callable[[dict], None], connect_timeout_s: float = 30.0) -> list[dict]:
     """Every run, K at a time on local processes, or on the dask cluster at ``scheduler``;
     ``on_done`` with each record as it finishes. Records in run order."""
     records: list[dict] = []
@@ -121,7 +121,11 @@ def execute(specs: Sequence[RunSpec], workers: int, scheduler: str | None,
                 finished(_result(f.result, futures[f]))
     else:
         from distributed import Client, as_completed
-        with Client(scheduler, timeout=30) as client:
+        try:
+            client = Client(scheduler, timeout=connect_timeout_s)
+        except (OSError, TimeoutError, ValueError) as e:
+            raise CampaignError(f"--scheduler {scheduler}: cannot reach the dask scheduler: {e}") from e
+        with client:
             futures = {client.submit(run_one, s, pure=False, key=f"gcs-run-{os.getpid()}-{s.group}-{s.index}"): s
                        for s in specs}
             for f in as_completed(list(futures)):

@@ -207,7 +207,14 @@ def cmd_campaign(args, argv) -> int:
           f"(95 % {lo:.2f}-{hi:.2f}), crashes {rep['crashes']}, timeouts {rep['timeouts']}, hangs {rep['hangs']}, "
           f"disagreements {rep['truth_disagreements']['runs']}, corridor {rep['corridor_violations']['runs']}; "
           f"{rep['wall_time_s']:.0f} s wall, {rep['runs_per_min']:.1f} runs/min; {args.out}/report.json")
+    _say_errors(rep["errors"], args.out)
     return EXIT_SAFE
+
+
+def _say_errors(errors: int, out: str) -> None:
+    if errors:
+        print(f"gcs campaign: {errors} run(s) left no summary (a world the SITL refused, a worker that could not "
+              f"run gcs): see {out}/runs/NNN/output.txt", file=sys.stderr)
 
 
 def cmd_sweep(args, argv) -> int:
@@ -221,6 +228,7 @@ def cmd_sweep(args, argv) -> int:
     for p in res["points"]:
         lo, hi = p["success_ci95"]
         print(f"{args.param} = {p['value']:g}: success {p['successes']}/{p['runs']} (95 % {lo:.2f}-{hi:.2f})")
+        _say_errors(p["errors"], f"{args.out}/values/NN")
     print(f"{args.out}/sweep.json")
     return EXIT_SAFE
 
