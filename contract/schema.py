@@ -21,7 +21,8 @@ from contract.faults import parse_fault
 # Top-level keys of each kind of file (for "this key belongs in a <kind> file" messages).
 MISSION_KEYS = frozenset({"name", "vehicle", "start_ned_m", "hover", "pad", "corridor", "approach", "flare",
                           "abort", "gains", "limits"})
-WORLD_KEYS = frozenset({"name", "start_ned_m", "start_yaw_deg", "pad", "airframe", "mocap", "faults", "autopilot"})
+WORLD_KEYS = frozenset({"name", "start_ned_m", "start_yaw_deg", "pad", "airframe", "mocap", "faults", "autopilot",
+                        "randomise"})
 VEHICLE_KEYS = frozenset({"name", "mass_kg", "skid_depth_m", "tail_length_m", "collective", "drag", "rotor",
                           "attitude_response",
                           "autopilot_params", "autopilot_bits", "autopilot_checks"})
@@ -37,7 +38,8 @@ class FileError(ValueError):
 
 @dataclass(frozen=True, slots=True)
 class F:
-    """One schema field. ``kind``: 'float', 'int', 'str', 'bool', 'vec3', 'faults', 'params'
+    """One schema field. ``kind``: 'float', 'int', 'str', 'bool', 'vec3', 'span' (a number, or
+    [min, max] with min <= max, both in range; read as the pair (min, max)), 'faults', 'params'
     (a mapping of names to numbers), 'bits' (a mapping of names to bitmasks: whole numbers
     1 .. 2^24, exact as a PARAM_SET float), 'checks' (a mapping of names to ``ParamCheck``
     ranges) or a tuple of allowed strings."""
@@ -161,6 +163,17 @@ def check_value(file: str, key: str, f: F, value: Any) -> Any:
         if not isinstance(value, bool):
             raise FileError(file, key, f"must be true or false (got {value!r})")
         return value
+    if f.kind == "span":
+        if isinstance(value, (list, tuple)):
+            if len(value) != 2:
+                raise FileError(file, key, f"must be a number or [min, max] in {f.unit or 'no unit'} (got {value!r})")
+            lo, hi = (_number(file, f"{key}[{i}]", F("float", lo=f.lo, hi=f.hi, unit=f.unit), v)
+                      for i, v in enumerate(value))
+            if lo > hi:
+                raise FileError(file, key, f"min is above max ({lo:g} > {hi:g})")
+            return (lo, hi)
+        v = _number(file, key, F("float", lo=f.lo, hi=f.hi, unit=f.unit), value)
+        return (v, v)
     if f.kind == "vec3":
         if not isinstance(value, (list, tuple)) or len(value) != 3:
             raise FileError(file, key, f"must be a list of 3 numbers in {f.unit or 'no unit'} (got {value!r})")

@@ -88,9 +88,11 @@ def test_independent_dropouts_lose_the_stated_fraction():
     assert emu.dropped / 10000 == pytest.approx(0.05, abs=4 * math.sqrt(0.05 * 0.95 / 10000))
 
 
-def bursts(noise: MocapNoise, seconds: float, seed: int = 0) -> list[int]:
-    """Lengths, in frames, of each run of frames lost to a burst."""
+def bursts(noise: MocapNoise, seconds: float, seed: int = 0, emu_out: list | None = None) -> list[int]:
+    """Lengths, in frames, of each run of frames lost to a burst (the emulator appended to ``emu_out``)."""
     emu = MocapEmulator(noise, np.random.default_rng(seed))
+    if emu_out is not None:
+        emu_out.append(emu)
     runs, run = [], 0
     for k in range(1, int(round(seconds * noise.rate_hz)) + 1):
         if emu.begin_frame(k / noise.rate_hz):
@@ -103,11 +105,15 @@ def bursts(noise: MocapNoise, seconds: float, seed: int = 0) -> list[int]:
 
 def test_dropout_bursts_come_at_their_rate_and_last_their_duration():
     n = MocapNoise(burst_rate_per_s=0.5, burst_duration_s=(0.05, 0.2))
-    runs = bursts(n, 2000.0)
+    emus = []
+    runs = bursts(n, 2000.0, emu_out=emus)
     # A burst starts only outside one (the mean gap is 2 s against a ~0.13 s burst): about 1000.
     expected = 2000.0 * 0.5 * (1 - 0.5 * 0.135)
     assert len(runs) == pytest.approx(expected, abs=4 * math.sqrt(expected))
     lengths = np.array(runs) / n.rate_hz
+    (emu,) = emus
+    assert len(emu.bursts) == len(runs) and sum(runs) == emu.dropped        # each burst recorded, each frame counted
+    assert all(0.05 <= d <= 0.2 for _, d in emu.bursts)
     assert lengths.min() >= 0.05 - 0.011 and lengths.max() <= 0.2 + 0.011   # in [min, max], whole frames
     assert lengths.mean() == pytest.approx(0.125, abs=0.01)
     assert bursts(MocapNoise(), 100.0) == []                  # off by default
@@ -116,8 +122,8 @@ def test_dropout_bursts_come_at_their_rate_and_last_their_duration():
 
 
 def test_frozen_frames_repeat_the_last_frame_a_few_times():
-    n = MocapNoise(freeze_rate_per_s=0.5)
-    out, emu = fly(n, 400.0)
+    n = MocapNoise(freeze_rate_per_s=2.0)
+    out, emu = fly(n, 100.0, step_s=0.01)
     samples = [s for _, s in out]
     runs, k = [], 1
     while k < len(samples):
@@ -131,5 +137,7 @@ def test_frozen_frames_repeat_the_last_frame_a_few_times():
             k += 1
     assert sum(runs) == emu.frozen
     assert set(runs) <= set(range(FREEZE_FRAMES[0], FREEZE_FRAMES[1] + 1)) and len(set(runs)) > 1
-    assert len(runs) == pytest.approx(400 * 0.5, abs=4 * math.sqrt(200))
-    assert len(out) == 400 * 100 - 1       # a frozen frame is still delivered (the last one is in flight)
+    # Starts only after a fresh frame: 2 /s over the ~97 % of frames that are fresh, about 190.
+    expected = 100 * 2.0 * (1 - emu.frozen / 10000)
+    assert len(runs) == pytest.approx(expected, abs=4 * math.sqrt(expected))
+    assert len(out) == 100 * 100 - 1       # a frozen frame is still delivered (the last one is in flight)

@@ -18,16 +18,18 @@ EXIT_SAFE, EXIT_UNSAFE, EXIT_BAD_INPUT = 0, 1, 2
 
 def _world_args(args, mission) -> list[str]:
     """How the embedded SITL learns its world. With ``--world`` the file goes to the SITL
-    untouched: the ground station never opens it. Without, the default world: the nominal
-    airframe, the pad where the mission's survey says and the helicopter at the mission's start."""
-    if args.world:
-        return ["--world", args.world]
-    out = []
+    untouched: the ground station never opens it; the mission's pad and start go along as
+    ``--pad-default``/``--start-default``, which the SITL uses only where the world gives none
+    (a randomised lab world has no pad: its true pad is the survey plus a drawn error). Without,
+    the default world: the nominal airframe, the pad where the mission's survey says and the
+    helicopter at the mission's start."""
+    pad_opt, start_opt = ("--pad-default", "--start-default") if args.world else ("--pad", "--start")
+    out = ["--world", args.world] if args.world else []
     if mission.has_pad:
         pad = mission.section("pad")
-        out += ["--pad", ",".join(repr(float(v)) for v in (*pad["center_ned_m"], pad["pitch_deg"], pad["size_m"]))]
+        out += [pad_opt, ",".join(repr(float(v)) for v in (*pad["center_ned_m"], pad["pitch_deg"], pad["size_m"]))]
     start = (*mission.data["start_ned_m"], mission.get("hover", "yaw_deg"))
-    return out + ["--start", ",".join(repr(float(v)) for v in start)]
+    return out + [start_opt, ",".join(repr(float(v)) for v in start)]
 
 
 def _start_sitl(args, mission, mav_port: int, mocap_port: int, lockstep_port: int | None, truth_json: str,

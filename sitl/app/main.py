@@ -45,8 +45,11 @@ class _Stop(BaseException):
 
 
 def run(args) -> int:
-    spec = with_overrides(load_world(args.world), pad=args.pad, start_ned_m=args.start and args.start[:3],
-                          start_yaw_rad=args.start and args.start[3])
+    # The world drawn for this seed (its own stream, sitl/app/randomise.py), then the command
+    # line's pad and start, then the drawn pad and start errors on top of those.
+    spec = with_overrides(load_world(args.world, args.seed), pad=args.pad, start_ned_m=args.start and args.start[:3],
+                          start_yaw_rad=args.start and args.start[3], pad_default=args.pad_default,
+                          start_default=args.start_default)
     params = spec.airframe
     world = build_world(spec)
     rng = np.random.default_rng(args.seed)
@@ -186,6 +189,11 @@ def run(args) -> int:
             "rejected_setpoints": ap.rejected_setpoints,
             "handler_errors": ap.handler_errors,
             "mocap_dropped": mocap.dropped,
+            "mocap_frozen": mocap.frozen,
+            "mocap_bursts": [[round(t0, 4), round(d, 4)] for t0, d in mocap.bursts],
+            # What the world's `randomise` section drew for this seed (flat key -> value); the
+            # ground station never sees it.
+            "drawn": dict(spec.drawn),
             "lockstep": None if lock is None else lock.stats(),
             # Free-running only: a simulation that falls behind freezes its vehicle while the
             # ground station's clock runs on, so a lag over the mocap timeout is a pose gap no
@@ -209,7 +217,9 @@ def run(args) -> int:
 
 
 def _capture_frame(mocap: MocapEmulator, world: World, faults: Schedule, t: float) -> None:
-    """One mocap frame, with the scheduled faults applied."""
+    """One mocap frame, with the world's dropout bursts and the scheduled faults applied."""
+    if mocap.begin_frame(t):
+        return
     if faults.active("mocap_dropout", t):
         mocap.dropped += 1
         return
@@ -257,6 +267,11 @@ def main(argv=None) -> int:
                    help="put the pad here instead of where the world file says (NED m, pitch deg)")
     r.add_argument("--start", type=_start_arg, metavar="N,E,D[,YAW_DEG]",
                    help="start the helicopter here instead of where the world file says")
+    r.add_argument("--pad-default", type=_pad_arg, metavar="N,E,D,PITCH_DEG[,SIZE_M]",
+                   help="the pad if the world file has none (gcs run --world: the mission's survey); "
+                        "the world's pad errors are added to it")
+    r.add_argument("--start-default", type=_start_arg, metavar="N,E,D[,YAW_DEG]",
+                   help="the start if the world file gives none (gcs run --world: the mission's start)")
     r.add_argument("--lockstep", metavar="HOST:PORT",
                    help="lockstep with the ground station whose lockstep channel is at HOST:PORT: "
                         "advance only when it answers (docs/architecture.md, 'Lockstep protocol')")

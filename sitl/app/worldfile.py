@@ -1,8 +1,9 @@
 """World files: what is true of the simulated world (``worlds/*.yaml``).
 
 The true airframe (every field of sitl/physics/airframe.py's ``HeliParams``, overridable),
-where the pad really is, where the helicopter really starts, the mocap system's noise model
-and the faults to inject. The ground station never reads this file: it flies from its
+where the pad really is, where the helicopter really starts, the mocap system's noise model,
+the faults to inject, and what to draw per seed (``randomise``: sitl/app/randomise.py, applied
+to the raw file before it is checked). The ground station never reads this file: it flies from its
 mission and vehicle files and from what the vehicle and the mocap tell it. A mission key in
 a world file is refused, naming the file it belongs in.
 """
@@ -20,6 +21,7 @@ from contract.schema import MISSION_KEYS, F, FileError, check_section, load_yaml
 from sitl.autopilot.emulator import EKF_READY_S, PARAM_TYPES, stored_value
 from sitl.physics.airframe import HeliParams
 from sitl.physics.pad import PadGeometry
+from sitl.app.randomise import PoseErrors, randomise
 from sitl.physics.world import World
 from sitl.sensors.mocap import MocapNoise
 
@@ -71,12 +73,19 @@ SCHEMA = MappingProxyType({
         "att_sigma_deg": F("float", 0.1, 0.0, 10.0, "deg", "attitude noise (1 sigma)"),
         "latency_s": F("float", _NOISE.latency_s, 0.0, 0.5, "s", "capture to delivery"),
         "dropout_prob": F("float", _NOISE.dropout_prob, 0.0, 0.5, "", "probability that a frame is lost"),
+        "pos_bias_m": F("float", _NOISE.pos_bias_m, 0.0, 0.1, "m", "magnitude of each body's constant position bias (direction drawn per run)"),
+        "latency_jitter_s": F("float", _NOISE.latency_jitter_s, 0.0, 0.1, "s", "latency variation (1 sigma), order kept"),
+        "burst_rate_per_s": F("float", _NOISE.burst_rate_per_s, 0.0, 10.0, "1/s", "dropout bursts per second (Poisson)"),
+        "burst_duration_s": F("span", list(_NOISE.burst_duration_s), 0.0, 10.0, "s", "a burst's length, uniform in [min, max]"),
+        "freeze_rate_per_s": F("float", _NOISE.freeze_rate_per_s, 0.0, 10.0, "1/s", "frozen-tracker episodes per second and body (Poisson)"),
     },
     "faults": F("faults", [], doc="faults to inject, each KIND@START[:DURATION] (docs/reliability.md)"),
     "autopilot": {
         "params": F("params", {}, doc="the vehicle's onboard parameters as its owner left them: ArduPilot name -> value"),
         "ekf_ready_s": F("float", EKF_READY_S, 0.0, 600.0, "s", "time after boot before the EKF lets the vehicle arm"),
     },
+    # Read by sitl/app/randomise.py before the rest is checked; never reaches check_section.
+    "randomise": F("randomise", {}, doc="per-seed distributions over world keys (sitl/app/randomise.py)"),
 })
 
 _MISSION_ONLY = sorted(MISSION_KEYS - set(SCHEMA))
@@ -104,6 +113,9 @@ class WorldSpec:
     mocap: MocapNoise
     faults: tuple[str, ...]
     autopilot: AutopilotSpec = dataclasses.field(default_factory=AutopilotSpec)
+    drawn: MappingProxyType = dataclasses.field(default_factory=lambda: MappingProxyType({}))   # flat key -> value
+    errors: PoseErrors = dataclasses.field(default_factory=PoseErrors)   # applied by with_overrides
+    has_start: bool = False            # the file gives start_ned_m or start_yaw_deg
 
 
 def _autopilot(file: str, d: dict) -> AutopilotSpec:
@@ -119,8 +131,10 @@ def _autopilot(file: str, d: dict) -> AutopilotSpec:
     return AutopilotSpec(MappingProxyType(dict(d["params"])), d["ekf_ready_s"])
 
 
-def parse_world(file: str, raw: dict) -> WorldSpec:
+def parse_world(file: str, raw: dict, seed: int = 0) -> WorldSpec:
+    """The world in ``raw`` with its ``randomise`` section drawn for ``seed``."""
     try:
+        raw, drawn, errors = randomise(file, raw, SCHEMA, seed) if isinstance(raw, dict) else (raw, {}, PoseErrors())
         d = check_section(file, "", SCHEMA, raw, optional_sections=("pad",), elsewhere=ELSEWHERE)
     except FileError as e:
         raise WorldError(e.file, e.key, e.reason) from None
@@ -134,29 +148,46 @@ def parse_world(file: str, raw: dict) -> WorldSpec:
         raise WorldError(file, "airframe.thrust_to_weight", "the airframe cannot hover")
     m = d["mocap"]
     noise = MocapNoise(rate_hz=m["rate_hz"], pos_sigma_m=m["pos_sigma_m"], att_sigma_rad=math.radians(m["att_sigma_deg"]),
-                       latency_s=m["latency_s"], dropout_prob=m["dropout_prob"])
+                       latency_s=m["latency_s"], dropout_prob=m["dropout_prob"], pos_bias_m=m["pos_bias_m"],
+                       latency_jitter_s=m["latency_jitter_s"], burst_rate_per_s=m["burst_rate_per_s"],
+                       burst_duration_s=m["burst_duration_s"], freeze_rate_per_s=m["freeze_rate_per_s"])
     return WorldSpec(file, d["name"], np.array(d["start_ned_m"]), math.radians(d["start_yaw_deg"]), pad, airframe,
-                     noise, d["faults"], _autopilot(file, d["autopilot"]))
+                     noise, d["faults"], _autopilot(file, d["autopilot"]), MappingProxyType(drawn), errors,
+                     has_start="start_ned_m" in raw or "start_yaw_deg" in raw)
 
 
-def load_world(path: str | Path | None) -> WorldSpec:
-    """The world in ``path``; None gives the default world (nominal airframe, no pad, start at the origin)."""
+def load_world(path: str | Path | None, seed: int = 0) -> WorldSpec:
+    """The world in ``path``, drawn for ``seed``; None gives the default world (nominal airframe,
+    no pad, start at the origin)."""
     if path is None:
-        return parse_world("<default world>", {})
+        return parse_world("<default world>", {}, seed)
     try:
         _, raw = load_yaml(path, "world file")
     except FileError as e:
         raise WorldError(e.file, e.key, e.reason) from None
-    return parse_world(str(path), raw)
+    return parse_world(str(path), raw, seed)
 
 
 def with_overrides(w: WorldSpec, pad: PadGeometry | None = None, start_ned_m=None,
-                   start_yaw_rad: float | None = None) -> WorldSpec:
-    """The world with the pad or the start given on the command line instead."""
-    return dataclasses.replace(
-        w, pad=pad if pad is not None else w.pad,
-        start_ned_m=w.start_ned_m if start_ned_m is None else np.asarray(start_ned_m, dtype=float),
-        start_yaw_rad=w.start_yaw_rad if start_yaw_rad is None else start_yaw_rad)
+                   start_yaw_rad: float | None = None, pad_default: PadGeometry | None = None,
+                   start_default: tuple | None = None) -> WorldSpec:
+    """The world as flown: the pad or the start given on the command line instead of the
+    world's (``pad_default``, ``start_default`` = (n, e, d, yaw_rad): only where the file gives
+    none), then the drawn pose errors added to the result (true pad = survey + error). Call it
+    once: it adds the errors to whatever pad and start it is given."""
+    if pad is None:
+        pad = w.pad if w.pad is not None else pad_default
+    if start_ned_m is None and start_default is not None and not w.has_start:
+        start_ned_m, start_yaw_rad = start_default[:3], start_default[3]
+    start = w.start_ned_m if start_ned_m is None else np.asarray(start_ned_m, dtype=float)
+    yaw = w.start_yaw_rad if start_yaw_rad is None else start_yaw_rad
+    e = w.errors
+    if pad is not None:
+        pad = dataclasses.replace(pad, center_ned_m=np.asarray(pad.center_ned_m, dtype=float) + e.pad_pos_ned_m,
+                                  pitch_rad=min(max(pad.pitch_rad + e.pad_pitch_rad, 0.0), math.pi / 2))
+    if e.start_yaw_rad:
+        yaw = math.remainder(yaw + e.start_yaw_rad, 2.0 * math.pi)
+    return dataclasses.replace(w, pad=pad, start_ned_m=start + e.start_pos_ned_m, start_yaw_rad=yaw)
 
 
 def build_world(w: WorldSpec) -> World:

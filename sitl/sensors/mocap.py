@@ -71,6 +71,7 @@ class MocapEmulator:
         self._freeze_left: dict[int, int] = {}
         self._burst_until_s = -math.inf
         self._in_burst = False                           # the previous frame was lost to a burst
+        self.bursts: list[tuple[float, float]] = []     # (start, duration) of each dropout burst, s
         self._thawed: set[int] = set()                   # bodies whose previous frame ended a freeze
 
     @property
@@ -96,7 +97,9 @@ class MocapEmulator:
         # A burst starts only after a delivered frame, so that each lasts its drawn length.
         if not self._in_burst and self._starts(n.burst_rate_per_s):
             lo, hi = n.burst_duration_s
-            self._burst_until_s = t_s + (self.rng.uniform(lo, hi) if hi > lo else lo)
+            duration = self.rng.uniform(lo, hi) if hi > lo else lo
+            self._burst_until_s = t_s + duration
+            self.bursts.append((t_s, duration))
             if t_s < self._burst_until_s:
                 self.dropped += 1
                 self._in_burst = True
