@@ -213,3 +213,20 @@ def test_gcs_run_with_a_world_hands_the_survey_as_the_default_pad():
     assert with_world[:2] == ["--world", "worlds/lab.yaml"]
     assert with_world[2::2] == ["--pad-default", "--start-default"] and without[::2] == ["--pad", "--start"]
     assert with_world[3::2] == without[1::2]
+
+
+@pytest.mark.integration
+def test_a_lab_flight_flies_the_world_its_seed_draws(tmp_path):
+    """slope60 in worlds/lab.yaml, seed 0: the SITL flies the world load_world draws for that
+    seed (its truth JSON's `drawn`), on the mission's survey plus the drawn pad error. What the
+    ground station makes of it is measured, not asserted (docs/worlds.md#what-the-shipped-worlds-give)."""
+    from procs import MISSIONS, run_gcs
+    code, s, log = run_gcs(tmp_path, MISSIONS / "slope60.yaml", "--lockstep", "--seed", "0",
+                           "--world", str(ROOT / "worlds" / "lab.yaml"))
+    assert s is not None, log
+    truth = s["sitl_truth"]
+    assert truth["world"] == "lab"
+    assert truth["drawn"] == json.loads(json.dumps(dict(load_world(ROOT / "worlds" / "lab.yaml", 0).drawn)))
+    # The world has no pad: without the survey handed over as --pad-default the preflight check
+    # `pad` would never pass and nothing would arm.
+    assert s["preflight_failure"] is None and "ARM" in [p["name"] for p in s["phases"]], log

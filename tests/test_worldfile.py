@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import yaml
 
 from contract.schema import MISSION_KEYS, WORLD_KEYS
 from sitl.app.worldfile import WorldError, load_world
@@ -24,10 +25,61 @@ SLUG_FT2_KG_M2 = 1.3558179483314
 SLUG_KG = 14.593902937
 
 
+# Worlds without a pad of their own: the true pad is the mission's survey (`gcs run --world`
+# hands it over as `--pad-default`), plus the drawn pad error where the world draws one.
+SURVEYED_PAD = {"lab.yaml", "stress.yaml", "row_mocap_att03.yaml", "row_mocap_att05.yaml",
+                "row_mocap_pos2mm.yaml", "row_mocap_burst.yaml"}
+RANDOMISED = {"lab.yaml", "stress.yaml"}
+PHYSICS_MARK = "# PHYSICS: "
+# The keys the truer-helicopter model adds; until it is merged, worlds carry them commented out.
+PHYSICS_KEYS = {"wind", "airframe.servo_delay_s", "airframe.cg_offset_frd_m", "wind.mean_ned_m_s"}
+
+
 @pytest.mark.parametrize("path", WORLDS, ids=lambda p: p.name)
 def test_shipped_worlds_load(path):
-    w = load_world(path)
-    assert w.file == str(path) and w.pad is not None
+    for seed in (0, 1):
+        w = load_world(path, seed)
+        assert w.file == str(path) and (w.pad is None) == (path.name in SURVEYED_PAD)
+        assert bool(w.drawn) == (path.name in RANDOMISED)
+    if path.name in RANDOMISED:
+        assert dict(load_world(path, 0).drawn) != dict(load_world(path, 1).drawn)
+
+
+@pytest.mark.parametrize("path", WORLDS, ids=lambda p: p.name)
+def test_physics_marked_lines_uncomment_to_the_physics_keys_only(path):
+    """A `# PHYSICS: ` line is a line of the file once the marker is removed: the result is
+    YAML, and all it adds is the truer-helicopter model's keys."""
+    text = path.read_text()
+    plain = yaml.safe_load(text) or {}
+    full = yaml.safe_load(text.replace(PHYSICS_MARK, "")) or {}
+    def flat(d, prefix=""):
+        out = set()
+        for k, v in d.items():
+            out.add(prefix + k)
+            if isinstance(v, dict) and k != "randomise":
+                out |= flat(v, f"{prefix}{k}.")
+        return out | {f"randomise:{k}" for k in d.get("randomise", {})}
+    added = flat(full) - flat(plain)
+    assert added <= {k for k in PHYSICS_KEYS} | {f"wind.{k}" for k in full.get("wind", {})} \
+        | {f"randomise:{k}" for k in PHYSICS_KEYS}, added
+    assert flat(plain) <= flat(full)
+    if path.name in RANDOMISED:
+        assert {"randomise:airframe.servo_delay_s", "randomise:airframe.cg_offset_frd_m", "wind"} <= added
+
+
+def test_mocap_realism_keys_are_checked(tmp_path):
+    p = tmp_path / "w.yaml"
+    p.write_text("mocap:\n  burst_duration_s: 0.1\n  pos_bias_m: 0.001\n  latency_jitter_s: 0.002\n")
+    m = load_world(p).mocap
+    assert m.burst_duration_s == (0.1, 0.1) and m.pos_bias_m == 0.001 and m.latency_jitter_s == 0.002
+    for bad, key in (("burst_duration_s: [0.2, 0.05]", "mocap.burst_duration_s"),
+                     ("burst_duration_s: [0.05, -1]", "mocap.burst_duration_s[1]"),
+                     ("burst_duration_s: [0.05, 0.1, 0.2]", "mocap.burst_duration_s"),
+                     ("freeze_rate_per_s: -1", "mocap.freeze_rate_per_s")):
+        p.write_text(f"mocap:\n  {bad}\n")
+        with pytest.raises(WorldError) as info:
+            load_world(p)
+        assert info.value.key == key
 
 
 def test_default_world_is_the_nominal_airframe_without_a_pad():
