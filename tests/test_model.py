@@ -10,6 +10,7 @@ import pytest
 from sitl.physics.fdm import CONTACT_NAMES, Fdm
 from sitl.physics.pad import PadGeometry
 from sitl.physics.rotor import RotorControls, RotorState
+from sitl.physics.servo import Swashplate
 from sitl.physics.airframe import HeliParams
 from sitl.physics.world import Verdict, World
 
@@ -40,6 +41,7 @@ def test_model_hovers_at_the_trim_collective_docs_predict():
     w.fdm = Fdm(start_ned_m=(0.0, 0.0, -5.0))   # in the air
     w.truth = w.fdm.truth()
     w.rotor = RotorState(spool=1.0)
+    w.swash = Swashplate(p, w.dt_s, p.hover_collective)   # servos already at the trim
     for _ in range(300):
         w.step(RotorControls(p.hover_collective, 0.0, 0.0, 0.0), True)
     vz0 = w.truth.vel_ned_m_s[2]
@@ -53,6 +55,7 @@ def test_model_hovers_at_the_trim_collective_docs_predict():
         w2.fdm = Fdm(start_ned_m=(0.0, 0.0, -5.0))
         w2.truth = w2.fdm.truth()
         w2.rotor = RotorState(spool=1.0)
+        w2.swash = Swashplate(p, w2.dt_s, p.hover_collective)
         for _ in range(300):
             w2.step(RotorControls(c, 0.0, 0.0, 0.0), True)
         assert sign * w2.truth.vel_ned_m_s[2] > 0.2
@@ -102,7 +105,7 @@ def test_a_gentle_aligned_touchdown_on_the_pad_bonds_and_freezes():
     pad = PadGeometry(np.array([4.5, 0.0, -1.2]), a)
     w = World(p, pad)
     n = pad.normal_ned
-    start = pad.center_ned_m + 0.20 * n                   # 4 cm above touchdown, aligned
+    start = pad.center_ned_m + 0.17 * n                   # 1 cm above touchdown, aligned
     w.fdm = Fdm(start_ned_m=start)
     w.fdm._f["ic/theta-rad"] = a
     w.fdm._f["ic/u-fps"] = 0.0

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from contract.frames import dcm_from_euler
 from sitl.physics.pad import (BondLimits, ContactParams, PadGeometry, TouchdownState, alignment_rad, bond_verdict,
-                      pad_contacts, touchdown_state)
+                      pad_contacts, seating_time_s, touchdown_state)
 from sitl.physics.airframe import SKIDS, HeliParams
 
 SKID_DEPTH_M = 0.16
@@ -114,7 +114,9 @@ def test_contact_damping_and_friction_oppose_motion():
     v_slide = 0.4 * pad.upslope_ned
     f_slide = dcm @ pad_contacts(pad, pos, v_slide, dcm, np.zeros(3), SKID_POINTS, p)[0]
     assert f_slide @ pad.upslope_ned < 0.0                            # friction against the slide
-    assert abs(f_slide @ pad.upslope_ned) <= p.friction * (f_slide @ pad.normal_ned) + 1e-9
+    assert abs(f_slide @ pad.upslope_ned) <= p.static_friction * (f_slide @ pad.normal_ned) + 1e-9
+    fast = dcm @ pad_contacts(pad, pos, 10 * v_slide, dcm, np.zeros(3), SKID_POINTS, p)[0]
+    assert abs(fast @ pad.upslope_ned) == pytest.approx(p.dynamic_friction * (fast @ pad.normal_ned))  # sliding
 
 
 def test_points_outside_the_plate_or_too_deep_do_not_touch():
@@ -136,11 +138,10 @@ def test_gentle_aligned_touchdown_bonds():
 
 
 @pytest.mark.parametrize("field, value, word", [
-    ("skids_in_contact", 1, "skids"),
     ("normal_speed_m_s", 1.6, "normal speed"),
     ("tangential_speed_m_s", 1.1, "tangential speed"),
     ("body_rate_rad_s", 2.6, "body rate"),
-    ("alignment_rad", math.radians(13.0), "alignment"),
+    ("alignment_rad", math.radians(31.0), "alignment"),
 ])
 def test_each_violated_limit_is_named(field, value, word):
     from dataclasses import replace
@@ -150,8 +151,33 @@ def test_each_violated_limit_is_named(field, value, word):
 
 def test_all_violations_are_listed():
     bad = TouchdownState(3.0, 2.0, 5.0, math.radians(40.0), 0)
-    why = bond_verdict(bad, BondLimits())
+    why = bond_verdict(bad, BondLimits(), seated=False)
     assert [w.split(" ")[0] for w in why] == ["skids", "normal", "tangential", "body", "alignment"]
+
+
+def test_engagement_window_is_the_seating_time_from_the_alignment_limit():
+    """docs/model.md: a vehicle on its leading skid ends pivots onto the plate under its weight
+    in t = sqrt(2 theta (I_yy + m r^2) / (m g l)); from 30 deg that is the window."""
+    lim = BondLimits()
+    p = HeliParams()
+    assert lim.engagement_window_s == pytest.approx(seating_time_s(p, lim.alignment_rad), abs=0.005)
+    assert seating_time_s(p, math.radians(25.0)) < lim.engagement_window_s      # the paper's level drops fit
+    # the closed form against a direct integration of the pivot (small steps, constant lever)
+    i_p = p.inertia_kg_m2[1] + p.mass_kg * (p.skid_half_length_m ** 2 + p.skid_depth_m ** 2)
+    th, om, t, dt = 0.0, 0.0, 0.0, 1e-5
+    while th < math.radians(25.0):
+        om += p.mass_kg * 9.80665 * p.skid_half_length_m / i_p * dt
+        th += om * dt
+        t += dt
+    assert t == pytest.approx(seating_time_s(p, math.radians(25.0)), rel=1e-3)
+
+
+def test_pad_and_floor_share_one_set_of_contact_constants():
+    p = HeliParams()
+    c = ContactParams.from_airframe(p)
+    assert (c.stiffness_n_m, c.damping_n_s_m, c.static_friction, c.dynamic_friction) == (
+        p.contact_spring_n_m, p.contact_damping_n_s_m, p.static_friction, p.dynamic_friction)
+    assert ContactParams() == c                               # the defaults are the airframe's
 
 
 def test_limits_are_inclusive():
@@ -177,7 +203,7 @@ def test_touchdown_state_of_an_aligned_descent_onto_the_pad():
     assert bond_verdict(td, BondLimits()) == []
 
 
-def test_touchdown_nose_level_on_a_60_degree_pad_does_not_bond():
+def test_touchdown_nose_level_on_a_60_degree_pad_is_beyond_the_seating_limit():
     pad = PadGeometry(CENTER, math.radians(60))
     dcm = dcm_from_euler(0.0, 0.0, 0.0)
     pos = pad.center_ned_m + 0.3 * pad.normal_ned

@@ -8,7 +8,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sitl.physics.rotor import RotorControls, RotorState, rotor_step, spool_step
+from dataclasses import replace
+
+from sitl.physics.rotor import RotorControls, RotorState, ground_effect_ratio, rotor_step, spool_step
 from sitl.physics.airframe import HeliParams
 
 P = HeliParams()
@@ -18,11 +20,11 @@ ZERO = np.zeros(3)
 FULL = RotorState(spool=1.0)
 
 
-def settle(u: RotorControls, omega=ZERO, vel=ZERO, t_s=0.5, state=FULL, running=True):
-    """Hold the inputs for t_s (10 flap time constants) and return the last (state, wrench)."""
+def settle(u: RotorControls, omega=ZERO, vel=ZERO, t_s=2.5, state=FULL, running=True, p=P, **kw):
+    """Hold the inputs for t_s (12 flybar time constants) and return the last (state, wrench)."""
     s = state
     for _ in range(int(round(t_s / DT))):
-        s, w = rotor_step(s, u, np.asarray(omega, float), np.asarray(vel, float), running, P, DT)
+        s, w = rotor_step(s, u, np.asarray(omega, float), np.asarray(vel, float), running, p, DT, **kw)
     return s, w
 
 
@@ -106,9 +108,57 @@ def test_positive_roll_cyclic_gives_a_right_roll_moment():
 
 
 def test_flap_has_the_rotor_time_constant():
+    no_bar = replace(P, flybar_time_constant_s=0.0)
     u = RotorControls(collective=P.hover_collective, pitch_cyclic=1.0)
-    s, _ = settle(u, t_s=P.flap_time_constant_s)
+    s, _ = settle(u, t_s=P.flap_time_constant_s, p=no_bar)
     assert s.a1_rad / P.cyclic_max_flap_rad == pytest.approx(1.0 - math.exp(-1.0), abs=0.01)
+    # with the bar the blade flap answers its (1 - K) share at the flap lag, the rest follows the bar
+    s, _ = settle(u, t_s=P.flap_time_constant_s)
+    assert s.a1_rad / P.cyclic_max_flap_rad < 1.0 - math.exp(-1.0) - 0.02
+    assert s.bar_lon_rad / P.cyclic_max_flap_rad == pytest.approx(
+        1.0 - math.exp(-P.flap_time_constant_s / P.flybar_time_constant_s), abs=0.01)
+
+
+def test_flybar_adds_its_rate_damping_and_keeps_the_cyclic_authority():
+    """Steady disc tilt A d - (tau + K tau_s) q: the quasi-steady TPP lag docs/model.md gives."""
+    tau_eff = P.flap_time_constant_s + P.flybar_mixing * P.flybar_time_constant_s
+    assert tau_eff == pytest.approx(0.068, abs=0.001)          # ArduPilot SIM_Helicopter's 0.068 s
+    s, _ = settle(RotorControls(collective=P.hover_collective), omega=[0.0, 1.0, 0.0])
+    assert s.a1_rad == pytest.approx(-tau_eff, rel=1e-3)
+    s, _ = settle(RotorControls(collective=P.hover_collective), omega=[1.0, 0.0, 0.0])
+    assert s.b1_rad == pytest.approx(-tau_eff, rel=1e-3)
+    s, _ = settle(RotorControls(collective=P.hover_collective, pitch_cyclic=0.5))
+    assert s.a1_rad == pytest.approx(0.5 * P.cyclic_max_flap_rad, rel=1e-3)
+
+
+def test_ground_effect_is_cheeseman_bennett_and_clipped():
+    r = P.rotor_radius_m
+    assert ground_effect_ratio(0.6 * r, r) == pytest.approx(1.0 / (1.0 - (1 / 2.4) ** 2))   # +21 %
+    assert ground_effect_ratio(0.6 * r, r) == pytest.approx(1.21, abs=0.01)
+    assert ground_effect_ratio(0.3 * r, r) == ground_effect_ratio(0.5 * r, r) == pytest.approx(4.0 / 3.0)
+    assert ground_effect_ratio(10.0 * r, r) == 1.0
+    assert ground_effect_ratio(0.6 * r, r, gain=0.0) == 1.0
+    z = np.linspace(0.5 * r, 3 * r, 50)
+    assert np.all(np.diff([ground_effect_ratio(float(x), r) for x in z]) < 0)    # falls with height
+    u = RotorControls(collective=P.hover_collective)
+    _, w_oge = rotor_step(FULL, u, ZERO, ZERO, True, P, DT)
+    _, w_ige = rotor_step(FULL, u, ZERO, ZERO, True, P, DT, ground_effect=1.2)
+    assert w_ige.thrust_n == pytest.approx(1.2 * w_oge.thrust_n)
+    assert w_ige.power_w == pytest.approx(w_oge.power_w)                       # same power
+
+
+def test_cg_offset_gives_the_thrust_lever_moment():
+    """Thrust at the hub: a CG 10 mm forward of the shaft pitches the nose down by T x 0.01."""
+    fwd = replace(P, cg_offset_frd_m=(0.01, 0.0, 0.0))
+    u = RotorControls(collective=P.hover_collective)
+    _, w0 = rotor_step(FULL, u, ZERO, ZERO, True, P, DT)
+    _, w = rotor_step(FULL, u, ZERO, ZERO, True, fwd, DT)
+    assert w.moment_frd_nm[1] - w0.moment_frd_nm[1] == pytest.approx(-0.01 * w0.thrust_n, rel=1e-6)
+    right = replace(P, cg_offset_frd_m=(0.0, 0.01, 0.0))
+    _, w = rotor_step(FULL, u, ZERO, ZERO, True, right, DT)
+    assert w.moment_frd_nm[0] - w0.moment_frd_nm[0] == pytest.approx(0.01 * w0.thrust_n, rel=1e-6)
+    pts, pts0 = fwd.structure_points_frd_m(), P.structure_points_frd_m()
+    assert np.allclose(pts["SKID_LF"] - pts0["SKID_LF"], [-0.01, 0.0, 0.0])   # the body points move, not the CG
 
 
 @pytest.mark.parametrize("axis", [0, 1])

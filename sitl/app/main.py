@@ -48,7 +48,7 @@ def run(args) -> int:
     spec = with_overrides(load_world(args.world), pad=args.pad, start_ned_m=args.start and args.start[:3],
                           start_yaw_rad=args.start and args.start[3])
     params = spec.airframe
-    world = build_world(spec)
+    world = build_world(spec, np.random.default_rng([args.seed, 2]))   # the wind's own stream
     rng = np.random.default_rng(args.seed)
     faults = Schedule([parse_fault(x) for x in list(spec.faults) + list(args.inject or [])])
     mocap = MocapEmulator(spec.mocap, rng)
@@ -97,6 +97,7 @@ def run(args) -> int:
     step = 0
     n_events = 0
     wall0 = time.monotonic()
+    track: list[list[float]] = []   # true CG position at 10 Hz while armed: [t, n, e, d]
     max_lag_s = 0.0          # free-running, while armed: how far the simulation fell behind the wall clock at worst
     log(f"sitl start: lockstep={args.lockstep} speedup={args.speedup} seed={args.seed} "
         f"pad={'none' if world.pad is None else f'{math.degrees(world.pad.pitch_rad):.0f} deg'}")
@@ -135,6 +136,8 @@ def run(args) -> int:
                 faults.saw(ev.kind, ev.t_s)
                 log(ev.text, ev.kind)
                 link.send(link.mav.statustext_encode(4 if ev.kind == "crash" else 6, f"SITL: {ev.text}".encode()[:50]))
+            if step % 100 == 0 and ap.armed:
+                track.append([round(t, 3)] + [round(float(v), 3) for v in world.truth.pos_ned_m])
             if step % steps_per_frame == 0:
                 _capture_frame(mocap, world, faults, t)
             # Telemetry first, then mocap: without lockstep the ground station ticks on the
@@ -171,16 +174,22 @@ def run(args) -> int:
     finally:
         verdict = world.verdict
         td = world.touchdown
+
+        def contact(td):
+            return None if td is None else {
+                "normal_speed_m_s": td.normal_speed_m_s, "tangential_speed_m_s": td.tangential_speed_m_s,
+                "alignment_deg": math.degrees(td.alignment_rad), "body_rate_rad_s": td.body_rate_rad_s,
+                "pos_pad_m": [float(v) for v in td.pos_pad_m],
+            }
         truth = {
             "verdict": verdict.value,
             "world": spec.name,
             "sim_time_s": round(world.truth.t_s, 3),
             "events": [{"t_s": round(e.t_s, 4), "kind": e.kind, "text": e.text} for e in world.events],
-            "touchdown": None if td is None else {
-                "normal_speed_m_s": td.normal_speed_m_s, "tangential_speed_m_s": td.tangential_speed_m_s,
-                "alignment_deg": math.degrees(td.alignment_rad), "body_rate_rad_s": td.body_rate_rad_s,
-                "pos_pad_m": [float(v) for v in td.pos_pad_m],
-            },
+            "touchdown": contact(td),               # the bonding touch (else the last one)
+            "first_contact": contact(world.first_contact),   # the first touch, at its first contact
+            "bounces": world.bounces,
+            "track_ned_m": track,
             "bad_packets": link.bad_packets,
             "rejected_unsigned": link.rejected_unsigned,
             "rejected_setpoints": ap.rejected_setpoints,

@@ -20,6 +20,7 @@ from contract.schema import MISSION_KEYS, F, FileError, check_section, load_yaml
 from sitl.autopilot.emulator import EKF_READY_S, PARAM_TYPES, stored_value
 from sitl.physics.airframe import HeliParams
 from sitl.physics.pad import PadGeometry
+from sitl.physics.wind import Wind, WindParams
 from sitl.physics.world import World
 from sitl.sensors.mocap import MocapNoise
 
@@ -39,7 +40,12 @@ def _unit(name: str) -> str:
 
 
 # Airframe fields that may be zero or negative; every other one is a positive physical quantity.
-_SIGNED = frozenset({"blade_pitch_min_rad", "speed_flap_rad_per_m_s", "profile_power_w", "gyro_ki_n_per_rad"})
+_SIGNED = frozenset({"blade_pitch_min_rad", "speed_flap_rad_per_m_s", "profile_power_w", "gyro_ki_n_per_rad",
+                     "cg_offset_frd_m"})
+# Fields whose zero switches an effect off (docs/model.md): zero or positive.
+_ZERO_OFF = frozenset({"servo_delay_s", "servo_wn_rad_s", "servo_zeta", "tail_servo_delay_s",
+                       "tail_servo_time_constant_s", "flybar_time_constant_s", "flybar_mixing",
+                       "ground_effect_gain"})
 
 
 def _airframe_schema() -> dict:
@@ -47,14 +53,16 @@ def _airframe_schema() -> dict:
     out = {}
     for f in dataclasses.fields(HeliParams):
         default = getattr(HeliParams(), f.name)
+        lo = None if f.name in _SIGNED else 0.0 if f.name in _ZERO_OFF else 1e-9
         if isinstance(default, tuple):
             out[f.name] = F("vec3", list(default), unit=_unit(f.name))
         else:
-            out[f.name] = F("float", default, lo=None if f.name in _SIGNED else 1e-9, unit=_unit(f.name))
+            out[f.name] = F("float", default, lo=lo, unit=_unit(f.name))
     return out
 
 
 _NOISE = MocapNoise()
+_WIND = WindParams()
 SCHEMA = MappingProxyType({
     "name": F("str", "world", doc="world name, in the SITL's log"),
     "start_ned_m": F("vec3", [0.0, 0.0, 0.0], unit="m", doc="where the helicopter really starts: z = 0 on its skids on the ground, negative z that far above it"),
@@ -71,6 +79,14 @@ SCHEMA = MappingProxyType({
         "att_sigma_deg": F("float", 0.1, 0.0, 10.0, "deg", "attitude noise (1 sigma)"),
         "latency_s": F("float", _NOISE.latency_s, 0.0, 0.5, "s", "capture to delivery"),
         "dropout_prob": F("float", _NOISE.dropout_prob, 0.0, 0.5, "", "probability that a frame is lost"),
+    },
+    "wind": {
+        "mean_ned_m_s": F("vec3", list(_WIND.mean_ned_m_s), unit="m/s", doc="steady air velocity, NED (where the air goes)"),
+        "turbulence_sigma_m_s": F("float", _WIND.turbulence_sigma_m_s, 0.0, 5.0, "m/s", "turbulence, 1 sigma per axis (first-order Gauss-Markov)"),
+        "turbulence_time_constant_s": F("float", _WIND.turbulence_time_constant_s, 0.01, 100.0, "s", "its correlation time"),
+        "gust_m_s": F("float", _WIND.gust_m_s, 0.0, 10.0, "m/s", "peak of an occasional horizontal 1-cosine gust"),
+        "gust_rate_per_s": F("float", _WIND.gust_rate_per_s, 0.0, 10.0, "1/s", "mean gust arrivals per second (Poisson)"),
+        "gust_duration_s": F("float", _WIND.gust_duration_s, 0.05, 30.0, "s", "length of one gust"),
     },
     "faults": F("faults", [], doc="faults to inject, each KIND@START[:DURATION] (docs/reliability.md)"),
     "autopilot": {
@@ -104,6 +120,7 @@ class WorldSpec:
     mocap: MocapNoise
     faults: tuple[str, ...]
     autopilot: AutopilotSpec = dataclasses.field(default_factory=AutopilotSpec)
+    wind: WindParams = WindParams()
 
 
 def _autopilot(file: str, d: dict) -> AutopilotSpec:
@@ -127,7 +144,7 @@ def parse_world(file: str, raw: dict) -> WorldSpec:
     pd = d["pad"]
     pad = None if pd is None else PadGeometry(np.array(pd["center_ned_m"]), math.radians(pd["pitch_deg"]), pd["size_m"])
     for key, value in d["airframe"].items():
-        if isinstance(value, tuple) and min(value) <= 0.0:
+        if isinstance(value, tuple) and key not in _SIGNED and min(value) <= 0.0:
             raise WorldError(file, f"airframe.{key}", f"every element must be > 0 (got {list(value)})")
     airframe = HeliParams(**d["airframe"])
     if airframe.thrust_max_n < 1.05 * airframe.mass_kg * 9.80665:
@@ -135,8 +152,11 @@ def parse_world(file: str, raw: dict) -> WorldSpec:
     m = d["mocap"]
     noise = MocapNoise(rate_hz=m["rate_hz"], pos_sigma_m=m["pos_sigma_m"], att_sigma_rad=math.radians(m["att_sigma_deg"]),
                        latency_s=m["latency_s"], dropout_prob=m["dropout_prob"])
+    wd = d["wind"]
+    wind = WindParams(tuple(float(v) for v in wd["mean_ned_m_s"]), wd["turbulence_sigma_m_s"],
+                      wd["turbulence_time_constant_s"], wd["gust_m_s"], wd["gust_rate_per_s"], wd["gust_duration_s"])
     return WorldSpec(file, d["name"], np.array(d["start_ned_m"]), math.radians(d["start_yaw_deg"]), pad, airframe,
-                     noise, d["faults"], _autopilot(file, d["autopilot"]))
+                     noise, d["faults"], _autopilot(file, d["autopilot"]), wind)
 
 
 def load_world(path: str | Path | None) -> WorldSpec:
@@ -159,5 +179,8 @@ def with_overrides(w: WorldSpec, pad: PadGeometry | None = None, start_ned_m=Non
         start_yaw_rad=w.start_yaw_rad if start_yaw_rad is None else start_yaw_rad)
 
 
-def build_world(w: WorldSpec) -> World:
-    return World(w.airframe, w.pad, start_ned_m=w.start_ned_m, yaw_rad=w.start_yaw_rad)
+def build_world(w: WorldSpec, wind_rng: np.random.Generator | None = None) -> World:
+    """The world of ``w``; its wind draws from ``wind_rng`` (the SITL passes its own stream of
+    the run seed), still air without one or when the world has none."""
+    wind = None if w.wind.still or wind_rng is None else Wind(w.wind, wind_rng)
+    return World(w.airframe, w.pad, start_ned_m=w.start_ned_m, yaw_rad=w.start_yaw_rad, wind=wind)

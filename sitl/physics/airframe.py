@@ -29,7 +29,7 @@ class HeliParams:
     blade_pitch_min_rad: float = math.radians(-3.0)   # collective range, estimate
     blade_pitch_max_rad: float = math.radians(12.0)
     heave_damping_per_s: float = 0.6         # -Zw, Blade 360 ID (ArduPilot SIM_Helicopter): 0.591
-    flap_time_constant_s: float = 0.05       # rotor + Bell-Hillier bar equivalent, docs/model.md
+    flap_time_constant_s: float = 0.05       # blade flap lag (the bar is its own state), docs/model.md
     cyclic_max_flap_rad: float = math.radians(12.0)   # TPP tilt at full cyclic, estimate
     pitch_flap_moment_per_s2: float = 600.0  # Ma1s, ArduPilot conventional heli SITL: 617.5
     speed_flap_rad_per_m_s: float = 0.0035   # flap-back, Blade 360 Mu/Ma1s = 2.75/796.7
@@ -46,10 +46,21 @@ class HeliParams:
     skid_half_track_m: float = 0.09          # 0.18 m track
     skid_depth_m: float = 0.16               # skid plane below the CG
     tail_length_m: float = 0.55              # CG to the tail tip (structure point)
-    contact_spring_n_m: float = 1500.0       # JSBSim structure contacts: stiffness per point
-    contact_damping_n_s_m: float = 40.0      # and damping per point
+    contact_spring_n_m: float = 1500.0       # skid contact, floor (JSBSim) and pad (pad.py): stiffness per point
+    contact_damping_n_s_m: float = 40.0      # and damping per point (one set for both, docs/model.md)
     static_friction: float = 0.8
     dynamic_friction: float = 0.5
+    # Actuators, the Bell-Hillier bar, ground effect, CG (docs/model.md, "Actuators" and on).
+    # A zero value switches each effect off.
+    servo_delay_s: float = 0.010             # half a 20 ms servo frame (analog servos, ~50 updates/s)
+    servo_wn_rad_s: float = 38.2             # X-Cell simulator servos (autopilot.sourceforge Heli.cpp)
+    servo_zeta: float = 0.51                 # same source
+    tail_servo_delay_s: float = 0.010        # the same frame
+    tail_servo_time_constant_s: float = 0.02 # tail servo 0.12 s/60 deg over a 10 deg pitch step, estimate
+    flybar_time_constant_s: float = 0.21     # X-Cell bar 0.36 s at 1500 rpm, scaled by headspeed (16/(gamma Omega))
+    flybar_mixing: float = 0.086             # Hiller share: quasi-steady TPP lag 0.068 s (ArduPilot SIM_Helicopter)
+    ground_effect_gain: float = 1.0          # 1: Cheeseman-Bennett in full; 0: off
+    cg_offset_frd_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # CG relative to the shaft/skid datum
 
     @property
     def governed_rpm(self) -> float:
@@ -78,8 +89,19 @@ class HeliParams:
         """Trim collective in hover, the number docs/model.md predicts (about 0.564)."""
         return self.collective_for_thrust(self.mass_kg * 9.80665)
 
+    @property
+    def hub_frd_m(self) -> np.ndarray:
+        """The rotor hub from the CG (FRD): on the shaft, ``hub_height_m`` above the datum."""
+        return np.array([0.0, 0.0, -self.hub_height_m]) - np.asarray(self.cg_offset_frd_m, dtype=float)
+
     def structure_points_frd_m(self) -> dict[str, np.ndarray]:
-        """Named body points used by the contact models (FRD, metres from the CG)."""
+        """Named body points used by the contact models (FRD, metres from the CG). They are
+        placed on the shaft/skid datum; a CG offset moves every one of them by -offset."""
+        points = self._datum_points_frd_m()
+        c = np.asarray(self.cg_offset_frd_m, dtype=float)
+        return {k: v - c for k, v in points.items()}
+
+    def _datum_points_frd_m(self) -> dict[str, np.ndarray]:
         h, r = self.hub_height_m, self.rotor_radius_m
         sx, sy, sz = self.skid_half_length_m, self.skid_half_track_m, self.skid_depth_m
         return {

@@ -51,20 +51,41 @@ class PadGeometry:
 
 @dataclass(frozen=True, slots=True)
 class BondLimits:
-    """The Velcro rule: a touchdown inside all of these bonds (docs/model.md, "Pad contact")."""
+    """The Velcro rule, judged once per touch (docs/model.md, "Bond rule"): the first
+    contact's normal and tangential speed, body rate and misalignment inside these limits,
+    and the skids seated on the plate (``skids_in_contact`` skid ends touching at once)
+    within ``engagement_window_s`` of the first contact, without losing contact."""
     normal_speed_m_s: float = 1.5
     tangential_speed_m_s: float = 1.0
     body_rate_rad_s: float = 2.5
-    alignment_rad: float = math.radians(12.0)
-    skids_in_contact: int = 2
+    alignment_rad: float = math.radians(30.0)
+    skids_in_contact: int = 4
+    engagement_window_s: float = 0.21      # seating_time_s(HeliParams(), alignment_rad), rounded
 
 
 @dataclass(frozen=True, slots=True)
 class ContactParams:
-    stiffness_n_m: float = 3000.0
+    """The skid contact, the same constants as the floor's JSBSim contacts (``from_airframe``)."""
+    stiffness_n_m: float = 1500.0
     damping_n_s_m: float = 40.0
-    friction: float = 0.6
+    static_friction: float = 0.8
+    dynamic_friction: float = 0.5
     crash_normal_speed_m_s: float = 3.0
+
+    @classmethod
+    def from_airframe(cls, p) -> "ContactParams":
+        return cls(p.contact_spring_n_m, p.contact_damping_n_s_m, p.static_friction, p.dynamic_friction)
+
+
+def seating_time_s(p, misalignment_rad: float) -> float:
+    """Time for a vehicle touching with one pair of skid ends to pivot onto the plate under its
+    weight alone (rotor thrust off, from rest): theta = (1/2) alpha t^2 with
+    alpha = m g l / (I_yy + m r^2), l the CG's lever (half the skid length), r the CG's distance
+    from the pivot line. ``p``: HeliParams."""
+    lx, lz = p.skid_half_length_m, p.skid_depth_m
+    i_pivot = p.inertia_kg_m2[1] + p.mass_kg * (lx * lx + lz * lz)
+    alpha = p.mass_kg * 9.80665 * lx / i_pivot
+    return math.sqrt(2.0 * misalignment_rad / alpha)
 
 
 @dataclass(frozen=True, slots=True)
@@ -99,7 +120,7 @@ def pad_contacts(pad: PadGeometry, pos_ned_m, vel_ned_m_s, dcm: np.ndarray, omeg
     Returns ``(force_frd_n, moment_frd_nm, contacts)`` about the CG. A point touches when it
     is behind the surface by less than 0.1 m (the plate's thickness budget) and inside the
     plate's square. Normal force: spring-damper, pushing only; friction: Coulomb, smoothed
-    near zero slip.
+    near zero slip (a 50 N s/m viscous stick up to the static limit, the dynamic one beyond).
     """
     names = list(points_frd_m)
     r_frd = np.array([points_frd_m[k] for k in names])            # (N, 3)
@@ -118,7 +139,9 @@ def pad_contacts(pad: PadGeometry, pos_ned_m, vel_ned_m_s, dcm: np.ndarray, omeg
     v_t = v_pt - v_n[:, None] * n
     fn = np.maximum(0.0, p.stiffness_n_m * (-h[idx]) - p.damping_n_s_m * v_n)
     vt_mag = np.linalg.norm(v_t, axis=1)
-    f_fric = np.minimum(p.friction * fn, 50.0 * vt_mag) / np.maximum(vt_mag, 1e-9)
+    stick = 50.0 * vt_mag
+    f_t = np.where(stick <= p.static_friction * fn, stick, p.dynamic_friction * fn)
+    f_fric = f_t / np.maximum(vt_mag, 1e-9)
     f_ned = fn[:, None] * n - f_fric[:, None] * v_t
     f_frd = f_ned @ dcm
     moment = np.cross(r_frd[idx], f_frd).sum(axis=0)
@@ -142,11 +165,12 @@ def touchdown_state(pad: PadGeometry, pos_ned_m, vel_ned_m_s, dcm: np.ndarray, o
     )
 
 
-def bond_verdict(td: TouchdownState, lim: BondLimits) -> list[str]:
-    """Reasons the Velcro does *not* bond; an empty list means it bonds."""
+def bond_verdict(td: TouchdownState, lim: BondLimits, seated: bool = True) -> list[str]:
+    """Reasons the Velcro does *not* bond a touch whose first contact was ``td``; ``seated``:
+    the skids seated within the engagement window. An empty list means it bonds."""
     why = []
-    if td.skids_in_contact < lim.skids_in_contact:
-        why.append(f"skids {td.skids_in_contact}/{lim.skids_in_contact}")
+    if not seated:
+        why.append(f"skids not seated ({lim.skids_in_contact} ends) within {lim.engagement_window_s:.2f} s")
     if td.normal_speed_m_s > lim.normal_speed_m_s:
         why.append(f"normal speed {td.normal_speed_m_s:.2f} m/s")
     if td.tangential_speed_m_s > lim.tangential_speed_m_s:

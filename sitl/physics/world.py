@@ -14,7 +14,9 @@ import numpy as np
 from sitl.physics.fdm import Fdm, Truth
 from sitl.physics.pad import (BondLimits, ContactParams, PadGeometry, TouchdownState, bond_verdict,
                       pad_contacts, touchdown_state)
-from sitl.physics.rotor import RotorControls, RotorState, rotor_step
+from sitl.physics.rotor import RotorControls, RotorState, ground_effect_ratio, rotor_step
+from sitl.physics.servo import Swashplate, TailServo
+from sitl.physics.wind import Wind
 from sitl.physics.airframe import SKIDS, HeliParams
 
 
@@ -56,17 +58,29 @@ class Battery:
         return int(max(0.0, 100.0 * (1.0 - self.used_mah / self.capacity_mah)))
 
 
+@dataclass(slots=True)
+class Touch:
+    """One pad touch: from its first contact until contact is lost (docs/model.md, "Bond rule")."""
+    t0_s: float
+    first: TouchdownState
+    why_not: list[str]          # first-contact reasons against a bond (final)
+    decided: bool = False       # bonded, or failed for good
+
+
 class World:
     def __init__(self, params: HeliParams, pad: PadGeometry | None, start_ned_m=(0.0, 0.0, 0.0),
                  yaw_rad: float = 0.0, dt_s: float = 0.001,
-                 bond: BondLimits = BondLimits(), contact: ContactParams = ContactParams()):
+                 bond: BondLimits = BondLimits(), contact: ContactParams | None = None,
+                 wind: Wind | None = None):
         self.p = params
         self.pad = pad
         self.bond_limits = bond
-        self.contact_params = contact
+        self.contact_params = ContactParams.from_airframe(params) if contact is None else contact
+        self.wind = wind
         start = np.array(start_ned_m, dtype=float)
         weight_compression_m = params.mass_kg * 9.80665 / (4 * params.contact_spring_n_m)   # skid springs
-        start[2] = min(start[2], 0.0) - params.skid_depth_m + weight_compression_m
+        skid_below_cg_m = params.structure_points_frd_m()["SKID_LF"][2]
+        start[2] = min(start[2], 0.0) - skid_below_cg_m + weight_compression_m
         self.fdm = Fdm(params, dt_s=dt_s, start_ned_m=start, yaw_rad=yaw_rad)
         self.dt_s = dt_s
         self.rotor = RotorState()
@@ -75,9 +89,14 @@ class World:
         self.truth: Truth = self.fdm.truth()
         self.verdict = Verdict.LANDED
         self.events: list[Event] = []
-        self.touchdown: TouchdownState | None = None
+        self.touchdown: TouchdownState | None = None       # the bonding touch's first contact (else the last touch's)
+        self.first_contact: TouchdownState | None = None   # the first touch's first contact
+        self.bounces = 0
         self.bonded_at_s: float | None = None
-        self._in_pad_contact = False
+        self._touch: Touch | None = None
+        self.swash = Swashplate(params, dt_s, params.collective_for_thrust(0.0))
+        self.tail_servo = TailServo(params, dt_s)
+        self._hub_frd = params.hub_frd_m
         self._on_ground = True
         self.disturbance_ned_n: np.ndarray | None = None   # injected gusts
         self.thrust_n = 0.0
@@ -93,11 +112,38 @@ class World:
     def on_ground(self) -> bool:
         return self._on_ground or self.bonded
 
+    def ground_effect(self, tr: Truth) -> float:
+        """T_IGE / T_OGE: the hub's distance along the rotor axis (body +z) to the floor and, if
+        the axis meets the plate inside its square, to the pad; the nearer gives more effect."""
+        dcm = tr.dcm_ned_from_frd
+        z_axis = dcm[:, 2]
+        hub = tr.pos_ned_m + dcm @ self._hub_frd
+        dist = math.inf
+        if z_axis[2] > 0.1:                                   # the floor, NED z = 0
+            dist = -hub[2] / z_axis[2]
+        pad = self.pad
+        if pad is not None:
+            n = pad.normal_ned
+            closing = -float(n @ z_axis)
+            if closing > 0.1:
+                d = hub - pad.center_ned_m
+                s = float(d @ n) / closing
+                if 0.0 < s < dist:
+                    hit = d + s * z_axis
+                    half = 0.5 * pad.size_m
+                    if abs(float(hit @ pad.upslope_ned)) <= half and abs(float(hit[1])) <= half:
+                        dist = s
+        if not dist > 0.0:
+            return 1.0
+        return ground_effect_ratio(dist, self.p.rotor_radius_m, self.p.ground_effect_gain)
+
     def step(self, controls: RotorControls, rotor_running: bool) -> Truth:
         tr = self.truth
-        vel_frd = tr.dcm_ned_from_frd.T @ tr.vel_ned_m_s
-        self.rotor, wrench = rotor_step(self.rotor, controls, tr.omega_frd_rad_s, vel_frd,
-                                        rotor_running, self.p, self.dt_s)
+        vel_air_ned = tr.vel_ned_m_s if self.wind is None else tr.vel_ned_m_s - self.wind.step()
+        vel_frd = tr.dcm_ned_from_frd.T @ vel_air_ned
+        ge = self.ground_effect(tr) if self.p.ground_effect_gain else 1.0
+        self.rotor, wrench = rotor_step(self.rotor, self.swash.step(controls), tr.omega_frd_rad_s, vel_frd,
+                                        rotor_running, self.p, self.dt_s, ge, self.tail_servo)
         self.thrust_n = wrench.thrust_n
         self.battery = self.battery.step(wrench.power_w + 3.0, self.dt_s)
         force, moment = wrench.force_frd_n, wrench.moment_frd_nm
@@ -117,34 +163,52 @@ class World:
         return self.truth
 
     def _pad_contact_logic(self, tr: Truth, contacts) -> None:
+        """The Velcro verdict, once per touch: a touch begins at its first contact; the first
+        contact's state is judged at once, and the skids must seat within the engagement
+        window; the decision is final for the touch. Losing contact without a bond is a bounce;
+        the next contact is a new touch (docs/model.md, "Bond rule")."""
+        touch, lim = self._touch, self.bond_limits
         if not contacts:
-            if self._in_pad_contact:
-                self._in_pad_contact = False
-                self._event("bounce", "pad contact lost (bounce)")
+            if touch is not None:
+                self._touch = None
+                self.bounces += 1
+                self._event("bounce", f"pad contact lost (bounce {self.bounces})")
             return
         strikes = [c.name for c in contacts if c.name not in SKIDS]
         td = touchdown_state(self.pad, tr.pos_ned_m, tr.vel_ned_m_s, tr.dcm_ned_from_frd,
                              tr.omega_frd_rad_s, contacts, SKIDS)
-        if not self._in_pad_contact:
-            self._in_pad_contact = True
+        if touch is None:
+            touch = self._touch = Touch(tr.t_s, td, bond_verdict(td, lim, seated=True))
             self.touchdown = td
+            if self.first_contact is None:
+                self.first_contact = td
             self._event("pad_contact",
                         f"pad contact: vn {td.normal_speed_m_s:.2f} vt {td.tangential_speed_m_s:.2f} m/s "
                         f"align {math.degrees(td.alignment_rad):.1f} deg")
         if strikes:
             self._crash(f"{strikes[0].lower()} strike on pad")
             return
-        if self.touchdown.normal_speed_m_s > self.contact_params.crash_normal_speed_m_s:
-            self._crash(f"hard impact on pad {self.touchdown.normal_speed_m_s:.2f} m/s")
+        if touch.first.normal_speed_m_s > self.contact_params.crash_normal_speed_m_s:
+            self._crash(f"hard impact on pad {touch.first.normal_speed_m_s:.2f} m/s")
             return
-        judged = replace(td, normal_speed_m_s=self.touchdown.normal_speed_m_s)
-        if not bond_verdict(judged, self.bond_limits):
+        if touch.decided:
+            return
+        if touch.why_not:
+            touch.decided = True
+            self._event("no_bond", "no bond: " + ", ".join(touch.why_not))
+            return
+        if td.skids_in_contact >= lim.skids_in_contact:
+            touch.decided = True
             self.verdict = Verdict.BONDED
             self.bonded_at_s = tr.t_s
-            self.touchdown = replace(judged, pos_pad_m=td.pos_pad_m)
+            self.touchdown = replace(td, normal_speed_m_s=touch.first.normal_speed_m_s)
             self.fdm.set_hold_down(True)
             self._event("bonded", f"velcro bond at pad ({td.pos_pad_m[0]:+.2f}, {td.pos_pad_m[1]:+.2f}) m, "
-                                  f"align {math.degrees(td.alignment_rad):.1f} deg")
+                                  f"align {math.degrees(td.alignment_rad):.1f} deg, "
+                                  f"{tr.t_s - touch.t0_s:.3f} s after contact")
+        elif tr.t_s - touch.t0_s > lim.engagement_window_s:
+            touch.decided = True
+            self._event("no_bond", "no bond: " + ", ".join(bond_verdict(touch.first, lim, seated=False)))
 
     def _crash(self, why: str) -> None:
         if self.verdict is not Verdict.CRASHED:
