@@ -30,9 +30,6 @@ SLUG_KG = 14.593902937
 SURVEYED_PAD = {"lab.yaml", "stress.yaml", "row_mocap_att03.yaml", "row_mocap_att05.yaml",
                 "row_mocap_pos2mm.yaml", "row_mocap_burst.yaml"}
 RANDOMISED = {"lab.yaml", "stress.yaml"}
-PHYSICS_MARK = "# PHYSICS: "
-# The keys the truer-helicopter model adds; until it is merged, worlds carry them commented out.
-PHYSICS_KEYS = {"wind", "airframe.servo_delay_s", "airframe.cg_offset_frd_m", "wind.mean_ned_m_s"}
 
 
 @pytest.mark.parametrize("path", WORLDS, ids=lambda p: p.name)
@@ -42,29 +39,11 @@ def test_shipped_worlds_load(path):
         assert w.file == str(path) and (w.pad is None) == (path.name in SURVEYED_PAD)
         assert bool(w.drawn) == (path.name in RANDOMISED)
     if path.name in RANDOMISED:
-        assert dict(load_world(path, 0).drawn) != dict(load_world(path, 1).drawn)
-
-
-@pytest.mark.parametrize("path", WORLDS, ids=lambda p: p.name)
-def test_physics_marked_lines_uncomment_to_the_physics_keys_only(path):
-    """A `# PHYSICS: ` line is a line of the file once the marker is removed: the result is
-    YAML, and all it adds is the truer-helicopter model's keys."""
-    text = path.read_text()
-    plain = yaml.safe_load(text) or {}
-    full = yaml.safe_load(text.replace(PHYSICS_MARK, "")) or {}
-    def flat(d, prefix=""):
-        out = set()
-        for k, v in d.items():
-            out.add(prefix + k)
-            if isinstance(v, dict) and k != "randomise":
-                out |= flat(v, f"{prefix}{k}.")
-        return out | {f"randomise:{k}" for k in d.get("randomise", {})}
-    added = flat(full) - flat(plain)
-    assert added <= {k for k in PHYSICS_KEYS} | {f"wind.{k}" for k in full.get("wind", {})} \
-        | {f"randomise:{k}" for k in PHYSICS_KEYS}, added
-    assert flat(plain) <= flat(full)
-    if path.name in RANDOMISED:
-        assert {"randomise:airframe.servo_delay_s", "randomise:airframe.cg_offset_frd_m", "wind"} <= added
+        a, b = load_world(path, 0), load_world(path, 1)
+        assert dict(a.drawn) != dict(b.drawn)
+        # the truer helicopter's own effects are drawn too: actuator delay, CG, wind
+        assert {"airframe.servo_delay_s", "airframe.cg_offset_frd_m", "wind.mean_ned_m_s"} <= set(a.drawn)
+        assert a.airframe.servo_delay_s == a.drawn["airframe.servo_delay_s"] and not a.wind.still
 
 
 def test_mocap_realism_keys_are_checked(tmp_path):

@@ -22,6 +22,7 @@ from sitl.autopilot.emulator import EKF_READY_S, PARAM_TYPES, stored_value
 from sitl.physics.airframe import HeliParams
 from sitl.physics.pad import PadGeometry
 from sitl.app.randomise import PoseErrors, randomise
+from sitl.physics.wind import Wind, WindParams
 from sitl.physics.world import World
 from sitl.sensors.mocap import MocapNoise
 
@@ -41,7 +42,12 @@ def _unit(name: str) -> str:
 
 
 # Airframe fields that may be zero or negative; every other one is a positive physical quantity.
-_SIGNED = frozenset({"blade_pitch_min_rad", "speed_flap_rad_per_m_s", "profile_power_w", "gyro_ki_n_per_rad"})
+_SIGNED = frozenset({"blade_pitch_min_rad", "speed_flap_rad_per_m_s", "profile_power_w", "gyro_ki_n_per_rad",
+                     "cg_offset_frd_m"})
+# Fields whose zero switches an effect off (docs/model.md): zero or positive.
+_ZERO_OFF = frozenset({"servo_delay_s", "servo_wn_rad_s", "servo_zeta", "tail_servo_delay_s",
+                       "tail_servo_time_constant_s", "flybar_time_constant_s", "flybar_mixing",
+                       "ground_effect_gain"})
 
 
 def _airframe_schema() -> dict:
@@ -49,14 +55,16 @@ def _airframe_schema() -> dict:
     out = {}
     for f in dataclasses.fields(HeliParams):
         default = getattr(HeliParams(), f.name)
+        lo = None if f.name in _SIGNED else 0.0 if f.name in _ZERO_OFF else 1e-9
         if isinstance(default, tuple):
             out[f.name] = F("vec3", list(default), unit=_unit(f.name))
         else:
-            out[f.name] = F("float", default, lo=None if f.name in _SIGNED else 1e-9, unit=_unit(f.name))
+            out[f.name] = F("float", default, lo=lo, unit=_unit(f.name))
     return out
 
 
 _NOISE = MocapNoise()
+_WIND = WindParams()
 SCHEMA = MappingProxyType({
     "name": F("str", "world", doc="world name, in the SITL's log"),
     "start_ned_m": F("vec3", [0.0, 0.0, 0.0], unit="m", doc="where the helicopter really starts: z = 0 on its skids on the ground, negative z that far above it"),
@@ -78,6 +86,14 @@ SCHEMA = MappingProxyType({
         "burst_rate_per_s": F("float", _NOISE.burst_rate_per_s, 0.0, 10.0, "1/s", "dropout bursts per second (Poisson)"),
         "burst_duration_s": F("span", list(_NOISE.burst_duration_s), 0.0, 10.0, "s", "a burst's length, uniform in [min, max]"),
         "freeze_rate_per_s": F("float", _NOISE.freeze_rate_per_s, 0.0, 10.0, "1/s", "frozen-tracker episodes per second and body (Poisson)"),
+    },
+    "wind": {
+        "mean_ned_m_s": F("vec3", list(_WIND.mean_ned_m_s), unit="m/s", doc="steady air velocity, NED (where the air goes)"),
+        "turbulence_sigma_m_s": F("float", _WIND.turbulence_sigma_m_s, 0.0, 5.0, "m/s", "turbulence, 1 sigma per axis (first-order Gauss-Markov)"),
+        "turbulence_time_constant_s": F("float", _WIND.turbulence_time_constant_s, 0.01, 100.0, "s", "its correlation time"),
+        "gust_m_s": F("float", _WIND.gust_m_s, 0.0, 10.0, "m/s", "peak of an occasional horizontal 1-cosine gust"),
+        "gust_rate_per_s": F("float", _WIND.gust_rate_per_s, 0.0, 10.0, "1/s", "mean gust arrivals per second (Poisson)"),
+        "gust_duration_s": F("float", _WIND.gust_duration_s, 0.05, 30.0, "s", "length of one gust"),
     },
     "faults": F("faults", [], doc="faults to inject, each KIND@START[:DURATION] (docs/reliability.md)"),
     "autopilot": {
@@ -116,6 +132,7 @@ class WorldSpec:
     drawn: MappingProxyType = dataclasses.field(default_factory=lambda: MappingProxyType({}))   # flat key -> value
     errors: PoseErrors = dataclasses.field(default_factory=PoseErrors)   # applied by with_overrides
     has_start: bool = False            # the file gives start_ned_m or start_yaw_deg
+    wind: WindParams = WindParams()
 
 
 def _autopilot(file: str, d: dict) -> AutopilotSpec:
@@ -141,7 +158,7 @@ def parse_world(file: str, raw: dict, seed: int = 0) -> WorldSpec:
     pd = d["pad"]
     pad = None if pd is None else PadGeometry(np.array(pd["center_ned_m"]), math.radians(pd["pitch_deg"]), pd["size_m"])
     for key, value in d["airframe"].items():
-        if isinstance(value, tuple) and min(value) <= 0.0:
+        if isinstance(value, tuple) and key not in _SIGNED and min(value) <= 0.0:
             raise WorldError(file, f"airframe.{key}", f"every element must be > 0 (got {list(value)})")
     airframe = HeliParams(**d["airframe"])
     if airframe.thrust_max_n < 1.05 * airframe.mass_kg * 9.80665:
@@ -151,9 +168,12 @@ def parse_world(file: str, raw: dict, seed: int = 0) -> WorldSpec:
                        latency_s=m["latency_s"], dropout_prob=m["dropout_prob"], pos_bias_m=m["pos_bias_m"],
                        latency_jitter_s=m["latency_jitter_s"], burst_rate_per_s=m["burst_rate_per_s"],
                        burst_duration_s=m["burst_duration_s"], freeze_rate_per_s=m["freeze_rate_per_s"])
+    wd = d["wind"]
+    wind = WindParams(tuple(float(v) for v in wd["mean_ned_m_s"]), wd["turbulence_sigma_m_s"],
+                      wd["turbulence_time_constant_s"], wd["gust_m_s"], wd["gust_rate_per_s"], wd["gust_duration_s"])
     return WorldSpec(file, d["name"], np.array(d["start_ned_m"]), math.radians(d["start_yaw_deg"]), pad, airframe,
                      noise, d["faults"], _autopilot(file, d["autopilot"]), MappingProxyType(drawn), errors,
-                     has_start="start_ned_m" in raw or "start_yaw_deg" in raw)
+                     has_start="start_ned_m" in raw or "start_yaw_deg" in raw, wind=wind)
 
 
 def load_world(path: str | Path | None, seed: int = 0) -> WorldSpec:
@@ -190,5 +210,8 @@ def with_overrides(w: WorldSpec, pad: PadGeometry | None = None, start_ned_m=Non
     return dataclasses.replace(w, pad=pad, start_ned_m=start + e.start_pos_ned_m, start_yaw_rad=yaw)
 
 
-def build_world(w: WorldSpec) -> World:
-    return World(w.airframe, w.pad, start_ned_m=w.start_ned_m, yaw_rad=w.start_yaw_rad)
+def build_world(w: WorldSpec, wind_rng: np.random.Generator | None = None) -> World:
+    """The world of ``w``; its wind draws from ``wind_rng`` (the SITL passes its own stream of
+    the run seed), still air without one or when the world has none."""
+    wind = None if w.wind.still or wind_rng is None else Wind(w.wind, wind_rng)
+    return World(w.airframe, w.pad, start_ned_m=w.start_ned_m, yaw_rad=w.start_yaw_rad, wind=wind)
