@@ -9,6 +9,10 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 MISSIONS = ROOT / "missions"
+# The first round's idealised helicopter (worlds/ideal.yaml): the flights that test something
+# other than the landing itself (faults, logs, plots, signing, the dashboard) fly it until the
+# robust-landing issue makes the flare land the truer default helicopter.
+IDEAL = ("--world", str(ROOT / "worlds" / "ideal.yaml"))
 
 
 def run_gcs(tmp_path: Path, mission: Path | str, *extra: str, timeout: float = 240.0) -> tuple[int, dict | None, str]:

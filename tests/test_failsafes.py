@@ -16,7 +16,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.app.config import build_config
 from gcs.mission.missionfile import load_mission
-from procs import MISSIONS, ROOT, run_gcs
+from procs import IDEAL, MISSIONS, ROOT, run_gcs
 
 pytestmark = pytest.mark.integration
 SLOPE60 = MISSIONS / "slope60.yaml"
@@ -37,7 +37,7 @@ CASES = [
 
 @pytest.mark.parametrize("fault,outcome,reason,verdict", CASES)
 def test_fault_during_slope60_ends_safe(tmp_path, fault, outcome, reason, verdict):
-    code, s, log = run_gcs(tmp_path, SLOPE60, "--lockstep", "--inject", fault)
+    code, s, log = run_gcs(tmp_path, SLOPE60, "--lockstep", *IDEAL, "--inject", fault)
     assert s is not None, log
     assert (s["outcome"], s["abort_reason"]) == (outcome, reason), log
     assert s["sitl_truth"]["verdict"] == verdict, log
@@ -54,7 +54,7 @@ def test_fault_during_slope60_ends_safe(tmp_path, fault, outcome, reason, verdic
 def test_strong_gust_in_the_hover_is_an_abort_and_the_breach_is_recorded(tmp_path):
     """At the corridor's narrow end a 0.43 g step gust pushes the vehicle out before the
     cascade can hold it (docs/reliability.md): the abort still recovers, and the summary says so."""
-    code, s, log = run_gcs(tmp_path, SLOPE60, "--lockstep", "--inject", "gust@liftoff+5.1s:2s")
+    code, s, log = run_gcs(tmp_path, SLOPE60, "--lockstep", *IDEAL, "--inject", "gust@liftoff+5.1s:2s")
     assert code == 0, log
     assert (s["outcome"], s["abort_reason"]) == ("aborted", "corridor")
     assert s["corridor"]["violated"] is True and s["corridor"]["max_excursion_m"] > 0.0
@@ -63,7 +63,7 @@ def test_strong_gust_in_the_hover_is_an_abort_and_the_breach_is_recorded(tmp_pat
 
 def test_link_loss_in_the_last_second_of_the_approach_is_reported_as_the_crash_it_is(tmp_path):
     """The one window the table calls unavoidable: the vehicle cannot hear the abort."""
-    code, s, log = run_gcs(tmp_path, SLOPE60, "--lockstep", "--inject", "link_loss@liftoff+7.7s:1s")
+    code, s, log = run_gcs(tmp_path, SLOPE60, "--lockstep", *IDEAL, "--inject", "link_loss@liftoff+7.7s:1s")
     assert code == 1
     assert s["outcome"] == "crashed" and s["sitl_truth"]["verdict"] == "crashed"
 
@@ -75,7 +75,7 @@ def test_link_loss_in_lockstep_trips_the_stale_link_rule(tmp_path):
     channel the ground station sees the silence: 0.3 s into the loss (``LINK_STALE_S``) the
     approach aborts (link_lost); the vehicle, which hears nothing, levels on its GUID_TIMEOUT,
     and once the link is back it is recovered and landed away from the pad."""
-    code, s, log = run_gcs(tmp_path, SLOPE60, "--lockstep", "--inject", "link_loss@liftoff+7.2s:2s")
+    code, s, log = run_gcs(tmp_path, SLOPE60, "--lockstep", *IDEAL, "--inject", "link_loss@liftoff+7.2s:2s")
     assert s is not None, log
     assert (s["outcome"], s["abort_reason"]) == ("aborted", "link_lost"), log
     phases = {p["name"]: p["t_start_s"] for p in s["phases"]}
@@ -102,7 +102,7 @@ def test_preflight_refuses_to_arm_without_the_pad_in_mocap(tmp_path):
 
 def _start(tmp_path, *extra):
     cmd = [sys.executable, "-m", "gcs", "run", "--mission", str(SLOPE60), "--no-dashboard",
-           "--summary-json", str(tmp_path / "summary.json"), "--log-dir", str(tmp_path / "log"), *extra]
+           "--summary-json", str(tmp_path / "summary.json"), "--log-dir", str(tmp_path / "log"), *IDEAL, *extra]
     return subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             env=dict(os.environ, PYTHONUNBUFFERED="1"))
 

@@ -13,7 +13,7 @@ import threading
 import pytest
 
 from fuzzer import fuzz
-from procs import MISSIONS, ROOT, run_gcs
+from procs import IDEAL, MISSIONS, ROOT, run_gcs
 
 pytestmark = pytest.mark.integration
 PER_TARGET = 100_000
@@ -22,10 +22,10 @@ PER_TARGET = 100_000
 def test_flight_survives_100k_datagrams_per_process(tmp_path):
     clean_dir = tmp_path / "clean"
     clean_dir.mkdir()
-    code, clean, log = run_gcs(clean_dir, MISSIONS / "slope60.yaml", "--lockstep", "--seed", "3")
+    code, clean, log = run_gcs(clean_dir, MISSIONS / "slope60.yaml", "--lockstep", *IDEAL, "--seed", "3")
     assert code == 0 and clean["outcome"] == "bonded", log
 
-    cmd = [sys.executable, "-m", "gcs", "run", "--mission", str(MISSIONS / "slope60.yaml"), "--lockstep",
+    cmd = [sys.executable, "-m", "gcs", "run", "--mission", str(MISSIONS / "slope60.yaml"), "--lockstep", *IDEAL,
            "--seed", "3", "--no-dashboard", "--summary-json", str(tmp_path / "summary.json"),
            "--log-dir", str(tmp_path / "log")]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,

@@ -10,7 +10,7 @@ import yaml
 
 from gcs.app.config import build_config
 from gcs.mission.missionfile import load_mission
-from procs import MISSIONS, ROOT, run_gcs
+from procs import IDEAL, MISSIONS, ROOT, run_gcs
 
 pytestmark = pytest.mark.integration
 
@@ -51,16 +51,34 @@ _SERVO = "servo dynamics (10 ms delay + 2nd order 38.2 rad/s, zeta 0.51: 37 ms e
         "with the servos off still a first-contact body rate of 3.12 rad/s > 2.5 rad/s"))),
 ])
 def test_slope_missions_bond(gcs, name, pitch):
-    code, s, log = gcs(MISSIONS / f"{name}.yaml", "--lockstep")
+    """The truer default helicopter (docs/model.md), judged on its first pad contact."""
+    _bonds_on_first_contact(*gcs(MISSIONS / f"{name}.yaml", "--lockstep"), pitch)
+
+
+@pytest.mark.parametrize("name,pitch", [("slope10", 10), ("slope25", 25), ("slope45", 45), ("slope60", 60),
+                                        ("slope75", 75)])
+def test_slope_missions_bond_the_idealised_helicopter(gcs, name, pitch):
+    """The first round's helicopter (worlds/ideal.yaml: no servo dynamics, bar state or ground
+    effect): what the flare was built for still lands, on the first contact, while the robust-
+    landing issue makes it land the truer one."""
+    _bonds_on_first_contact(*gcs(MISSIONS / f"{name}.yaml", "--lockstep", *IDEAL), pitch)
+
+
+def _bonds_on_first_contact(code, s, log, pitch):
     assert code == 0, log
     assert s["outcome"] == "bonded", log
     assert s["pad_pitch_deg"] == pitch
     truth = s["sitl_truth"]
     assert truth["verdict"] == "bonded"                       # the SITL agrees
-    td = s["touchdown"]
+    assert truth["bounces"] == 0                              # bonded on the first touch
+    first = truth["first_contact"]
+    assert first["normal_speed_m_s"] == truth["touchdown"]["normal_speed_m_s"]   # one touch, the bond's
+    assert first["alignment_deg"] < 30.0                      # BondLimits.alignment_rad
+    assert first["normal_speed_m_s"] < 1.5                    # BondLimits.normal_speed_m_s
+    assert first["tangential_speed_m_s"] < 1.0
+    assert truth["touchdown"]["alignment_deg"] < 5.0          # seated on the plate
+    td = s["touchdown"]                                       # the ground station's own view
     assert td["att_err_deg"] < 5.0
-    assert truth["touchdown"]["alignment_deg"] < 5.0
-    assert truth["touchdown"]["normal_speed_m_s"] < 1.5       # BondLimits.normal_speed_m_s
     assert td["normal_speed_m_s"] < 1.5
     assert not s["corridor"]["violated"]
     names = [p["name"] for p in s["phases"]]
@@ -81,8 +99,9 @@ def test_abort_demo_misses_and_recovers_inside_corridor(gcs):
 @pytest.mark.parametrize("offset", [[0.2, 0.0, 0.0], [0.0, 0.2, 0.0], [0.0, 0.0, -0.2]])
 def test_displaced_pad_is_still_hit_at_60_degrees(gcs, tmp_path, offset):
     """The mission says one place, mocap sees another: the closed-loop flare follows mocap."""
-    w = yaml.safe_load((ROOT / "worlds" / "slope60.yaml").read_text())
+    w = yaml.safe_load((ROOT / "worlds" / "ideal.yaml").read_text())       # docs: procs.IDEAL
     w["name"] = "slope60_displaced"
+    w["pad"] = yaml.safe_load((ROOT / "worlds" / "slope60.yaml").read_text())["pad"]
     w["pad"]["center_ned_m"] = [c + d for c, d in zip(w["pad"]["center_ned_m"], offset)]
     world = tmp_path / "displaced.yaml"
     world.write_text(yaml.safe_dump(w))
@@ -94,15 +113,19 @@ def test_displaced_pad_is_still_hit_at_60_degrees(gcs, tmp_path, offset):
 
 
 def test_lockstep_is_repeatable_for_a_seed(gcs, tmp_path):
+    """A seed fixes the whole flight, the randomised lab world's draw included, whatever its outcome."""
     runs = []
     for _ in range(2):
-        code, s, log = gcs(MISSIONS / "slope45.yaml", "--lockstep", "--seed", "7")
-        assert code == 0, log
-        runs.append(s)
-    a, b = runs
+        code, s, log = gcs(MISSIONS / "slope45.yaml", "--lockstep", "--seed", "7", "--world", str(ROOT / "worlds" / "lab.yaml"))
+        assert s is not None, log
+        runs.append((code, s))
+    (ca, a), (cb, b) = runs
+    assert ca == cb and a["outcome"] == b["outcome"]
     assert a["phases"] == b["phases"]
     assert a["touchdown"] == b["touchdown"]
-    assert a["sitl_truth"]["touchdown"] == b["sitl_truth"]["touchdown"]
+    assert a["sitl_truth"]["drawn"] == b["sitl_truth"]["drawn"] and a["sitl_truth"]["drawn"]
+    for k in ("touchdown", "first_contact", "bounces", "track_ned_m", "final_pos_ned_m"):
+        assert a["sitl_truth"][k] == b["sitl_truth"][k], k
 
 
 def test_broken_mission_exits_2_and_starts_nothing(gcs, tmp_path):
@@ -117,8 +140,8 @@ def test_broken_mission_exits_2_and_starts_nothing(gcs, tmp_path):
 
 
 @pytest.mark.realtime
-@pytest.mark.parametrize("name,outcome", [("hover", "landed"), ("slope60", "bonded")])
-def test_real_time_flight_without_lockstep(gcs, name, outcome):
+@pytest.mark.parametrize("name,outcome,world", [("hover", "landed", ()), ("slope60", "bonded", IDEAL)])
+def test_real_time_flight_without_lockstep(gcs, name, outcome, world):
     """The Done-when of the foundation and landing issues, in real time (not lockstep).
 
     A free-running SITL that the machine stalls freezes its simulated vehicle while the ground
@@ -131,7 +154,7 @@ def test_real_time_flight_without_lockstep(gcs, name, outcome):
     timeout_s = build_config(load_mission(MISSIONS / f"{name}.yaml")).mocap_timeout_s
     attempts = []
     for _ in range(3):
-        code, s, log = gcs(MISSIONS / f"{name}.yaml")
+        code, s, log = gcs(MISSIONS / f"{name}.yaml", *world)
         lag = s["sitl_truth"]["realtime_lag_max_s"] if s and s.get("sitl_truth") else None
         attempts.append((code, s and s["outcome"], s and s["abort_reason"], lag))
         if code == 0 and s["outcome"] == outcome:

@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from procs import MISSIONS, ROOT, run_gcs
+from procs import IDEAL, MISSIONS, ROOT, run_gcs
 
 pytestmark = pytest.mark.integration
 
@@ -14,7 +14,7 @@ pytestmark = pytest.mark.integration
 @pytest.fixture(scope="module")
 def flight(tmp_path_factory):
     d = tmp_path_factory.mktemp("slope60")
-    code, s, log = run_gcs(d, MISSIONS / "slope60.yaml", "--lockstep")
+    code, s, log = run_gcs(d, MISSIONS / "slope60.yaml", "--lockstep", *IDEAL)
     assert code == 0 and s["outcome"] == "bonded", log
     return d / "log", s
 

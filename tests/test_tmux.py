@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from procs import MISSIONS, ROOT
+from procs import IDEAL, MISSIONS, ROOT
 
 pytestmark = [pytest.mark.integration,
               pytest.mark.skipif(shutil.which("tmux") is None, reason="tmux not installed (.ci/run installs it)")]
@@ -22,7 +22,7 @@ def _tmux(session: str, *args: str) -> str:
 def test_dashboard_shows_phases_and_a_aborts(tmp_path):
     session = f"gcs-test-{int(time.time() * 1000) % 10**8}"
     summary = tmp_path / "summary.json"
-    cmd = (f"cd {ROOT} && env -u COLUMNS -u LINES {sys.executable} -m gcs run --mission {MISSIONS / 'slope60.yaml'} --lockstep "
+    cmd = (f"cd {ROOT} && env -u COLUMNS -u LINES {sys.executable} -m gcs run --mission {MISSIONS / 'slope60.yaml'} --lockstep {' '.join(IDEAL)} "
            f"--summary-json {summary} --log-dir {tmp_path / 'log'}; sleep 30")
     # a private server (-L) so the size is ours, whatever else runs tmux on this machine
     subprocess.run(["tmux", "-L", session, "-f", "/dev/null", "new-session", "-d", "-s", session,
