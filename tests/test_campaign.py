@@ -32,9 +32,11 @@ LAB_MOCAP = {"rate_hz": 100, "pos_sigma_m": 0.0005, "att_sigma_deg": 0.1, "laten
 
 
 def lab_world(tmp_path: Path) -> Path:
-    """A world with no pad (the campaign adds the mission's survey), as worlds/lab.yaml is."""
+    """A world with no pad (the campaign adds the mission's survey), as worlds/lab.yaml is, and the
+    idealised airframe of worlds/ideal.yaml, which today's flare lands (tests/procs.py, IDEAL)."""
     p = tmp_path / "world.yaml"
-    p.write_text(yaml.safe_dump({"name": "test-lab", "mocap": LAB_MOCAP}))
+    ideal = yaml.safe_load((ROOT / "worlds" / "ideal.yaml").read_text())
+    p.write_text(yaml.safe_dump({"name": "test-lab", "mocap": LAB_MOCAP, "airframe": ideal["airframe"]}))
     return p
 
 

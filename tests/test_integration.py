@@ -213,7 +213,9 @@ def test_commands_lost_with_the_link_are_retried_and_reported(gcs, tmp_path):
     c = s["commands"]
     assert c["copies"] > c["sent"]                                   # retries went out
     for f in c["failures"]:
-        assert f"vehicle did not answer {f['command']} ({f['tries']} tries)" in log
+        tries = f"{f['tries']} {'try' if f['tries'] == 1 else 'tries'}"
+        assert (f"vehicle did not answer {f['command']} ({tries})" in log
+                or f"vehicle refused {f['command']}: {f['result']} (after {tries})" in log), f
     assert log.count("vehicle did not answer") + log.count("vehicle refused") == c["failed"]
     _every_command_answered_or_reported(tmp_path / "log" / "telemetry.tlog", c)
 
