@@ -34,7 +34,7 @@ def test_timeout_levels_at_the_target_yaw_and_holds_altitude(options):
     sim.run_until(18.0, lambda t: [setpoint(thrust, t, q=q)] if round(t * 1000) % 20 == 0 else [])
     n_texts = len(sim.texts())
     cs = sim.run_until(30.0)                      # no setpoint for 12 s: GUID_TIMEOUT 3 s
-    late = [c for t, c in cs if t > 25.0]
+    late = [c for t, c in cs if t > 27.0]          # the PI climb loop settled
     assert ap.armed and ap.mode != LAND and not ap.landed
     yaw_target = math.atan2(ap.last_rot_cmd[1, 0], ap.last_rot_cmd[0, 0])
     # the shaped target's yaw when the setpoints stopped (it was still closing on 0.7)

@@ -123,7 +123,7 @@ def test_bit3_clear_thrust_one_climbs_at_wpnav_speed_up():
     assert ap.climb_rate_demand_m_s(1.0) == pytest.approx(2.5)     # WPNAV_SPEED_UP 250 cm/s
     assert ap.climb_rate_demand_m_s(0.0) == pytest.approx(-1.5)    # WPNAV_SPEED_DN 150 cm/s
     assert ap.climb_rate_demand_m_s(0.75) == pytest.approx(1.25)
-    assert fly_vertical(ap, 1.0) == pytest.approx(2.5, abs=0.01)
+    assert fly_vertical(ap, 1.0, seconds=10.0) == pytest.approx(2.5, abs=0.01)   # the PI loop settled
     assert fly_vertical(autopilot(), 0.0) == pytest.approx(-1.5, abs=0.01)
 
 

@@ -199,9 +199,9 @@ def test_relaxed_on_the_ground_the_target_is_the_attitude():
     fly(ap, 0.0, 0.2)
     assert ap.att_target.omega_rad_s[1] > 0.5
     sitting = dcm_from_euler(0.0, math.radians(60.0), 0.0)   # on the pad, collective at idle
+    ap.params["GUID_OPTIONS"] = 8.0                         # thrust is collective
     command(ap, 0.2, math.radians(30.0), 2)
-    ap.setpoint = type(ap.setpoint)(0.2, ap.setpoint.dcm_cmd, 0.0, ap.setpoint.q_wxyz)
-    ap.params["GUID_OPTIONS"] = 8.0
+    ap.setpoint = type(ap.setpoint)(0.2, ap.setpoint.dcm_cmd, 0.0, ap.setpoint.q_wxyz, use_thrust=True)   # collective 0
     c = ap.controls(0.2, sitting, (0.0, math.radians(60.0), 0.0), np.zeros(3), on_ground=True)
     assert (c.roll_cyclic, c.pitch_cyclic, c.rudder) == (0.0, 0.0, 0.0)
     # reset to the attitude with zero rate, then one step of shaping towards the command

@@ -118,6 +118,8 @@ PARAM_TYPES = MappingProxyType({k: t for k, (_, t) in PARAMS.items()})
 _INT_RANGE = {_I8: (-128, 127), _I16: (-32768, 32767), _I32: (-2 ** 31, 2 ** 31 - 1)}
 THRUST_AS_THRUST = 8       # GUID_OPTIONS bit 3
 CLIMB_GAIN = 0.08          # collective per m/s of climb-rate error (the LAND descent loop's gain)
+CLIMB_I_GAIN = 0.15        # collective per m of integrated climb-rate error (AC_PosControl's PSC_ACCZ_I role)
+CLIMB_I_LIMIT = 0.3        # its authority, collective
 
 
 def stored_value(value: float, param_type: int) -> float:
@@ -158,6 +160,9 @@ class Autopilot:
         self.accepted_setpoints = 0
         self.landed = True                    # ap.land_complete: true at boot
         self._landed_since_s: float | None = None
+        self._climb_i = 0.0                   # the climb-rate loop's integrator, collective
+        self._climb_used = False
+        self._dt_s = 0.0
         self._timed_out = False
         self._log = log
         self._outbox: list = []
@@ -399,7 +404,9 @@ class Autopilot:
         attitude, the cyclic zero and the collective at ground idle, whatever the setpoint says."""
         dt = 0.0 if self._last_t_s is None else min(0.1, max(0.0, t_s - self._last_t_s))
         self._last_t_s = t_s
+        self._dt_s = dt
         self._dcm_now = dcm
+        self._climb_used = False
         self._update_land_detector(t_s, on_ground, vel_ned_m_s)
         self._prearm_update(t_s)
         self._failsafe_gcs_check(t_s)
@@ -430,6 +437,8 @@ class Autopilot:
             pitch = -(rc(2) - 1500) / 500.0 * math.radians(45.0)
             rot_cmd = dcm_from_euler(roll, pitch, yaw)
             collective = min(1.0, max(0.0, (rc(3, 1000) - 1000) / 1000.0))
+        if not self._climb_used:
+            self._climb_i = 0.0                # the loop restarts from trim whenever it takes over again
         self.rsc = motors_step(self.rsc, self.armed, self.motor_interlock, desired, self.params["H_RSC_RAMP_TIME"],
                                self.params["H_RSC_RUNUP_TIME"], self.params["H_RSC_CRITICAL"], dt)
         self._auto_disarm_check(t_s)
@@ -576,9 +585,14 @@ class Autopilot:
         return (t - 0.5) * 2.0 * self.params["WPNAV_SPEED_DN"] / 100.0
 
     def _climb_collective(self, climb_m_s: float, vel_ned_m_s: np.ndarray) -> float:
-        """(emulator) a proportional vertical-speed loop on the vehicle's own velocity estimate."""
+        """(emulator) a proportional-integral vertical-speed loop on the vehicle's own velocity
+        estimate, from the hover collective. The integrator is AC_PosControl::update_z_controller's
+        (its acceleration PID's I term): it finds the collective the vehicle really needs, so a
+        descent in ground effect, where the hover collective still lifts, keeps descending."""
         err = float(vel_ned_m_s[2]) + climb_m_s          # NED down speed + demanded climb
-        return min(1.0, max(0.0, self.hover_collective + CLIMB_GAIN * err))
+        self._climb_used = True
+        self._climb_i = min(CLIMB_I_LIMIT, max(-CLIMB_I_LIMIT, self._climb_i + CLIMB_I_GAIN * err * self._dt_s))
+        return min(1.0, max(0.0, self.hover_collective + CLIMB_GAIN * err + self._climb_i))
 
     # ------------------------------------------------------------------ outgoing
     def _stream_command(self, msg) -> None:
