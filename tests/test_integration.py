@@ -71,6 +71,7 @@ def _bonds_on_first_contact(code, s, log, pitch):
     truth = s["sitl_truth"]
     assert truth["verdict"] == "bonded"                       # the SITL agrees
     assert truth["bounces"] == 0                              # bonded on the first touch
+    assert "sitl truth: bonded, first contact" in log and ", 0 bounces" in log    # told to the operator
     first = truth["first_contact"]
     assert first["normal_speed_m_s"] == truth["touchdown"]["normal_speed_m_s"]   # one touch, the bond's
     assert first["alignment_deg"] < 30.0                      # BondLimits.alignment_rad

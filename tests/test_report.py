@@ -130,3 +130,12 @@ def test_snapshot_is_plain_values_and_renders(slope):
     assert snap.mocap_age_s == pytest.approx(0.01) and snap.pad_distance_m is not None
     assert all(isinstance(v, float) for v in snap.pos_ned_m)
     assert "HOVER" in render_text(snap) and "HOVER" in plain_line(snap)
+
+
+def test_truth_line_names_the_first_contact_and_the_bounces():
+    from gcs.app.cli import truth_line
+    truth = {"verdict": "crashed", "bounces": 1,
+             "first_contact": {"normal_speed_m_s": 0.62, "tangential_speed_m_s": 1.04, "alignment_deg": 7.1}}
+    assert truth_line(truth) == ("sitl truth: crashed, first contact 0.62 m/s normal, 1.04 m/s tangential, "
+                                 "7.1 deg, 1 bounce")
+    assert truth_line({"verdict": "landed", "first_contact": None, "bounces": 0}) == "sitl truth: landed, 0 bounces"

@@ -162,6 +162,8 @@ def cmd_run(args) -> int:
         write_json(args.summary_json, summary)
     out(f"outcome: {summary['outcome']} (reason {summary['abort_reason']}), sim {summary['sim_time_s']:.1f} s, "
         f"wall {summary['wall_time_s']:.1f} s")
+    if truth is not None:
+        out(truth_line(truth))
     if summary["abort_reason"] == "preflight":
         # the vehicle or the lab is not fit to fly as set up (a parameter that cannot be set, a
         # stream that never comes, no pad in mocap): refused, nothing was armed
@@ -253,6 +255,20 @@ def cmd_replay(args) -> int:
         if display is not None:
             display.close()
     return 0 if n else EXIT_BAD_INPUT
+
+
+def truth_line(truth: dict) -> str:
+    """The embedded SITL's own verdict, after the flight, for the operator's comparison: its
+    first pad contact and the bounces (the ground station never decides from these)."""
+    line = f"sitl truth: {truth['verdict']}"
+    first = truth.get("first_contact")
+    if first:
+        line += (f", first contact {first['normal_speed_m_s']:.2f} m/s normal, "
+                 f"{first['tangential_speed_m_s']:.2f} m/s tangential, {first['alignment_deg']:.1f} deg")
+    bounces = truth.get("bounces")
+    if bounces is not None:
+        line += f", {bounces} bounce{'' if bounces == 1 else 's'}"
+    return line
 
 
 def main(argv=None) -> int:
