@@ -125,7 +125,9 @@ def test_lockstep_is_repeatable_for_a_seed(gcs, tmp_path):
     assert a["phases"] == b["phases"]
     assert a["touchdown"] == b["touchdown"]
     assert a["sitl_truth"]["drawn"] == b["sitl_truth"]["drawn"] and a["sitl_truth"]["drawn"]
-    for k in ("touchdown", "first_contact", "bounces", "track_ned_m", "final_pos_ned_m"):
+    # the whole flight, as the truth saw it; not `final_pos_ned_m`, taken when the SITL process is
+    # stopped after the ground station has finished, so after the lockstep (wall-clock dependent)
+    for k in ("touchdown", "first_contact", "bounces", "track_ned_m"):
         assert a["sitl_truth"][k] == b["sitl_truth"][k], k
 
 
