@@ -23,7 +23,6 @@ import signal
 import socket
 import subprocess
 import sys
-import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +31,7 @@ import yaml
 
 from gcs.app import judge
 from gcs.app.config import build_config
+from gcs.io.clock import WallClock
 from gcs.mission.missionfile import Mission, MissionError, load_mission
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -80,7 +80,7 @@ def run_one(spec: RunSpec) -> dict:
     summary_path = os.path.join(spec.run_dir, "summary.json")
     if os.path.exists(summary_path):
         os.remove(summary_path)
-    t0 = time.monotonic()
+    t0 = WallClock.wall()
     status = "ok"
     with open(os.path.join(spec.run_dir, "output.txt"), "w") as out:
         proc = subprocess.Popen(gcs_run_command(spec, sys.executable), stdin=subprocess.DEVNULL, stdout=out,
@@ -99,7 +99,7 @@ def run_one(spec: RunSpec) -> dict:
     if summary is None and status == "ok":
         status = "error"
     return {"index": spec.index, "seed": spec.seed, "group": spec.group, "status": status, "exit": code,
-            "wall_s": time.monotonic() - t0, "summary": summary, "run_dir": spec.run_dir,
+            "wall_s": WallClock.wall() - t0, "summary": summary, "run_dir": spec.run_dir,
             "host": socket.gethostname()}
 
 
@@ -275,13 +275,13 @@ def run_campaign(*, mission: str, world: str | None, runs: int, seed: int, out: 
     specs = _specs(str(Path(mission).resolve()), world_path, runs, seed, out_dir, max_sim_s, wall_limit_s)
     corridor = _corridor(m)
     progress = CampaignProgress(runs, f"campaign {m.name}", plain=plain)
-    t0 = time.monotonic()
+    t0 = WallClock.wall()
     try:
         records = execute(specs, workers, scheduler,
                           lambda rec: progress.done(judge.judge_run(rec, corridor, m.has_pad)))
     finally:
         progress.close()
-    wall = time.monotonic() - t0
+    wall = WallClock.wall() - t0
     report, rows = report_for(records, m, wall)
     report = {"mission": str(Path(mission).resolve()), "world": str(src.resolve()), "world_flown": world_path,
               **report, "seeds": [s.seed for s in specs], "command": list(command),
@@ -345,13 +345,13 @@ def run_sweep(*, mission: str, world: str | None, param: str, values: Sequence[f
         specs += _specs(mpath, wpath, runs_per_value, seed, vdir, max_sim_s, wall_limit_s, g)
     missions = [_load_mission(mp) for mp, _ in flown]       # each value's mission: its corridor
     progress = CampaignProgress(len(specs), f"sweep {m.name} {param}", plain=plain)
-    t0 = time.monotonic()
+    t0 = WallClock.wall()
     try:
         records = execute(specs, workers, scheduler, lambda rec: progress.done(
             judge.judge_run(rec, _corridor(missions[rec["group"]]), m.has_pad)))
     finally:
         progress.close()
-    wall = time.monotonic() - t0
+    wall = WallClock.wall() - t0
     points = []
     for g, v in enumerate(values):
         group = [r for r in records if r["group"] == g]
