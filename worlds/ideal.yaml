@@ -15,3 +15,7 @@ airframe:
   flybar_time_constant_s: 0.0
   flybar_mixing: 0.0
   ground_effect_gain: 0.0
+autopilot:
+  params:
+    # the first round's pitch gain, tuned for this helicopter without servo lag
+    ATC_ANG_PIT_P: 3.0

@@ -13,3 +13,6 @@ airframe:
   ground_effect_gain: 0.0
 mocap:
   att_sigma_deg: 0.3
+autopilot:
+  params:
+    ATC_ANG_PIT_P: 3.0   # the first round's pitch gain (worlds/ideal.yaml)

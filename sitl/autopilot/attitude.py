@@ -48,7 +48,10 @@ class AttitudeGains:
     """Proportional cyclic/rudder gains per radian of attitude error (paper's k_phi, k_theta, k_psi),
     and the rate feedforward in cyclic per rad/s of target angular velocity (roll, pitch, yaw)."""
     k_roll: float = 3.0
-    k_pitch: float = 3.0
+    # Tuned for the default airframe's servos and bar (docs/autopilot.md, "Attitude gains"):
+    # 3.0, the first round's value, limit-cycles at +-10 deg in hover once the servo delay
+    # passes about 30 ms; 2.0 hovers within 0.2 deg up to 80 ms (the lab draws 20 to 50 ms).
+    k_pitch: float = 2.0
     k_yaw: float = 1.5
     ff_roll: float = 0.0
     ff_pitch: float = 0.0
