@@ -18,9 +18,14 @@ rotor:
   hub_height_m: 0.096         # rotor plane above the CG
 tail_length_m: 0.55           # CG to the tail end, along -x (paper: 725 mm long)
 attitude_response:            # what the flare planner assumes of the pitch response
-  gain_per_s: 12.5            # onboard P loop: k_theta x flap per cyclic / tau_flap
-  rate_lag_s: 0.05            # tip-path-plane lag between cyclic and body rate
-  pitch_rate_max_rad_s: 4.5   # rotor + bar rate authority, from the step response
+  # Identified from flight logs (tools/identify_attitude.py over 7 lab flights of slope60:
+  # pitch rms 2.1 deg over 0.4 s predictions, against 4.0 deg for the first round's
+  # 12.5 / 0.05 / 4.5 / no delay): docs/model.md, "The vehicle file".
+  gain_per_s: 37.0            # onboard loop seen from outside: rate demand per rad of error
+  rate_lag_s: 0.117           # servos, bar and flapping between rate demand and body rate
+  pitch_rate_max_rad_s: 4.2   # rotor + bar rate authority
+  delay_s: 0.04               # command sent -> measured response: link, servo, mocap latency
+  thrust_delay_s: 0.12        # thrust command -> thrust, against the velocity estimate (its lag included)
   drag_per_s: 0.1             # linear drag in the flare prediction
 autopilot_params:
   # A vehicle that stops hearing the ground station mid-approach must level within half a

@@ -50,14 +50,26 @@ class FlareModel:
     # the vehicle's shaping of the attitude target (its ATC_* parameters); the default is
     # ArduPilot's, to be replaced by the values read off the vehicle (AttitudeShaping.from_params)
     shaping: AttitudeShaping = AttitudeShaping()
+    # from a command leaving the ground station to the measured response starting: the link,
+    # the servos' transport delay and the mocap latency (the vehicle file's attitude_response)
+    delay_s: float = 0.0
+    thrust_delay_s: float = 0.0         # from a thrust command to the thrust, as the estimate sees it
+    heave_damping_n_s_m: float = 0.0    # thrust per m/s of air through the disc (vehicle file's drag)
+    rotor_radius_m: float = 0.0         # for the pad's ground effect (0: none)
+    hub_height_m: float = 0.0           # rotor plane above the CG
+    # the final pitch targets tried: the pad's pitch and these short of it
+    pitch_shortfalls_rad: tuple[float, ...] = tuple(math.radians(d) for d in (0.0, 5.0, 10.0, 15.0))
     dt_s: float = 0.01
-    horizon_s: float = 1.6
-    n_thrust: int = 33
-    align_tol_rad: float = math.radians(8.0)
+    horizon_s: float = 1.2
+    n_thrust: int = 17
+    n_step_levels: int = 6
+    step_times_s: tuple[float, ...] = (0.1, 0.2, 0.3)
+    align_tol_rad: float = math.radians(18.0)   # the Velcro takes 30 deg (docs/model.md); 12 deg margin
     min_normal_speed_m_s: float = 0.5
     max_normal_speed_m_s: float = 1.2
     target_normal_speed_m_s: float = 0.8   # firm enough to reach the pad despite model error
     max_tangential_speed_m_s: float = 0.8
+    max_contact_rate_rad_s: float = 1.5    # pitch rate at contact (the Velcro takes 2.5 rad/s)
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,29 +81,66 @@ class FlarePlan:
     normal_speed_m_s: float
     tangential_speed_m_s: float
     pitch_error_rad: float
+    pitch_target_rad: float = math.nan   # the final pitch command this plan flies towards
 
 
 def pitch_path(pitch_rad: float, pitch_rate_rad_s: float, pitch_cmd_rad: float, pad_pitch_rad: float,
                m: FlareModel, steps: int, target_pitch_rad: float | None = None,
-               target_rate_rad_s: float | None = None) -> list[float]:
-    """The predicted pitch after each of ``steps`` steps of ``m.dt_s``: the ground station's
+               target_rate_rad_s: float | None = None, cmd_history_rad=None) -> list[float]:
+    """The predicted pitch (:func:`pitch_response`'s first half)."""
+    return pitch_response(pitch_rad, pitch_rate_rad_s, pitch_cmd_rad, pad_pitch_rad, m, steps, target_pitch_rad,
+                          target_rate_rad_s, cmd_history_rad)[0]
+
+
+def pitch_response(pitch_rad: float, pitch_rate_rad_s: float, pitch_cmd_rad: float, pad_pitch_rad: float,
+                   m: FlareModel, steps: int, target_pitch_rad: float | None = None,
+                   target_rate_rad_s: float | None = None, cmd_history_rad=None) -> tuple[list[float], list[float]]:
+    """The predicted pitch and pitch rate after each of ``steps`` steps of ``m.dt_s``: the ground station's
     command filter towards the pad pitch, the vehicle's shaping of it (``m.shaping``), and the
     inner loop on the shaped target through the rotor's rate lag (docs/control.md, "Shaped
     attitude response"). The pitch does not depend on the thrust, so one path serves every
     candidate. The shaped target starts at ``target_pitch_rad``/``target_rate_rad_s``, by
     default at the body's pitch and pitch rate (with the rate feedforward, a vehicle tracking a
-    steady ramp has no lag to its target)."""
+    steady ramp has no lag to its target).
+
+    The vehicle acts on a command ``m.delay_s`` after the ground station sends it
+    (:func:`delay_steps`): for the first steps it still flies the commands already sent,
+    ``cmd_history_rad`` (oldest first, one per step; by default all equal to ``pitch_cmd_rad``,
+    a vehicle holding its last command), and only then this path's filtered commands."""
     a = pad_pitch_rad
     af = math.exp(-m.dt_s / m.pitch_filter_tau_s)
     aq = 1.0 - math.exp(-m.dt_s / m.rate_lag_s)
     th, q, thc = float(pitch_rad), float(pitch_rate_rad_s), float(pitch_cmd_rad)
     tt = th if target_pitch_rad is None else float(target_pitch_rad)
     wt = q if target_rate_rad_s is None else float(target_rate_rad_s)
-    out = []
+    n = delay_steps(m)
+    queue = list(cmd_history_rad)[-n:] if cmd_history_rad is not None and n else []
+    queue = [thc] * (n - len(queue)) + queue
+    out, rates = [], []
     for _ in range(steps):
         thc = a + (thc - a) * af
-        th, q, tt, wt = _pitch_step(th, q, tt, wt, thc, m, aq)
+        queue.append(thc)
+        th, q, tt, wt = _pitch_step(th, q, tt, wt, queue.pop(0), m, aq)
         out.append(th)
+        rates.append(q)
+    return out, rates
+
+
+def delay_steps(m: FlareModel) -> int:
+    """The command delay in planner steps."""
+    return max(0, int(round(m.delay_s / m.dt_s)))
+
+
+def flare_cmd_history(pitch_cmd_rad: float, pitch_cmd_start_rad: float, pad_pitch_rad: float,
+                      steps_in_flare: int, m: FlareModel) -> list[float]:
+    """The pitch commands of the last ``delay_steps`` ticks, oldest first, the newest this
+    tick's ``pitch_cmd_rad``, rebuilt from the flare's first-order filter: the flare has sent
+    ``steps_in_flare`` commands (this one included); before them the approach held
+    ``pitch_cmd_start_rad`` (the attitude at the switch)."""
+    a, af = pad_pitch_rad, math.exp(-m.dt_s / m.pitch_filter_tau_s)
+    out = []
+    for k in range(delay_steps(m) - 1, -1, -1):     # k ticks ago
+        out.append(pitch_cmd_start_rad if k >= steps_in_flare else a + (pitch_cmd_rad - a) / af ** k)
     return out
 
 
@@ -111,65 +160,129 @@ def _pitch_step(th: float, q: float, tt: float, wt: float, cmd: float, m: FlareM
     return th + q * dt, q, tt, wt
 
 
+def thrust_laws(pitch_paths: np.ndarray, pad_pitch_rad: float, m: FlareModel) -> np.ndarray:
+    """The candidate thrust histories for each pitch path (``pitch_paths`` (steps, n_paths)),
+    as (steps, n_paths, n_laws), clipped to [0, thrust_max]:
+
+    * constant thrusts, ``m.n_thrust`` levels;
+    * "tangential-null" laws, T = kappa m g sin(a) / sin(a - theta), which cancel gravity's
+      downslope pull while the disc is tilted back from the pad;
+    * two-step laws, T1 until t_s then T2 (``m.n_step_levels`` levels each, ``m.step_times_s``):
+      push upslope early, while the disc is far from the pad's plane, and ease off (or push
+      harder) once it is nearly aligned."""
+    a, steps = pad_pitch_rad, pitch_paths.shape[0]
+    th = pitch_paths[:, :, None]
+    const = np.linspace(0.0, m.thrust_max_n, m.n_thrust)
+    kappa = np.linspace(0.6, 1.6, m.n_thrust)
+    w_null = m.mass_kg * GRAVITY_M_S2 * math.sin(a)
+    c = np.broadcast_to(const, th.shape[:2] + const.shape)
+    null = kappa * w_null / np.maximum(np.sin(a - th), 0.05)
+    lv = np.linspace(0.0, m.thrust_max_n, m.n_step_levels)
+    t = (np.arange(steps) + 1) * m.dt_s
+    t1, t2, ts = np.meshgrid(lv, lv, np.asarray(m.step_times_s), indexing="ij")
+    t1, t2, ts = t1.ravel(), t2.ravel(), ts.ravel()
+    two = np.where(t[:, None] < ts[None, :], t1[None, :], t2[None, :])          # (steps, n_two)
+    two = np.broadcast_to(two[:, None, :], th.shape[:2] + two.shape[1:])
+    return np.clip(np.concatenate([c, null, two], axis=2), 0.0, m.thrust_max_n)
+
+
+def ground_effect_ratio(dist_m: np.ndarray, radius_m: float) -> np.ndarray:
+    """T_IGE / T_OGE, Cheeseman and Bennett (ARC R&M 3021, 1955): 1 / (1 - (R / 4z)^2), ``z``
+    the hub's distance to the surface along the rotor axis; held at its z/R = 0.5 value
+    (4/3) closer in, where the formula diverges; 1 beyond 8 R and for ``radius_m`` 0."""
+    if radius_m <= 0.0:
+        return np.ones_like(dist_m)
+    k = radius_m / (4.0 * np.maximum(dist_m, 0.5 * radius_m))
+    return np.where(dist_m < 8.0 * radius_m, 1.0 / (1.0 - k * k), 1.0)
+
+
+def _fly(rel, vel_ned_m_s, th, qs, thrust, n, a, skid_depth_m, m: FlareModel, thrust_history_n):
+    """Integrate every candidate in the pad's vertical plane until its CG crosses the
+    touchdown plane: semi-implicit Euler at ``m.dt_s``. The rotor's thrust is the commanded
+    thrust ``m.thrust_delay_s`` late (before that, ``thrust_history_n``: the thrusts already sent,
+    oldest first, one per step; by default each candidate's own first value), plus the
+    heave damping on the air's flow through the disc (``m.heave_damping_n_s_m`` times the
+    body-z velocity, as the vehicle file's drag), times the pad's ground effect on the hub's
+    distance to the plate along the rotor axis. Returns, per candidate, the contact position
+    and velocity (x, z), time (inf: none within the horizon; then the last state), pitch and
+    pitch rate."""
+    steps, k = th.shape
+    dt, g, mass = m.dt_s, GRAVITY_M_S2, m.mass_kg
+    nd = max(0, int(round(m.thrust_delay_s / dt)))
+    if nd:
+        hist = [] if thrust_history_n is None else list(thrust_history_n)[-nd:]
+        thrust = np.concatenate([np.repeat(thrust[:1], nd - len(hist), axis=0),
+                                 np.repeat(np.asarray(hist, float)[:, None], k, axis=1).reshape(len(hist), k),
+                                 thrust[:steps - nd]], axis=0)
+    x = np.repeat(np.asarray(rel, float)[:, None], k, axis=1)
+    v = np.repeat(np.array([vel_ned_m_s[0], vel_ned_m_s[2]], float)[:, None], k, axis=1)
+    sin_t, cos_t = np.sin(th), np.cos(th)
+    axis_cos = np.maximum(np.cos(th - a), 0.1)          # rotor axis against the pad normal
+    x_c, v_c = np.zeros((2, k)), np.zeros((2, k))
+    t_c, th_c, q_c = np.full(k, np.inf), np.zeros(k), np.zeros(k)
+    live = np.ones(k, bool)
+    drag = 1.0 - m.drag_per_s * dt
+    for i in range(steps):
+        h = x[0] * n[0] + x[1] * n[1]                   # CG above the touchdown plane
+        ge = ground_effect_ratio((h + skid_depth_m + m.hub_height_m * axis_cos[i]) / axis_cos[i], m.rotor_radius_m)
+        w_body = v[0] * sin_t[i] + v[1] * cos_t[i]
+        t_eff = np.maximum((thrust[i] + m.heave_damping_n_s_m * w_body) * ge, 0.0) / mass
+        v[0] = drag * v[0] - dt * t_eff * sin_t[i]
+        v[1] = drag * v[1] + dt * (g - t_eff * cos_t[i])
+        x += v * dt
+        hit = live & (x[0] * n[0] + x[1] * n[1] <= 0.0)
+        if hit.any():
+            x_c[:, hit], v_c[:, hit] = x[:, hit], v[:, hit]
+            t_c[hit], th_c[hit], q_c[hit] = (i + 1) * dt, th[i, hit], qs[i, hit]
+            live &= ~hit
+            if not live.any():
+                break
+    x_c[:, live], v_c[:, live] = x[:, live], v[:, live]
+    return x_c.T, v_c.T, t_c, th_c, np.abs(q_c)
+
+
 def plan_flare(pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, pitch_rad: float, pitch_cmd_rad: float,
                pad_center_ned_m: np.ndarray, pad_pitch_rad: float, skid_depth_m: float,
-               m: FlareModel, pitch_rate_rad_s: float = 0.0) -> FlarePlan:
+               m: FlareModel, pitch_rate_rad_s: float = 0.0, cmd_history_rad=None,
+               thrust_history_n=None) -> FlarePlan:
     """Predict the flare for a grid of thrust laws and return the best one.
 
-    The pitch path is computed once (:func:`pitch_path`); the translation of all candidates
-    over the whole horizon at once: with r = 1 - drag dt the semi-implicit Euler steps
-    v_{i+1} = r v_i + f_i dt, x_{i+1} = x_i + v_{i+1} dt are a first-order recursion over
-    all candidates at once and a cumulative sum; contact is the first step at which the height above
+    One pitch path per final pitch target (:func:`pitch_response`), the thrust laws on each
+    (:func:`thrust_laws`); the translation of all candidates over the whole horizon at once:
+    with r = 1 - drag dt the semi-implicit Euler steps v_{i+1} = r v_i + f_i dt,
+    x_{i+1} = x_i + v_{i+1} dt are a first-order recursion, solved as cumulative sums; contact is the first step at which the height above
     the touchdown plane goes from positive to <= 0."""
     a = pad_pitch_rad
     n = np.array([-math.sin(a), -math.cos(a)])      # (x, z) outward normal
     t_up = np.array([math.cos(a), -math.sin(a)])    # (x, z) upslope
     p0 = touchdown_plane(pad_center_ned_m, [n[0], 0.0, n[1]], skid_depth_m)
     rel = np.array([pos_ned_m[0] - p0[0], pos_ned_m[2] - p0[2]])
-    # Candidate thrust laws: constant thrusts, and "tangential-null" laws that scale the
-    # thrust cancelling gravity's downslope pull, T = kappa m g sin(a) / sin(a - theta).
-    const = np.linspace(0.0, m.thrust_max_n, m.n_thrust)
-    kappa = np.linspace(0.6, 1.6, m.n_thrust)
-    is_null = np.r_[np.zeros(m.n_thrust, bool), np.ones(m.n_thrust, bool)]
-    level = np.r_[const, kappa]
-    w_null = m.mass_kg * GRAVITY_M_S2 * math.sin(a)
-
-    def thrust_of(theta):            # theta (steps, 1) -> thrust (steps, candidates)
-        null = level * w_null / np.maximum(np.sin(a - theta), 0.05)
-        return np.clip(np.where(is_null, null, level), 0.0, m.thrust_max_n)
     steps, dt = int(m.horizon_s / m.dt_s), m.dt_s
-    th = np.array(pitch_path(pitch_rad, pitch_rate_rad_s, pitch_cmd_rad, a, m, steps))[:, None]
-    thrust_per_kg = thrust_of(th) / m.mass_kg
-    f = np.stack([-thrust_per_kg * np.sin(th), GRAVITY_M_S2 - thrust_per_kg * np.cos(th)], 2)   # (steps, k, 2)
-    r = 1.0 - m.drag_per_s * dt
-    v0 = np.array([vel_ned_m_s[0], vel_ned_m_s[2]], dtype=float)
-    v = np.empty_like(f)
-    vi = np.broadcast_to(v0, f.shape[1:])
-    for i in range(steps):
-        vi = r * vi + dt * f[i]
-        v[i] = vi
-    x = rel + np.cumsum(v, axis=0) * dt
-    h = x @ n                                                   # (steps, k)
-    h_prev = np.vstack([np.full((1, h.shape[1]), rel @ n), h[:-1]])
-    hit = (h <= 0.0) & (h_prev > 0.0)
-    done = hit.any(axis=0)
-    first = np.argmax(hit, axis=0)
-    cols = np.arange(h.shape[1])
-    t_c = np.where(done, (first + 1) * dt, np.inf)
-    reached = done[:, None]          # a candidate that never reaches the plane reports zeros
-    x_c, v_c = np.where(reached, x[first, cols], 0.0), np.where(reached, v[first, cols], 0.0)
-    th_c = np.where(done, th[first, 0], 0.0)
+    # One pitch path per final pitch target: the pad's pitch, or short of it (the disc still
+    # tilted back from the pad at contact keeps pushing upslope against gravity's pull down it).
+    targets = [a - d for d in m.pitch_shortfalls_rad]
+    resp = [pitch_response(pitch_rad, pitch_rate_rad_s, pitch_cmd_rad, tgt, m, steps, cmd_history_rad=cmd_history_rad)
+            for tgt in targets]
+    laws = thrust_laws(np.array([r[0] for r in resp]).T, a, m)         # (steps, n_targets, n_laws)
+    n_laws = laws.shape[2]
+    thrust = laws.reshape(steps, -1)                                    # (steps, k): target-major
+    th = np.repeat(np.array([r[0] for r in resp]).T, n_laws, axis=1)
+    qs = np.repeat(np.array([r[1] for r in resp]).T, n_laws, axis=1)
+    x_c, v_c, t_c, th_c, q_c = _fly(rel, vel_ned_m_s, th, qs, thrust, n, a, skid_depth_m, m, thrust_history_n)
+    done = np.isfinite(t_c)
+    cols = np.arange(th.shape[1])
     s = x_c @ t_up
     vn = -(v_c @ n)
     vt = np.abs(v_c @ t_up)
     err = np.abs(th_c - a)
     cost = np.where(done, (s / 0.1) ** 2 + (vt / 0.3) ** 2 + ((vn - m.target_normal_speed_m_s) / 0.25) ** 2
-                    + (err / m.align_tol_rad) ** 2, 1e6 + np.abs(h[-1]))
+                    + (err / m.align_tol_rad) ** 2 + (q_c / m.max_contact_rate_rad_s) ** 2, 1e6 + x_c @ n)
     j = int(np.argmin(cost))
-    thrust_now = float(thrust_of(np.array([[float(pitch_rad)]]))[0, j])
-    feasible = bool(done[j] and err[j] <= m.align_tol_rad and abs(s[j]) <= 0.35 and vt[j] <= m.max_tangential_speed_m_s
+    thrust_now = float(thrust[0, j])
+    feasible = bool(done[j] and err[j] <= m.align_tol_rad and q_c[j] <= m.max_contact_rate_rad_s and abs(s[j]) <= 0.35 and vt[j] <= m.max_tangential_speed_m_s
                     and m.min_normal_speed_m_s <= vn[j] <= m.max_normal_speed_m_s)
-    return FlarePlan(feasible, thrust_now, float(t_c[j]), float(s[j]), float(vn[j]), float(vt[j]), float(err[j]))
+    return FlarePlan(feasible, thrust_now, float(t_c[j]), float(s[j]), float(vn[j]), float(vt[j]), float(err[j]),
+                     float(targets[j // n_laws]))
 
 
 def _brake_final_speed(u0: float, th0: float, q0: float, brake: float, hold_s: float, m: FlareModel) -> float:

@@ -32,11 +32,13 @@ from typing import Callable
 
 import numpy as np
 
+from contract.frames import GRAVITY_M_S2
+
 from gcs.control.approach import glide_angle_rad, glide_z
 from gcs.control.brake import BrakePlan, brake_here, brake_plan
 from gcs.control.cascade import first_order
 from gcs.control.corridor import Corridor
-from gcs.control.flare import FlareModel, FlarePlan, plan_flare
+from gcs.control.flare import FlareModel, FlarePlan, flare_cmd_history, plan_flare
 from gcs.control.guidance import (Approach, Brake, Flare, Guidance, Hover, Idle, Land,  # noqa: F401
                                   OpenLoopAttitude, Silent)
 from gcs.estimation.bond import looks_bonded
@@ -206,6 +208,8 @@ class SeqState:
     flare_plan: FlarePlan | None = None
     flare_switch_x_m: float | None = None
     flare_t_contact_s: float | None = None
+    flare_start_pitch_rad: float = 0.0  # the pitch command at the switch: the flare's filter starts there
+    flare_thrusts_n: tuple = ()         # the thrusts sent in the flare so far (the last second), oldest first
     corridor_min_margin_m: float = math.inf
     preflight_failure: str | None = None
     ground_z_m: float | None = None    # TAKEOFF: the CG's NED z resting on the floor (mocap)
@@ -260,6 +264,13 @@ def _idle(cfg: SequencerConfig) -> Idle:
 
 def _stop_here(est: Estimate, cfg: SequencerConfig) -> Brake:
     return brake_here(est, cfg.corridor.ceiling_m, cfg.hover_yaw_rad, cfg.brake_tilt_rad)
+
+
+def approach_thrust_n(est: Estimate, m: FlareModel) -> float:
+    """The thrust the approach is flying with, as the flare planner assumes it: the weight
+    carried at the current tilt (the cascade's collective is not the sequencer's to know)."""
+    roll, pitch, _ = est.euler
+    return m.mass_kg * GRAVITY_M_S2 / max(math.cos(roll) * math.cos(pitch), 0.5)
 
 
 def pitch_rate(est: Estimate) -> float:
@@ -498,11 +509,13 @@ def _switch_online(st: SeqState, inp: Inputs, cfg: SequencerConfig, pad: PadFram
     """Closed loop: flare as soon as a flare started now is feasible and lands near the centre;
     abort if contact is this close and there is still no solution."""
     t, est = inp.t_s, inp.est
+    approach_thrusts = (approach_thrust_n(est, cfg.flare_model),) * 20
     plan = plan_flare(est.pos_ned_m, est.vel_ned_m_s, est.euler[1], est.euler[1], pad.center_ned_m, pad.pitch_rad,
-                      cfg.skid_depth_m, cfg.flare_model, pitch_rate(est))
+                      cfg.skid_depth_m, cfg.flare_model, pitch_rate(est), thrust_history_n=approach_thrusts)
     if plan.feasible and abs(plan.offset_m) <= cfg.switch_offset_tol_m and at_speed:
         st = _go(st, Phase.FLARE, t, pitch_cmd_rad=est.euler[1], flare_plan=plan,
-                 flare_switch_x_m=float(est.pos_ned_m[0]), flare_t_contact_s=plan.t_contact_s)
+                 flare_switch_x_m=float(est.pos_ned_m[0]), flare_t_contact_s=plan.t_contact_s,
+                 flare_start_pitch_rad=est.euler[1], flare_thrusts_n=approach_thrusts)
         return st, Output(g, (), (f"flare: online switch at x = {est.pos_ned_m[0]:.2f} m, "
                                   f"contact predicted in {plan.t_contact_s:.2f} s",))
     if plan.t_contact_s < cfg.go_around_contact_s:
@@ -526,17 +539,25 @@ def _flare(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
     """Pitch up towards the pad (the paper's first-order filter); in closed loop, replan the
     thrust every tick until contact. Then the abort, always, or earlier if it is a miss."""
     t, est, pad = inp.t_s, inp.est, sit.pad
-    theta_cmd = first_order(st.pitch_cmd_rad, pad.pitch_rad, cfg.flare_tau_s, inp.dt_s)
+    target = pad.pitch_rad     # at the pad: onto the plate, the skids pivot down to seat
+    if (sit.height_m > cfg.contact_h_m and st.flare_plan is not None
+            and math.isfinite(st.flare_plan.pitch_target_rad)):
+        target = st.flare_plan.pitch_target_rad      # the last plan's final pitch (at or short of the pad's)
+    theta_cmd = first_order(st.pitch_cmd_rad, target, cfg.flare_tau_s, inp.dt_s)
     thrust, plan = None, st.flare_plan
     if cfg.closed_loop_flare:
         if sit.height_m > cfg.contact_h_m:
+            sent = int(round((t - st.t_phase_s) / inp.dt_s)) + 1 if inp.dt_s > 0 else 1
+            history = flare_cmd_history(theta_cmd, st.flare_start_pitch_rad, target, sent, cfg.flare_model)
             plan = plan_flare(est.pos_ned_m, est.vel_ned_m_s, est.euler[1], theta_cmd, pad.center_ned_m,
-                              pad.pitch_rad, cfg.skid_depth_m, cfg.flare_model, pitch_rate(est))
+                              pad.pitch_rad, cfg.skid_depth_m, cfg.flare_model, pitch_rate(est), history,
+                              st.flare_thrusts_n)
             thrust = plan.thrust_n
         else:
             thrust = 0.0   # at the pad: stop pushing away from it, let the Velcro take it
     g = Flare(theta_cmd, 0.0, float(pad.center_ned_m[1]), float(pad.touchdown_ned_m[2]), thrust)
-    st = replace(st, pitch_cmd_rad=theta_cmd, flare_plan=plan)
+    st = replace(st, pitch_cmd_rad=theta_cmd, flare_plan=plan,
+                 flare_thrusts_n=(st.flare_thrusts_n + (0.0 if thrust is None else thrust,))[-20:])
     t_contact = st.flare_t_contact_s if st.flare_t_contact_s is not None else cfg.flare_max_s
     if float(-(est.vel_ned_m_s @ pad.normal_ned)) < -cfg.missed_speed_m_s and sit.height_m > 0.1:
         st = _go(st, Phase.ABORT, t, abort_reason=AbortReason.MISSED)

@@ -42,6 +42,12 @@ SCHEMA = MappingProxyType({
         "gain_per_s": F("float", lo=0.1, hi=100.0, unit="1/s", doc="pitch-rate demand per radian of attitude error"),
         "rate_lag_s": F("float", lo=0.001, hi=1.0, unit="s", doc="first-order lag from rate demand to body rate"),
         "pitch_rate_max_rad_s": F("float", lo=0.1, hi=20.0, unit="rad/s", doc="pitch-rate authority"),
+        "delay_s": F("float", 0.0, lo=0.0, hi=0.5, unit="s",
+                     doc="from a command leaving the ground station to the measured response starting "
+                         "(link, servo transport, mocap latency)"),
+        "thrust_delay_s": F("float", 0.0, lo=0.0, hi=0.5, unit="s",
+                            doc="from a thrust command to the thrust, as the ground station's estimate sees it "
+                                "(link, collective servo, the velocity estimate's lag)"),
         "drag_per_s": F("float", lo=0.0, hi=10.0, unit="1/s", doc="linear drag the flare planner assumes"),
     },
     "autopilot_params": F("params", doc="parameters set on the autopilot and verified before arming ({} for none)"),
@@ -78,6 +84,8 @@ class Vehicle:
     rate_lag_s: float
     pitch_rate_max_rad_s: float
     drag_per_s: float
+    response_delay_s: float
+    thrust_delay_s: float
     autopilot_params: Mapping[str, float]
     autopilot_bits: Mapping[str, int]
     autopilot_checks: Mapping[str, ParamCheck]
@@ -100,6 +108,7 @@ def load_vehicle(path: str | Path) -> Vehicle:
                 heave_damping_n_s_m=dr["heave_damping_n_s_m"], governed_rpm=d["rotor"]["governed_rpm"],
                 attitude_gain_per_s=ar["gain_per_s"], rate_lag_s=ar["rate_lag_s"],
                 pitch_rate_max_rad_s=ar["pitch_rate_max_rad_s"], drag_per_s=ar["drag_per_s"],
+                response_delay_s=ar["delay_s"], thrust_delay_s=ar["thrust_delay_s"],
                 autopilot_params=d["autopilot_params"], autopilot_bits=d["autopilot_bits"],
                 autopilot_checks=d["autopilot_checks"])
     both = sorted(set(v.autopilot_params) & set(v.autopilot_bits))
