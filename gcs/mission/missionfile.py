@@ -21,6 +21,8 @@ from typing import Any
 import numpy as np
 
 from contract.schema import WORLD_KEYS, F, FileError, check_section, freeze, load_yaml
+from gcs.control.corridor import Corridor
+from gcs.mission.checks import SURVEY_TOL_DEG, SURVEY_TOL_M, approach_problem, outside_reason, start_problem
 from gcs.mission.vehiclefile import Vehicle, load_vehicle
 
 
@@ -30,7 +32,7 @@ class MissionError(FileError):
 
 SCHEMA: dict[str, Any] = {
     "name": F("str", doc="mission name, used in logs and the summary"),
-    "start_ned_m": F("vec3", [0.0, 0.0, 0.0], unit="m", doc="take-off point; z = 0 starts on the ground (negative: in the air)"),
+    "start_ned_m": F("vec3", [0.0, 0.0, 0.0], unit="m", doc="take-off point, on the floor (z = 0, within 5 cm) inside the corridor"),
     "vehicle": F("str", doc="path of the vehicle file (vehicles/*.yaml), relative to the mission file"),
     "hover": {
         "position_ned_m": F("vec3", unit="m", doc="hover point, NED; z negative is up"),
@@ -41,8 +43,11 @@ SCHEMA: dict[str, Any] = {
     "pad": {
         "center_ned_m": F("vec3", unit="m", doc="nominal pad centre, NED (mocap measures the real one)"),
         "pitch_deg": F("float", lo=0.0, hi=90.0, unit="deg", doc="pad pitch, facing the approach"),
-        "size_m": F("float", 1.2, 0.1, 10.0, "m", "side of the square plate (crash detection: its edges)"),
         "size_m": F("float", 1.2, 0.3, 5.0, "m", "side of the square plate"),
+        "survey_tolerance_m": F("float", SURVEY_TOL_M, 0.01, 10.0, "m",
+                                "before the approach: a measured pad centre farther than this from the survey is refused"),
+        "survey_tolerance_deg": F("float", SURVEY_TOL_DEG, 0.1, 90.0, "deg",
+                                  "before the approach: a measured pad pitch farther than this from the survey is refused"),
     },
     "corridor": {
         "x_min_m": F("float", -1.0, -100.0, 100.0, "m", "corridor start (north)"),
@@ -119,23 +124,26 @@ class Mission:
         return self.data["pad"] is not None
 
 
+def corridor_of(d: dict) -> Corridor:
+    c = d["corridor"]
+    return Corridor(c["x_min_m"], c["x_max_m"], c["half_width_start_m"], c["half_width_end_m"], c["ceiling_m"])
+
+
 def _physics(file: str, d: dict) -> None:
     """Cross-field checks: things that are each in range but impossible together."""
     c = d["corridor"]
     if c["x_max_m"] <= c["x_min_m"]:
         raise MissionError(file, "corridor.x_max_m", "must be greater than corridor.x_min_m")
+    corridor = corridor_of(d)
 
-    def inside(p, key, margin=0.0):
-        x, y, z = p
-        if not (c["x_min_m"] <= x <= c["x_max_m"]):
-            raise MissionError(file, key, f"x = {x:g} m is outside the corridor [{c['x_min_m']:g}, {c['x_max_m']:g}] m")
-        frac = (x - c["x_min_m"]) / (c["x_max_m"] - c["x_min_m"])
-        half = c["half_width_start_m"] + frac * (c["half_width_end_m"] - c["half_width_start_m"])
-        if abs(y) > half - margin:
-            raise MissionError(file, key, f"y = {y:g} m is outside the corridor half width {half:g} m at x = {x:g} m")
-        if not (-c["ceiling_m"] <= z <= 0.0):
-            raise MissionError(file, key, f"altitude {-z:g} m is outside the corridor [0, {c['ceiling_m']:g}] m")
+    def inside(p, key):
+        why = outside_reason(corridor, p)
+        if why is not None:
+            raise MissionError(file, key, why)
 
+    p = start_problem(corridor, d["start_ned_m"])
+    if p is not None:
+        raise MissionError(file, p.key, p.reason)
     inside(d["hover"]["position_ned_m"], "hover.position_ned_m")
     if d["abort"]["recover_position_ned_m"] is not None:
         inside(d["abort"]["recover_position_ned_m"], "abort.recover_position_ned_m")
@@ -151,6 +159,20 @@ def _physics(file: str, d: dict) -> None:
                                f"the pad's lower edge would be {-low_edge_alt:.2f} m below the ground")
         if p["center_ned_m"][0] <= d["hover"]["position_ned_m"][0]:
             raise MissionError(file, "pad.center_ned_m", "the pad must be ahead (north) of the hover point")
+
+
+def _reach(file: str, d: dict, vehicle: Vehicle) -> None:
+    """Cross-field checks that need the vehicle file (the skid depth puts the touchdown point):
+    the approach from the hover point reaches the surveyed pad inside the corridor
+    (``gcs.mission.checks.approach_problem``)."""
+    if d["pad"] is None:
+        return
+    glide = d["approach"]["glide_deg"]
+    p = approach_problem(corridor_of(d), d["hover"]["position_ned_m"], d["pad"]["center_ned_m"],
+                         math.radians(d["pad"]["pitch_deg"]), vehicle.skid_depth_m,
+                         None if glide is None else math.radians(glide))
+    if p is not None:
+        raise MissionError(file, p.key, p.reason)
 
 
 def load_mission(path: str | Path) -> Mission:
@@ -173,6 +195,7 @@ def load_mission(path: str | Path) -> Mission:
         if e.key == "<file>":
             raise MissionError(file, "vehicle", f"vehicle file {vpath}: {e.reason}") from None
         raise MissionError(e.file, e.key, f"{e.reason} (the vehicle file of {file})") from None
+    _reach(file, d, vehicle)
     return Mission(file=file, raw_text=text, data=freeze(d), vehicle=vehicle)
 
 
