@@ -229,7 +229,7 @@ def test_one_tick_per_frame_and_the_answer_after_it(lock):
     pacer.ticked(tick)
     assert port.sent == [Answer(10_000, 255, 7)]
     port.inbox = [Frame(20_000, 0, 0)]
-    assert pacer.poll() == Tick(0.02, pytest.approx(0.01))
+    assert pacer.poll() == Tick(0.02, pytest.approx(0.01), pytest.approx(0.01))
 
 
 def test_a_repeated_frame_gets_the_same_answer_and_no_tick(lock):
@@ -256,7 +256,7 @@ def test_stragglers_are_waited_for_then_written_off(lock):
     port.inbox = [Frame(20_000, 5, 4)]
     assert pacer.poll() is None
     clock.w += 0.06                                           # past the straggler wait
-    assert pacer.poll() == Tick(0.02, pytest.approx(0.01)) and pacer.straggler_timeouts == 1
+    assert pacer.poll() == Tick(0.02, pytest.approx(0.01), pytest.approx(0.01)) and pacer.straggler_timeouts == 1
     pacer.ticked(Tick(0.02, 0.01))
     port.inbox = [Frame(30_000, 6, 5)]                        # the lost ones are not waited for again
     received["mocap"], link.rx_from_vehicle = 3, 4
@@ -277,10 +277,10 @@ def test_free_running_ticks_on_a_pose_or_every_20_ms():
     clock.t = 0.005
     assert pacer.poll() is None
     pose["new"] = True
-    assert pacer.poll() == Tick(0.005, 0.005)
+    assert pacer.poll() == Tick(0.005, 0.005, 0.005)
     pose["new"] = False
     clock.t = 0.026
-    assert pacer.poll() == Tick(0.026, pytest.approx(0.021))
+    assert pacer.poll() == Tick(0.026, pytest.approx(0.021), pytest.approx(0.021))
     assert link.services == [0.0, 0.005, 0.005, 0.026]       # the link is serviced every pass
     assert pacer.waits_on() == ([5, 4], 0.01)
 

@@ -22,7 +22,7 @@ from gcs.view.dashboard import Snapshot, plain_line, render_text
 
 SUMMARY_KEYS = {"mission", "outcome", "abort_reason", "sim_time_s", "wall_time_s", "hover_error_m", "touchdown",
                 "pad_pitch_deg", "corridor", "phases", "flare", "link", "mocap", "preflight_failure", "sitl_truth",
-                "tick_wall_ms", "lockstep", "commands"}     # docs/architecture.md "Summary JSON"
+                "tick_wall_ms", "realtime", "lockstep", "commands"}     # docs/architecture.md "Summary JSON"
 
 
 def est_at(pos, vel=(0.0, 0.0, 0.0), rot=None, t=10.0) -> Estimate:

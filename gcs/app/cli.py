@@ -50,6 +50,24 @@ def _start_sitl(args, mission, mav_port: int, mocap_port: int, lockstep_port: in
     return subprocess.Popen(cmd, stdin=subprocess.DEVNULL, start_new_session=True)
 
 
+RT_NICE = -10     # free-running: the ground station and its embedded SITL ask for this niceness
+
+
+def _raise_priority(pids: list[int], nice: int) -> dict:
+    """Free-running flights on a busy machine: ask the scheduler to favour the control loop (and
+    the embedded SITL, whose stalls no real vehicle has) with a lower niceness. An operator
+    without the right (CAP_SYS_NICE) flies at the priority it has, told so once; the summary's
+    ``realtime.priority`` says which it was."""
+    done, refused = [], None
+    for pid in pids:
+        try:
+            os.setpriority(os.PRIO_PROCESS, pid, nice)
+            done.append(pid)
+        except OSError as e:         # PermissionError without the right; ProcessLookupError if gone
+            refused = refused or f"{e.strerror or e}"
+    return {"nice": nice if done else None, "processes": len(done), "refused": refused}
+
+
 def _stop(child) -> None:
     if child is None or child.poll() is not None:
         return
@@ -67,6 +85,7 @@ def cmd_run(args) -> int:
     from gcs.io.lockstep import LockstepPort
     from gcs.io.mocap import open_mocap
     from gcs.app.config import build_config
+    from gcs.app.report import realtime_line
     from gcs.app.runner import EXIT_SAFE as SAFE_OUTCOMES, Runner, write_json
 
     try:
@@ -114,6 +133,12 @@ def cmd_run(args) -> int:
         child = _start_sitl(args, mission, link.local_port, mocap.port,
                             None if lockstep is None else lockstep.port, truth_json,
                             os.path.join(tmpdir, "sitl_events.jsonl"))
+    priority = None
+    if not args.lockstep and args.nice is not None:
+        priority = _raise_priority([os.getpid()] + ([child.pid] if child is not None else []), args.nice)
+        if priority["refused"]:
+            print(f"gcs: could not raise the control loop's priority to nice {args.nice} ({priority['refused']}); "
+                  f"flying at normal priority", file=sys.stderr)
     from gcs.io.recorder import Recorder
     from gcs.view.terminal import Keyboard, LiveDashboard, interactive
     display = keyboard = None
@@ -152,6 +177,7 @@ def cmd_run(args) -> int:
     if embedded and os.path.exists(truth_json):
         truth = json.loads(Path(truth_json).read_text())
     summary = runner.summary(truth)
+    summary["realtime"]["priority"] = priority
     summary["log_dir"] = log_dir
     recorder.close()
     write_json(os.path.join(log_dir, "summary.json"), summary)
@@ -162,6 +188,7 @@ def cmd_run(args) -> int:
         write_json(args.summary_json, summary)
     out(f"outcome: {summary['outcome']} (reason {summary['abort_reason']}), sim {summary['sim_time_s']:.1f} s, "
         f"wall {summary['wall_time_s']:.1f} s")
+    out(realtime_line(summary["realtime"]))
     if truth is not None:
         out(truth_line(truth))
     if summary["abort_reason"] == "preflight":
@@ -293,6 +320,11 @@ def main(argv=None) -> int:
     r.add_argument("--sitl-signing-key", metavar="FILE", help=argparse.SUPPRESS)  # tests: a different key
     r.add_argument("--inject", action="append", metavar="KIND@T[:D]",
                    help="embedded SITL: inject a fault, e.g. mocap_dropout@12.5s:0.5s or gust@liftoff+7.3s:1s (docs/reliability.md)")
+    r.add_argument("--nice", type=int, default=RT_NICE, metavar="N",
+                   help=f"free-running: the niceness asked for the ground station and its embedded SITL "
+                        f"(default {RT_NICE}; needs CAP_SYS_NICE, else it flies at normal priority)")
+    r.add_argument("--normal-priority", dest="nice", action="store_const", const=None,
+                   help="free-running: leave the processes' priority as it is")
     r.add_argument("--quiet", action="store_true", help="no progress output")
     r.add_argument("--max-wall-time", type=float, default=900.0, help="give up after this many wall seconds")
     r.add_argument("--max-sim-time", type=float, default=None, metavar="S",

@@ -1,7 +1,12 @@
 """When the ground station ticks: one pacer per way of keeping time.
 
 * ``FreeRunning`` (wall clock: real links, a real-time SITL): a tick on each new helicopter
-  pose, or every 20 ms when none comes.
+  pose, or every 20 ms when none comes. Its deadline: a tick more than ``PERIOD_S`` +
+  ``DEADLINE_TOL_S`` after the one before is *late* (``Tick.late``), a missed deadline, which
+  the runner counts and logs (``gcs.app.runner``). A late tick is still one tick, for now:
+  ``poll`` has read everything that queued up meanwhile (the estimator folds every pose in), so
+  the tick computes its setpoint from the newest pose, at the current time, and no tick is
+  made up for the periods missed.
 * ``Lockstep`` (the embedded SITL with ``--lockstep``): a tick once per SITL frame, announced
   by a FRAME datagram on the lockstep channel (``contract.lockstep``), answered after the
   tick's MAVLink output.
@@ -18,10 +23,20 @@ from dataclasses import dataclass
 from contract.lockstep import STRAGGLER_WAIT_S, Answer, Frame, Stragglers
 
 
+DEADLINE_TOL_S = 0.005       # FreeRunning: a tick this much later than its period has missed its deadline
+
+
 @dataclass(frozen=True, slots=True)
 class Tick:
     t_s: float          # ground-station time of the tick
     dt_s: float         # since the previous tick, clamped to [1 ms, 50 ms]
+    gap_s: float | None = None   # since the previous tick, unclamped (None for the first)
+    late: bool = False  # later than the pacer's deadline after the previous tick (FreeRunning only)
+
+
+def is_late(gap_s: float | None, period_s: float, tol_s: float = DEADLINE_TOL_S) -> bool:
+    """A tick ``gap_s`` after the previous one has missed its deadline."""
+    return gap_s is not None and gap_s > period_s + tol_s
 
 
 def tick_dt(now_s: float, last_s: float | None) -> float:
@@ -29,8 +44,9 @@ def tick_dt(now_s: float, last_s: float | None) -> float:
 
 
 class FreeRunning:
-    PERIOD_S = 0.02       # without poses, still 50 Hz
+    PERIOD_S = 0.02       # without poses, still 50 Hz: the period the deadline is measured against
     WAIT_S = 0.01
+    DEADLINE_S = PERIOD_S + DEADLINE_TOL_S
 
     def __init__(self, clock, link, fds: list[int], read: Callable[[float], bool]):
         self.clock = clock
@@ -40,14 +56,19 @@ class FreeRunning:
         self._last_s: float | None = None
 
     def waits_on(self) -> tuple[list[int], float]:
-        return self._fds, self.WAIT_S
+        """Wait for a pose, at most ``WAIT_S`` and never past the period's end (a wait of a
+        whole ``WAIT_S`` begun just before it would make the period's own tick late)."""
+        if self._last_s is None:
+            return self._fds, self.WAIT_S
+        return self._fds, min(self.WAIT_S, max(0.0, self._last_s + self.PERIOD_S - self.clock.now()))
 
     def poll(self) -> Tick | None:
         now = self.clock.now()
         heli_new = self._read(now)
         self.link.service(now)            # heartbeat and retries go out between ticks too
         if heli_new or self._last_s is None or now - self._last_s >= self.PERIOD_S:
-            tick = Tick(now, tick_dt(now, self._last_s))
+            gap = None if self._last_s is None else now - self._last_s
+            tick = Tick(now, tick_dt(now, self._last_s), gap, is_late(gap, self.PERIOD_S))
             self._last_s = now
             return tick
         return None
@@ -112,7 +133,8 @@ class Lockstep:
                 self.link.service(now)
                 self._send_answer()
             return None
-        tick = Tick(now, tick_dt(now, self._last_s))
+        # simulated time: a lockstep tick is never late (the SITL waits for its answer)
+        tick = Tick(now, tick_dt(now, self._last_s), None if self._last_s is None else now - self._last_s)
         self._last_s = now
         return tick
 

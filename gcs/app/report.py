@@ -102,12 +102,65 @@ def tick_row(now_s: float, phase: Phase, events: Sequence[str], est: Estimate | 
     return row
 
 
+@dataclass(frozen=True, slots=True)
+class TickTiming:
+    """One control tick as real time saw it (the runner keeps one per tick)."""
+    phase: str              # the phase the tick ran in (after its sequencer step)
+    gap_s: float | None     # since the previous tick (ground-station clock), None for the first
+    late: bool              # missed the pacer's deadline (FreeRunning only)
+    sent: bool              # a setpoint (SET_ATTITUDE_TARGET) went out
+    compute_s: float        # wall time of the tick itself
+
+
+def _rates(ticks: Sequence[TickTiming]) -> dict:
+    """Setpoint rate (setpoints over the time the ticks cover: each tick covers the gap since the
+    one before), deadline misses, the worst gap and the tick's compute time, for ``ticks``."""
+    covered = sum(t.gap_s for t in ticks if t.gap_s is not None)
+    sent = sum(1 for t in ticks if t.sent and t.gap_s is not None)
+    gaps = [t.gap_s for t in ticks if t.gap_s is not None]
+    compute = [t.compute_s for t in ticks]
+    return {"ticks": len(ticks), "setpoints": sum(1 for t in ticks if t.sent),
+            "setpoint_rate_hz": round(sent / covered, 2) if covered > 0 else None,
+            "deadline_misses": sum(1 for t in ticks if t.late),
+            "worst_gap_ms": round(1e3 * max(gaps), 2) if gaps else None,
+            "tick_p50_ms": round(1e3 * float(np.percentile(compute, 50)), 3) if compute else None,
+            "tick_p99_ms": round(1e3 * float(np.percentile(compute, 99)), 3) if compute else None}
+
+
+def realtime(ticks: Sequence[TickTiming], deadline_s: float | None, bursts: int) -> dict:
+    """The summary's ``realtime`` section: the whole flight, then each phase entered (in the
+    order first entered). ``deadline_s``: the pacer's (None in lockstep: simulated time has no
+    deadline); ``bursts``: runs of misses, each logged once (the runner's count)."""
+    phases: dict[str, list[TickTiming]] = {}
+    for t in ticks:
+        phases.setdefault(t.phase, []).append(t)
+    return {"deadline_ms": None if deadline_s is None else round(1e3 * deadline_s, 3), "miss_bursts": bursts,
+            **_rates(ticks), "phases": {name: _rates(ts) for name, ts in phases.items()}}
+
+
+def realtime_line(rt: dict) -> str:
+    """The console's one line on real time, after the outcome."""
+    flare = rt["phases"].get("FLARE")
+    hz = lambda v: "-" if v is None else f"{v:.0f} Hz"    # noqa: E731
+    line = (f"real time: setpoints {hz(rt['setpoint_rate_hz'])}"
+            + ("" if flare is None else f" (FLARE {hz(flare['setpoint_rate_hz'])})"))
+    if rt["deadline_ms"] is None:
+        line += ", lockstep (simulated time, no deadline)"
+    else:
+        line += (f", deadline misses {rt['deadline_misses']} in {rt['miss_bursts']} burst"
+                 + ("" if rt["miss_bursts"] == 1 else "s")
+                 + ("" if rt["worst_gap_ms"] is None else f" (worst gap {rt['worst_gap_ms']:.0f} ms)"))
+    if rt["tick_p50_ms"] is not None:
+        line += f", tick p50 {rt['tick_p50_ms']:.2f} ms p99 {rt['tick_p99_ms']:.2f} ms"
+    return line
+
+
 def summary(*, mission: str, st: SeqState, rec: FlightRecord, sim_time_s: float, wall_time_s: float,
             pad_nominal_pitch_rad: float | None, link_rx: int, link_tx: int, link_bad: int, link_foreign: int,
             straggler_timeouts: int, mocap_received: int | None, mocap_bad: int | None,
             mocap_rejected: int | None, tick_wall_s: Sequence[float], sitl_truth: dict | None,
             pad_rejected: int | None = None,
-            lockstep: dict | None = None, commands: dict | None = None) -> dict:
+            lockstep: dict | None = None, commands: dict | None = None, realtime: dict | None = None) -> dict:
     """The flight summary (``summary.json``); ``log_dir`` is added by the command line."""
     margin = st.corridor_min_margin_m
     return {
@@ -135,6 +188,7 @@ def summary(*, mission: str, st: SeqState, rec: FlightRecord, sim_time_s: float,
             "p50": 1e3 * float(np.percentile(tick_wall_s, 50)),
             "p99": 1e3 * float(np.percentile(tick_wall_s, 99)),
             "max": 1e3 * float(np.max(tick_wall_s)), "ticks": len(tick_wall_s)},
+        "realtime": realtime,
         "lockstep": lockstep,
         "sitl_truth": sitl_truth,
     }

@@ -5,6 +5,13 @@ mocap -> estimator -> sequencer -> guidance/cascade -> SET_ATTITUDE_TARGET, then
 record, its ticks.csv row and, at most 10 times a second, a dashboard snapshot
 (``gcs.app.report`` builds all three from plain values). Inputs arrive as pose samples and
 typed vehicle events (``gcs.io.vehicle_events``); time comes from the injected clock.
+
+Real time: every tick's timing is kept (``report.TickTiming``: its gap since the last tick,
+whether it missed the pacer's deadline, whether it sent a setpoint, its compute time) for the
+summary's ``realtime`` section. A missed deadline is never silent: the first miss of a burst
+(misses less than ``MISS_BURST_S`` apart) is said on the console, in the dashboard's events and
+in the tick's ticks.csv row; the rest of the burst is counted. The late tick itself is one
+ordinary tick at the current time, on the newest pose (``gcs.app.pacer.FreeRunning``).
 """
 from __future__ import annotations
 
@@ -28,6 +35,9 @@ from gcs.io.vehicle_events import CommandResult, StatusText, VehicleStatus, fold
 from gcs.mission.params import actions as param_actions, problems as param_problems, runup_estimate_s
 from gcs.mission.sequencer import IMPACT_WATCHED, Inputs, Phase, Request, SeqState, step
 from gcs.view.dashboard import plain_line
+
+
+MISS_BURST_S = 1.0     # deadline misses closer together than this are one burst, logged once
 
 
 class Runner:
@@ -75,6 +85,9 @@ class Runner:
         self._rate_marks = (0.0, 0, 0, 0)       # t, rx, tx, mocap count at the last rate update
         self._rates = (0.0, 0.0, 0.0)
         self.tick_wall_s: list[float] = []      # wall time of each tick (performance figures)
+        self.timing: list[report.TickTiming] = []   # every tick's real-time record
+        self.miss_bursts = 0
+        self._last_miss_s: float | None = None
         self.max_sim_s = max_sim_s
         self.sim_limit_reached = False
         if recorder is not None:
@@ -165,16 +178,31 @@ class Runner:
                 self.link.param_read(act[1])
 
     # --------------------------------------------------------------- one tick
-    def tick(self, now: float, dt: float) -> None:
+    def _deadline_missed(self, now: float, gap_s: float) -> str | None:
+        """Count a missed deadline; the first of a burst returns the line that says so."""
+        first = self._last_miss_s is None or now - self._last_miss_s >= MISS_BURST_S
+        self._last_miss_s = now
+        if not first:
+            return None
+        self.miss_bursts += 1
+        deadline = getattr(self.pacer, "DEADLINE_S", None)
+        return (f"real time: deadline missed in {self.seq.phase.value}, tick {1e3 * gap_s:.0f} ms after the last "
+                f"(deadline {1e3 * deadline:.0f} ms); the setpoint is computed for now from the newest pose; "
+                f"misses within {MISS_BURST_S:g} s are counted, not logged")
+
+    def tick(self, now: float, dt: float, gap_s: float | None = None, late: bool = False) -> None:
         """Sequencer step, link requests, guidance and cascade, then the tick's MAVLink output:
-        heartbeat and retries, and the setpoint last (none when the sequencer is Silent)."""
+        heartbeat and retries, and the setpoint last (none when the sequencer is Silent).
+        ``gap_s``, ``late``: the pacer's measure of this tick (``gcs.app.pacer.Tick``)."""
         w0 = self.clock.wall()
+        miss_line = self._deadline_missed(now, gap_s) if late else None
         abort = self.operator.abort_requested() if self.operator else False
         prev_phase = self.seq.phase
         if prev_phase is Phase.PREFLIGHT:
             self._follow_param_reads()
         self.seq, out = step(self.seq, self._inputs(now, dt, abort), self.cfg)
-        for e in out.events:
+        events = out.events if miss_line is None else (*out.events, miss_line)
+        for e in events:
             self.out(f"[{now:8.2f}] {e}")
             self._events.append(f"{now:7.2f} {e}")
         if self.seq.phase is not prev_phase:
@@ -187,9 +215,11 @@ class Runner:
                                       self.target.collective)
         self.rec = report.record(self.rec, self.seq, self.est, self.pad, now, self.cfg)
         if self.recorder is not None:
-            self.recorder.tick(report.tick_row(now, self.seq.phase, out.events, self.est, self.target, self.cs,
+            self.recorder.tick(report.tick_row(now, self.seq.phase, events, self.est, self.target, self.cs,
                                                self.pad, self.cfg), now)
-        self.tick_wall_s.append(self.clock.wall() - w0)
+        compute_s = self.clock.wall() - w0
+        self.tick_wall_s.append(compute_s)
+        self.timing.append(report.TickTiming(self.seq.phase.value, gap_s, late, self.target is not None, compute_s))
         if now - self._last_snapshot_s >= 0.1:
             self._last_snapshot_s = now
             snap = self.snapshot(now)
@@ -219,7 +249,7 @@ class Runner:
                 self.child_died = True
                 self.out(f"[{now:8.2f}] SITL process exited (status {self.child.returncode})")
             if tick is not None:
-                self.tick(tick.t_s, tick.dt_s)
+                self.tick(tick.t_s, tick.dt_s, tick.gap_s, tick.late)
                 self.pacer.ticked(tick)
                 self._progress(tick.t_s)
             elif self.child_died and self.lockstep:
@@ -280,7 +310,8 @@ class Runner:
             mocap_received=getattr(self.mocap, "received", None), mocap_bad=getattr(self.mocap, "bad", None),
             mocap_rejected=None if self.est is None else self.est.rejected, tick_wall_s=self.tick_wall_s,
             pad_rejected=None if self.pad is None else self.pad.rejected,
-            sitl_truth=sitl_truth, lockstep=lock, commands=self.link.commands.summary())
+            sitl_truth=sitl_truth, lockstep=lock, commands=self.link.commands.summary(),
+            realtime=report.realtime(self.timing, getattr(self.pacer, "DEADLINE_S", None), self.miss_bursts))
         if self.sim_limit_reached:
             out["outcome"] = "timeout"
         out["max_sim_time_s"] = self.max_sim_s
