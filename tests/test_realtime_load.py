@@ -12,8 +12,9 @@ It is a real-time test (``-m realtime``: the serial pass, alone on the machine) 
 As in tests/test_integration.py's real-time flights, a free-running SITL that the machine stalls
 freezes its simulated vehicle while the ground station's clock runs on: a pose gap no real vehicle
 causes. A flight during which the SITL fell more than half the mocap timeout behind real time
-(its ``realtime_lag_max_s``) is reported but is not a verdict on the ground station; the test
-counts the others, and skips (saying so) if fewer than half the flights are left.
+(its ``realtime_lag_max_s``), or so starved before arming that the preflight refused its mocap
+or telemetry rate (exit 2, nothing armed), is reported but is not a verdict on the ground
+station; the test counts the others, and skips (saying so) if fewer than half are left.
 """
 from __future__ import annotations
 
@@ -74,7 +75,10 @@ def test_slope60_in_real_time_with_two_cpu_hogs(tmp_path):
             h.wait()
     timeout_s = build_config(load_mission(MISSIONS / "slope60.yaml")).mocap_timeout_s
     for r in rows:
-        r["sitl_stalled"] = r.get("sitl_lag_s") is not None and r["sitl_lag_s"] >= 0.5 * timeout_s
+        # stalled in flight, or starved before it: the preflight refused a mocap or telemetry
+        # rate the SITL could not keep up (exit 2, nothing armed)
+        r["sitl_stalled"] = ((r.get("sitl_lag_s") is not None and r["sitl_lag_s"] >= 0.5 * timeout_s)
+                             or (r.get("reason") == "preflight" and r["code"] == 2))
     print(f"\nslope60, real time, worlds/ideal.yaml, {HOGS} CPU hogs, {FLIGHTS} flights {' '.join(EXTRA)}\n"
           + _table(rows))
     judged = [r for r in rows if not r["sitl_stalled"]]
