@@ -128,3 +128,25 @@ def test_a_burst_of_misses_is_logged_once_and_every_miss_counted(runner):
     again = runner._deadline_missed(11.4 + MISS_BURST_S, 0.06)      # a second burst
     assert again is not None and "tick 60 ms" in again
     assert runner.miss_bursts == 2
+
+
+# ---------------------------------------------------------------- gcs run's priority
+def test_priority_is_asked_for_and_a_refusal_reported_not_raised():
+    import os
+    import subprocess
+    import sys
+    from gcs.app.cli import _raise_priority
+    mine = os.getpriority(os.PRIO_PROCESS, 0)
+    assert _raise_priority([os.getpid()], mine) == {"nice": mine, "processes": 1, "refused": None}
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()
+    p = _raise_priority([gone.pid], mine)                 # a process that has exited: refused, said, not raised
+    assert p["nice"] is None and p["processes"] == 0 and p["refused"]
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(5)"])
+    try:
+        p = _raise_priority([child.pid], mine + 1)        # lowering a priority needs no right
+        assert p == {"nice": mine + 1, "processes": 1, "refused": None}
+        assert os.getpriority(os.PRIO_PROCESS, child.pid) == mine + 1
+    finally:
+        child.kill()
+        child.wait()

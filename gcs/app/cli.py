@@ -133,12 +133,6 @@ def cmd_run(args) -> int:
         child = _start_sitl(args, mission, link.local_port, mocap.port,
                             None if lockstep is None else lockstep.port, truth_json,
                             os.path.join(tmpdir, "sitl_events.jsonl"))
-    priority = None
-    if not args.lockstep and args.nice is not None:
-        priority = _raise_priority([os.getpid()] + ([child.pid] if child is not None else []), args.nice)
-        if priority["refused"]:
-            print(f"gcs: could not raise the control loop's priority to nice {args.nice} ({priority['refused']}); "
-                  f"flying at normal priority", file=sys.stderr)
     from gcs.io.recorder import Recorder
     from gcs.view.terminal import Keyboard, LiveDashboard, interactive
     display = keyboard = None
@@ -146,6 +140,12 @@ def cmd_run(args) -> int:
         keyboard = Keyboard()
         display = LiveDashboard()
     out = (lambda s: None) if (args.quiet or display is not None) else (lambda s: print(s, flush=True))
+    priority = None               # after the dashboard's process started: it keeps normal priority
+    if not args.lockstep and args.nice is not None:
+        priority = _raise_priority([os.getpid()] + ([child.pid] if child is not None else []), args.nice)
+        if priority["refused"]:
+            print(f"gcs: could not raise the control loop's priority to nice {args.nice} ({priority['refused']}); "
+                  f"flying at normal priority", file=sys.stderr)
     log_dir = args.log_dir or os.path.join("logs", f"{local_stamp()}-{mission.name}")
     recorder = Recorder(log_dir, epoch_us=int(unix_time_s() * 1e6))
     runner = Runner(build_config(mission), link, mocap, clock, lockstep, out=out, child=child, recorder=recorder,
