@@ -29,7 +29,7 @@ SLUG_KG = 14.593902937
 # hands it over as `--pad-default`), plus the drawn pad error where the world draws one.
 SURVEYED_PAD = {"lab.yaml", "stress.yaml", "ideal.yaml", "row_mocap_att03.yaml", "row_mocap_att05.yaml",
                 "row_mocap_pos2mm.yaml", "row_mocap_burst.yaml", "row_servo_40ms.yaml", "row_tpp_lag_010.yaml",
-                "row_mocap_att03_ideal.yaml"}
+                "row_mocap_att03_ideal.yaml", "row_mocap_pos2mm_ideal.yaml"}
 RANDOMISED = {"lab.yaml", "stress.yaml"}
 
 
