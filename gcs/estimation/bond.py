@@ -1,9 +1,27 @@
-"""Bond recognition: does the vehicle, seen by mocap alone, look stuck to the pad? Pure.
+"""Bond recognition: does the vehicle, seen by mocap, sit on the pad, and is it still? Pure.
 
 The Velcro either catches or it does not, and the vehicle does not say which. The sequencer
-decides from the estimate: the CG on the touchdown plane, the thrust axis along the pad
-normal, and no motion. The heights and angles come from gcs.estimation.pad_frame, computed
-once per tick by the sequencer.
+decides with a pull-off test (gcs.mission.sequencer, ABORT): while a modest thrust pulls the
+vehicle away from the pad, a bonded vehicle stays on the touchdown plane and still, a missed
+one moves away. What this module judges, from the estimate: the CG on the touchdown plane
+and the thrust axis along the pad normal (``on_pad``; heights and angles from
+gcs.estimation.pad_frame, computed once per tick by the sequencer), no motion (``is_still``,
+on the windowed fit of gcs.estimation.motion), and motion away from the pad
+(``moving_away``).
+
+Thresholds, from the fit's noise (gcs.estimation.motion: slope sigma = 2.0 x the mocap sigma
+per second, per axis, over 0.3 s at 100 Hz). The norm of three axes stays under 4.6 sigma
+with probability 0.9999 (chi-square, 3 degrees of freedom):
+
+* speed: the stress world's position noise (2 mm, worlds/stress.yaml; the lab's 0.3-0.8 mm,
+  worlds/lab.yaml) gives a slope sigma of 4 mm/s per axis, 18 mm/s for the norm at 0.9999;
+  ``STILL_SPEED_M_S`` 0.05 m/s is 2.7 times that. A vehicle that follows the pull-off leaves
+  at metres per second.
+* rate: the stress world's attitude noise (0.5 deg; the lab's 0.1 deg) gives 0.018 rad/s per
+  axis, 0.08 rad/s for the norm at 0.9999; ``STILL_RATE_RAD_S`` 0.15 rad/s is 1.8 times that.
+* moving away: the speed along the pad's outward normal, one axis: 4 mm/s sigma under stress
+  noise; ``AWAY_SPEED_M_S`` 0.15 m/s is 37 sigma, and a vehicle lifted by the pull-off
+  (0.3 weights net, 3 m/s^2 on a flat pad) passes it 0.05 s after it starts to move.
 """
 from __future__ import annotations
 
@@ -12,16 +30,32 @@ import math
 import numpy as np
 
 from gcs.estimation.estimator import Estimate
+from gcs.estimation.motion import Motion, motion
 
 BOND_HEIGHT_M = 0.08                     # |CG height above the touchdown plane| below this
 BOND_ALIGNMENT_RAD = math.radians(15.0)  # thrust axis within this of the pad normal
-BOND_SPEED_M_S = 0.1                     # still: |velocity| below this
-BOND_RATE_RAD_S = 0.3                    # and |body rates| below this
+STILL_SPEED_M_S = 0.05                   # still: |fitted velocity| below this
+STILL_RATE_RAD_S = 0.15                  # and |fitted body rates| below this
+AWAY_SPEED_M_S = 0.15                    # fitted speed along the outward normal above this: moving away
+
+
+def on_pad(height_m: float | None, alignment_rad: float | None) -> bool:
+    """The CG on the touchdown plane (``height_m`` above it) and the body z axis along the pad
+    normal (``alignment_rad``); False without a pad or an estimate."""
+    return (height_m is not None and alignment_rad is not None and abs(height_m) < BOND_HEIGHT_M
+            and alignment_rad < BOND_ALIGNMENT_RAD)
+
+
+def is_still(m: Motion) -> bool:
+    return m.speed_m_s < STILL_SPEED_M_S and m.rate_rad_s < STILL_RATE_RAD_S
+
+
+def moving_away(m: Motion, normal_ned: np.ndarray) -> bool:
+    """Moving along the pad's outward normal faster than ``AWAY_SPEED_M_S``."""
+    return float(m.vel_ned_m_s @ np.asarray(normal_ned)) > AWAY_SPEED_M_S
 
 
 def looks_bonded(est: Estimate, height_m: float, alignment_rad: float) -> bool:
     """Still, on the pad surface, aligned. ``height_m`` is the CG's height above the touchdown
     plane and ``alignment_rad`` the body z axis against the pad normal (gcs.estimation.pad_frame)."""
-    return (abs(height_m) < BOND_HEIGHT_M and alignment_rad < BOND_ALIGNMENT_RAD
-            and float(np.linalg.norm(est.vel_ned_m_s)) < BOND_SPEED_M_S
-            and float(np.linalg.norm(est.omega_frd_rad_s)) < BOND_RATE_RAD_S)
+    return on_pad(height_m, alignment_rad) and is_still(motion(est))

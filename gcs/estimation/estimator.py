@@ -1,9 +1,13 @@
 """Mocap poses -> state estimate (position, velocity, attitude, body rates; NED/FRD, SI). Pure.
 
 Velocity and angular rate are finite differences over the samples' own capture timestamps,
-smoothed by a first-order filter (``tau_s``). A sample that is not newer than the last one
-(repeated or out-of-order timestamp) or implies a physically impossible jump is rejected
-and counted, never fed to the controller.
+smoothed by a first-order filter (``tau_s``): quick, for the control cascade, and noisy (at
+2 mm or 0.3 deg of mocap noise, 0.2 m/s and 1 rad/s while the vehicle is still). The decisions
+that ask "is it still?" (bond, landed, down) read instead the windowed least-squares fit of
+gcs.estimation.motion over the accepted samples the estimate keeps (``history``, the last
+``history_s``). A sample that is not newer than the last one (repeated or out-of-order
+timestamp) or implies a physically impossible jump is rejected and counted, never fed to the
+controller.
 """
 from __future__ import annotations
 
@@ -36,6 +40,9 @@ class Estimate:
     omega_frd_rad_s: np.ndarray
     n_samples: int = 1
     rejected: int = 0
+    # the accepted samples of the last EstimatorConfig.history_s, oldest first: ((t_s, pos_ned_m,
+    # q_wxyz), ...), in the capture clock; restarted after a gap (gcs.estimation.motion fits them)
+    history: tuple = ()
 
     @property
     def euler(self) -> tuple[float, float, float]:
@@ -50,6 +57,7 @@ class EstimatorConfig:
     tau_s: float = 0.025
     max_speed_m_s: float = 15.0      # faster than this between two samples is a glitch
     max_rate_rad_s: float = 20.0
+    history_s: float = 0.35          # samples kept for the motion fit (its window is 0.3 s)
 
 
 def estimate_step(est: Estimate | None, s: PoseSample, cfg: EstimatorConfig = EstimatorConfig()) -> Estimate:
@@ -58,8 +66,9 @@ def estimate_step(est: Estimate | None, s: PoseSample, cfg: EstimatorConfig = Es
     q = np.asarray(s.q_wxyz, dtype=float)
     pos = np.asarray(s.pos_ned_m, dtype=float)
     rot = rotation_from_q_wxyz(q)
+    q = q / float(np.linalg.norm(q))
     if est is None:
-        return Estimate(s.t_s, s.t_rx_s, pos, np.zeros(3), rot, np.zeros(3))
+        return Estimate(s.t_s, s.t_rx_s, pos, np.zeros(3), rot, np.zeros(3), history=((s.t_s, pos, q),))
     dt = s.t_s - est.t_s
     if dt <= 1e-6:
         return replace(est, rejected=est.rejected + 1)
@@ -70,11 +79,13 @@ def estimate_step(est: Estimate | None, s: PoseSample, cfg: EstimatorConfig = Es
     if dt >= 0.5:   # after a long gap the old state says nothing about rates
         vel_raw, omega_raw = np.zeros(3), np.zeros(3)
         a = 1.0
+        history = ((s.t_s, pos, q),)
     else:
         a = 1.0 - math.exp(-dt / cfg.tau_s)
+        history = tuple(h for h in est.history if s.t_s - h[0] <= cfg.history_s) + ((s.t_s, pos, q),)
     vel = est.vel_ned_m_s + a * (vel_raw - est.vel_ned_m_s)
     omega = est.omega_frd_rad_s + a * (omega_raw - est.omega_frd_rad_s)
-    return Estimate(s.t_s, s.t_rx_s, pos, vel, rot, omega, est.n_samples + 1, est.rejected)
+    return Estimate(s.t_s, s.t_rx_s, pos, vel, rot, omega, est.n_samples + 1, est.rejected, history)
 
 
 @dataclass(frozen=True, slots=True)

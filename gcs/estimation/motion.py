@@ -1,0 +1,101 @@
+"""How the vehicle moves over the last few tenths of a second: a windowed least-squares fit of
+mocap positions and attitudes (NED/FRD, SI). Pure.
+
+The estimator's velocity and body rates (gcs.estimation.estimator) are a 10 ms finite
+difference smoothed over 25 ms: right for the control cascade, which must not lag, and far
+too noisy to tell "still" from "slowly moving". At mocap position noise sigma 2 mm they read
+0.2 m/s, at attitude noise 0.3 deg 1 rad/s, on a vehicle held still by the pad. The decisions
+that ask "is it still?" (bond recognition, the pull-off test, landed and down-and-still) read
+this fit instead: a straight line through the positions of the last ``window_s`` (its slope
+is the velocity) and through the attitudes, as rotation vectors relative to the newest one in
+its body frame (the slope is the body rate, FRD).
+
+Noise of the fit (white noise sigma per axis, N samples evenly spread over the window, sample
+spacing dt): the least-squares slope has sigma / sqrt(S_tt), S_tt = sum (t_i - t_mean)^2 =
+N (N^2 - 1) dt^2 / 12. 100 Hz over 0.3 s (N = 31): S_tt = 0.248 s^2, slope sigma = 2.0 sigma
+per second. The thresholds built on it are in gcs.estimation.bond. A constant bias (the
+mocap's per-body bias) does not change a slope; latency only delays it (capture times are
+used, not arrival times).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gcs.estimation.estimator import Estimate
+
+FIT_WINDOW_S = 0.3          # the window the fit spans (the bond test's 0.3 s)
+FIT_MIN_SAMPLES = 10        # fewer accepted samples in it (dropouts, a burst): no fit
+FIT_MIN_SPAN_S = 0.2        # and they must span this much of it
+
+
+@dataclass(frozen=True, slots=True)
+class Motion:
+    """The vehicle's motion over a window: velocity (NED, m/s) and body rates (FRD, rad/s).
+    ``n`` samples over ``span_s``; ``n == 1`` and ``span_s == 0``: the estimate's own values
+    (no window to fit)."""
+    vel_ned_m_s: np.ndarray
+    omega_frd_rad_s: np.ndarray
+    n: int
+    span_s: float
+
+    @property
+    def fitted(self) -> bool:
+        return self.span_s > 0.0
+
+    @property
+    def speed_m_s(self) -> float:
+        return float(np.linalg.norm(self.vel_ned_m_s))
+
+    @property
+    def rate_rad_s(self) -> float:
+        return float(np.linalg.norm(self.omega_frd_rad_s))
+
+
+def _quat_conj_mul(q0: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """conj(q0) * q for a (4,) q0 and (N, 4) q, (w, x, y, z): the rotation from q0's body frame."""
+    w0, v0 = q0[0], -q0[1:]
+    w, v = q[:, 0], q[:, 1:]
+    out_w = w0 * w - v @ v0
+    out_v = w0 * v + w[:, None] * v0 + np.cross(np.broadcast_to(v0, v.shape), v)
+    return np.column_stack([out_w, out_v])
+
+
+def _rotvec(q: np.ndarray) -> np.ndarray:
+    """(N, 4) unit quaternions (w, x, y, z) -> (N, 3) rotation vectors, the short way round."""
+    q = np.where(q[:, :1] < 0.0, -q, q)
+    s = np.linalg.norm(q[:, 1:], axis=1)
+    angle = 2.0 * np.arctan2(s, q[:, 0])
+    scale = np.where(s > 1e-12, angle / np.maximum(s, 1e-12), 2.0)
+    return q[:, 1:] * scale[:, None]
+
+
+def fit_motion(est: Estimate, window_s: float = FIT_WINDOW_S, min_samples: int = FIT_MIN_SAMPLES,
+               min_span_s: float = FIT_MIN_SPAN_S) -> Motion | None:
+    """The least-squares slope of position (NED) and attitude (body frame of the newest sample)
+    over the estimate's samples of the last ``window_s``; None if fewer than ``min_samples``
+    spanning less than ``min_span_s`` are there."""
+    h = [x for x in est.history if est.t_s - x[0] <= window_s + 1e-9]
+    if len(h) < min_samples:
+        return None
+    t = np.array([x[0] for x in h])
+    span = float(t[-1] - t[0])
+    if span < min_span_s:
+        return None
+    tc = t - t.mean()
+    stt = float(tc @ tc)
+    pos = np.array([x[1] for x in h])
+    q = np.array([x[2] for x in h])
+    phi = _rotvec(_quat_conj_mul(q[-1], q))       # R_i = R_newest exp(phi_i): phi_i ~ omega (t_i - t_newest)
+    vel = tc @ (pos - pos.mean(axis=0)) / stt
+    omega = tc @ (phi - phi.mean(axis=0)) / stt
+    return Motion(vel, omega, len(h), span)
+
+
+def motion(est: Estimate) -> Motion:
+    """The fit when the estimate has one, else the estimate's own velocity and rates (an estimate
+    built by hand, the first samples of a flight, or right after a gap): those are noisier, so a
+    stillness test on them only errs towards "moving"."""
+    m = fit_motion(est)
+    return m if m is not None else Motion(np.asarray(est.vel_ned_m_s), np.asarray(est.omega_frd_rad_s), 1, 0.0)
