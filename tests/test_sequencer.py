@@ -410,27 +410,59 @@ def test_looks_bonded_requires_still_aligned_and_on_the_plate():
     assert not bonded(est(P_TD, rot=ON_PAD_ROT, omega=[0.0, 0.5, 0.0]))
 
 
-def test_abort_to_bonded_after_0_3_s_on_the_pad():
+def test_abort_on_the_pad_is_a_pull_off_then_bonded_once_held_still_under_it():
+    """Issue 11: the abort is a pull-off test. On the pad the vehicle is pulled away along the
+    pad normal with a modest thrust; held still after pull_min_s of it: BONDED."""
     s = state(Phase.ABORT, 1.0, abort_reason=AbortReason.LANDING_SEQUENCE)
     s, out = step(s, inp(1.0, ON_THE_PAD), CFG)
-    assert s.phase is Phase.ABORT and isinstance(out.guidance, Brake)
-    s, out = step(s, inp(1.29, ON_THE_PAD), CFG)
+    g = out.guidance
+    assert s.phase is Phase.ABORT and s.pull_since_s == 1.0 and isinstance(g, OpenLoopAttitude)
+    assert g.pitch_rad == pytest.approx(min(PITCH, CFG.pull_tilt_max_rad)) and g.roll_rad == 0.0
+    weights = (g.collective - CFG.zero_thrust_collective) / (CFG.hover_collective - CFG.zero_thrust_collective)
+    assert weights == pytest.approx(CFG.pull_weights) and g.collective < 0.8      # modest, never full collective
+    s, out = step(s, inp(1.0 + CFG.pull_min_s - 0.01, ON_THE_PAD), CFG)
     assert s.phase is Phase.ABORT
-    s, out = step(s, inp(1.3, ON_THE_PAD), CFG)
+    s, out = step(s, inp(1.0 + CFG.pull_min_s, ON_THE_PAD), CFG)
     assert s.phase is Phase.BONDED
     assert out.requests == (Request.INTERLOCK_LOW,)            # rotor down first, disarm after it settles
+    assert isinstance(out.guidance, Idle) and out.guidance.collective == CFG.zero_thrust_collective
     assert s.abort_reason is AbortReason.LANDING_SEQUENCE
 
 
-def test_abort_bond_timer_restarts_when_the_vehicle_moves():
-    s = state(Phase.ABORT, 1.0)
+@pytest.mark.parametrize("how", ["off_the_plane", "moving_away"])
+def test_a_vehicle_that_follows_the_pull_off_is_not_bonded(how):
+    s = state(Phase.ABORT, 1.0, abort_reason=AbortReason.LANDING_SEQUENCE)
     s, _ = step(s, inp(1.0, ON_THE_PAD), CFG)
-    s, _ = step(s, inp(1.2, est(P_TD, [0.3, 0.0, 0.0], ON_PAD_ROT)), CFG)     # slid
-    assert s.still_since_s is None
-    s, _ = step(s, inp(1.25, ON_THE_PAD), CFG)
-    s, _ = step(s, inp(1.5, ON_THE_PAD), CFG)
-    assert s.phase is Phase.ABORT                                             # 0.25 s still, not 0.5
-    s, _ = step(s, inp(1.55, ON_THE_PAD), CFG)
+    e = est(P_TD + 0.1 * N, rot=ON_PAD_ROT) if how == "off_the_plane" else est(P_TD, 0.3 * N, ON_PAD_ROT)
+    s, out = step(s, inp(1.2, e), CFG)
+    assert s.phase is Phase.RECOVER and s.after_abort and s.recoveries == 1
+    assert isinstance(out.guidance, Brake)
+
+
+def test_pull_off_undecided_at_its_limit_goes_to_the_safe_state():
+    """On the pad, neither still nor moving away (creeping at 0.1 m/s along the plate) until
+    pull_max_s: rotor down and disarm, never more thrust; outcome aborted, not bonded."""
+    creeping = est(P_TD, 0.1 * np.array([math.cos(PITCH), 0.0, -math.sin(PITCH)]), ON_PAD_ROT)
+    s = state(Phase.ABORT, 1.0, abort_reason=AbortReason.LANDING_SEQUENCE)
+    for t in np.arange(1.0, 1.0 + CFG.pull_max_s - 0.005, 0.05):
+        s, out = step(s, inp(float(t), creeping), CFG)
+        assert s.phase is Phase.ABORT and isinstance(out.guidance, OpenLoopAttitude)
+    s, out = step(s, inp(1.0 + CFG.pull_max_s, creeping), CFG)
+    assert s.phase is Phase.DISARM and not s.bonded
+    assert out.requests == (Request.INTERLOCK_LOW, Request.DISARM) and isinstance(out.guidance, Idle)
+    s, _ = step(s, inp(1.1 + CFG.pull_max_s, creeping, armed=False), CFG)
+    assert s.phase is Phase.DONE and s.outcome == "aborted"
+
+
+def test_abort_in_the_air_brakes_and_pulls_off_once_it_reaches_the_pad():
+    s = state(Phase.ABORT, 1.0)
+    s, out = step(s, inp(1.0, est(P_TD + 0.3 * N, rot=ON_PAD_ROT)), CFG)
+    assert isinstance(out.guidance, Brake) and s.pull_since_s is None
+    s, out = step(s, inp(1.3, ON_THE_PAD), CFG)
+    assert isinstance(out.guidance, OpenLoopAttitude) and s.pull_since_s == 1.3
+    s, _ = step(s, inp(1.3 + CFG.pull_min_s - 0.01, ON_THE_PAD), CFG)
+    assert s.phase is Phase.ABORT                     # the pull-off's own time, not the phase's
+    s, _ = step(s, inp(1.3 + CFG.pull_min_s, ON_THE_PAD), CFG)
     assert s.phase is Phase.BONDED
 
 
@@ -441,7 +473,7 @@ def test_abort_to_recover_after_0_6_s_otherwise():
     assert s.phase is Phase.ABORT
     assert isinstance(out.guidance, Brake)
     assert -CFG.corridor.ceiling_m < out.guidance.z_m <= -1.0               # brake altitude kept in the corridor
-    s, _ = step(s, inp(1.6, falling), CFG)
+    s, _ = step(s, inp(1.0 + CFG.abort_brake_s, falling), CFG)
     assert s.phase is Phase.RECOVER
     assert s.after_abort
     assert s.abort_reason is AbortReason.LANDING_SEQUENCE
@@ -745,11 +777,11 @@ def test_every_phase_is_reached_in_a_scripted_bonded_flight():
     assert s.phase is Phase.ABORT
     t_abort = s.t_phase_s
     s, _ = step(s, inp(t_abort + 0.01, ON_THE_PAD), CFG)
-    s, out = step(s, inp(t_abort + 0.31, ON_THE_PAD), CFG)
+    s, out = step(s, inp(t_abort + 0.51, ON_THE_PAD), CFG)
     assert s.phase is Phase.BONDED
-    s, _ = step(s, inp(t_abort + 0.31 + CFG.bonded_settle_s, ON_THE_PAD), CFG)
+    s, _ = step(s, inp(t_abort + 0.51 + CFG.bonded_settle_s, ON_THE_PAD), CFG)
     assert s.phase is Phase.DISARM
-    s, _ = step(s, inp(t_abort + 0.4 + CFG.bonded_settle_s, ON_THE_PAD, armed=False), CFG)
+    s, _ = step(s, inp(t_abort + 0.6 + CFG.bonded_settle_s, ON_THE_PAD, armed=False), CFG)
     assert s.phase is Phase.DONE and s.outcome == "bonded"
     assert names(s) == ["PREFLIGHT", "ARM", "SPOOL_UP", "TAKEOFF", "HOVER", "APPROACH", "FLARE", "ABORT",
                         "BONDED", "DISARM", "DONE"]
@@ -808,6 +840,10 @@ EDGES = frozenset({
     (Phase.APPROACH, Phase.FLARE), (Phase.APPROACH, Phase.ABORT), (Phase.FLARE, Phase.ABORT),
     (Phase.ABORT, Phase.BONDED), (Phase.ABORT, Phase.RECOVER), (Phase.BONDED, Phase.DISARM),
     (Phase.RECOVER, Phase.HOVER), (Phase.LAND, Phase.DISARM), (Phase.DISARM, Phase.DONE),
+    (Phase.ARM, Phase.DISARM),                                 # never armed by arm_timeout_s
+    (Phase.ABORT, Phase.DISARM),                               # pull-off undecided: the safe state
+    (Phase.RECOVER, Phase.BONDED),                             # held by the pad while recovering
+    (Phase.RECOVER, Phase.LAND),                               # recover_max_s
     (Phase.FAILSAFE_LAND, Phase.DONE), (Phase.LINK_LOST, Phase.DONE),
     *((p, Phase.DONE) for p in Phase if p not in (Phase.BONDED, Phase.DONE)),       # crash reported
     *((p, Phase.LINK_LOST) for p in FLIGHT_PHASES | {Phase.FAILSAFE_LAND}),

@@ -1,16 +1,22 @@
 """The mission sequencer: an explicit state machine, one pure transition function.
 
     PREFLIGHT -> ARM -> SPOOL_UP -> TAKEOFF -> HOVER -> APPROACH -> FLARE -> ABORT
-        ABORT -> BONDED -> DISARM -> DONE                     (the Velcro caught: rotor down, disarm)
+        ABORT -> BONDED -> DISARM -> DONE                     (held against the pull-off: rotor down, disarm)
         ABORT -> RECOVER -> HOVER -> LAND -> DISARM -> DONE    (missed: recover in the corridor)
+        ABORT -> DISARM -> DONE                               (pull-off undecided: the safe state)
     hover-only missions: HOVER -> LAND -> DISARM -> DONE
     failsafes: any flight phase -> FAILSAFE_LAND (mocap lost) | LINK_LOST (no heartbeat) -> DONE;
                a predicted corridor breach -> ABORT (approach) or RECOVER (elsewhere)
 
 ``step(state, inputs, cfg) -> (state, output)``: the output holds the guidance for the
 control cascade this tick, the link requests to issue, and the events to log. The abort
-runs after every flare, whether or not the vehicle touched down, as in the paper. DONE is
-absorbing.
+runs after every flare, whether or not the vehicle touched down, as in the paper: it is a
+pull-off test (``_abort``). DONE is absorbing.
+
+Every phase ends: each has a limit in simulated time (``phase_limit_s``) and a defined exit
+to a safer phase when it is reached, and a recovery is entered at most ``max_recoveries``
+times, so from any phase and any inputs DONE comes within ``flight_limit_s`` (docs/control.md,
+"Every phase ends").
 
 This module owns the phases, the transitions between them and the reasons for them. A tick
 flows down once: ``step`` resolves the tick's geometry (``situation``: the pad frame, the CG's
@@ -39,8 +45,9 @@ from gcs.control.corridor import Corridor
 from gcs.control.flare import FlareModel, FlarePlan, plan_flare
 from gcs.control.guidance import (Approach, Brake, Flare, Guidance, Hover, Idle, Land,  # noqa: F401
                                   OpenLoopAttitude, Silent)
-from gcs.estimation.bond import looks_bonded
+from gcs.estimation.bond import is_still, moving_away, on_pad
 from gcs.estimation.estimator import Estimate, PadEstimate
+from gcs.estimation.motion import motion
 from gcs.estimation.pad_frame import PadFrame, alignment_rad, height_above_plane_m, pad_frame
 
 
@@ -157,6 +164,25 @@ class SequencerConfig:
     link_lost_watch_s: float = 60.0
     disarm_force_after_s: float = 10.0    # DISARM refused this long with the vehicle still: force it
     brake_decel_m_s2: float = 6.0
+    # the abort's pull-off test: a thrust of pull_weights weights along the thrust axis, pitched
+    # as the pad up to pull_tilt_max_rad; bonded when still after pull_min_s of it, missed when it
+    # moves away; undecided at pull_max_s: the safe state. docs/control.md,
+    # "After the flare: bond recognition and the pull-off test"
+    pull_weights: float = 1.3
+    pull_tilt_max_rad: float = math.radians(40.0)
+    pull_min_s: float = 0.5
+    pull_max_s: float = 1.0
+    abort_brake_s: float = 0.6            # ABORT in the air: brake this long for the pad to be reached, then RECOVER
+    # the limits of the phases that had none (docs/control.md, "Every phase ends")
+    arm_timeout_s: float = 20.0
+    runup_max_s: float = 60.0             # a run-up estimate longer than this is taken as this
+    approach_max_s: float = 20.0
+    recover_max_s: float = 20.0
+    recover_stuck_s: float = 1.0          # RECOVER: on the pad and still this long: attached, rotor down
+    max_recoveries: int = 3
+    land_max_s: float = 40.0
+    disarm_max_s: float = 30.0
+    failsafe_max_s: float = 60.0
 
     @property
     def has_pad(self) -> bool:
@@ -213,6 +239,8 @@ class SeqState:
     arm_requested_s: float = -1e9      # ARM: when the ARM of this request round went out
     bonded: bool = False
     failsafe_brake: BrakePlan | None = None
+    pull_since_s: float | None = None  # ABORT: when the pull-off started (the vehicle on the pad)
+    recoveries: int = 0                # times RECOVER was entered
 
 
 @dataclass(frozen=True, slots=True)
@@ -234,7 +262,11 @@ IMPACT_WATCHED = FLIGHT_PHASES | FAILSAFE_PHASES | {Phase.SPOOL_UP, Phase.DISARM
 
 def _go(st: SeqState, phase: Phase, t: float, **kw) -> SeqState:
     return replace(st, phase=phase, t_phase_s=t, phases=st.phases + ((phase.value, round(t, 3)),),
-                   **{"arrived_s": None, "still_since_s": None, "t_request_s": -1e9, **kw})
+                   **{"arrived_s": None, "still_since_s": None, "t_request_s": -1e9, "pull_since_s": None, **kw})
+
+
+def _to_recover(st: SeqState, t: float, **kw) -> SeqState:
+    return _go(st, Phase.RECOVER, t, after_abort=True, recoveries=st.recoveries + 1, **kw)
 
 
 def _retry(st: SeqState, t: float, cfg: SequencerConfig) -> bool:
@@ -260,6 +292,56 @@ def _idle(cfg: SequencerConfig) -> Idle:
 
 def _stop_here(est: Estimate, cfg: SequencerConfig) -> Brake:
     return brake_here(est, cfg.corridor.ceiling_m, cfg.hover_yaw_rad, cfg.brake_tilt_rad)
+
+
+def pull_off(est: Estimate, pad: PadFrame, cfg: SequencerConfig) -> OpenLoopAttitude:
+    """The pull-off: the thrust axis pitched as the pad (at most ``pull_tilt_max_rad``), wings
+    level, the current heading, and ``pull_weights`` weights of thrust through the vehicle
+    file's collective map: on a pad of 40 deg or less the thrust is along the pad's outward
+    normal, 0.3 weights more than a resting vehicle's weight presses into it on a flat pad;
+    steeper, the vertical thrust still carries the weight (1.3 cos 40 deg = 1.0). Open loop,
+    so that nothing integrates against a vehicle that cannot move, and never more than that
+    thrust (1.3 weights is 0.67 collective for the Eolo Pro, full collective is 2.2)."""
+    pitch = min(float(pad.pitch_rad), cfg.pull_tilt_max_rad)
+    coll = cfg.zero_thrust_collective + (cfg.hover_collective - cfg.zero_thrust_collective) * cfg.pull_weights
+    return OpenLoopAttitude(0.0, pitch, est.euler[2], min(1.0, coll))
+
+
+def phase_limit_s(phase: Phase, cfg: SequencerConfig) -> float | None:
+    """The most simulated time a visit to ``phase`` lasts, whatever the inputs (None: DONE).
+    Each handler leaves its phase by then through a defined exit (docs/control.md, "Every
+    phase ends"); a global transition may leave it earlier."""
+    return {
+        Phase.PREFLIGHT: cfg.preflight_timeout_s,
+        Phase.ARM: cfg.arm_timeout_s,
+        Phase.SPOOL_UP: cfg.arming_delay_s + cfg.runup_max_s + cfg.spool_margin_s + cfg.spool_timeout_s,
+        Phase.TAKEOFF: cfg.takeoff_timeout_s,
+        Phase.HOVER: max(cfg.hold_s, cfg.recover_hold_s),
+        Phase.APPROACH: cfg.approach_max_s,
+        Phase.FLARE: cfg.flare_max_s,
+        Phase.ABORT: cfg.abort_brake_s + cfg.pull_max_s,
+        Phase.BONDED: cfg.bonded_settle_s,
+        Phase.RECOVER: cfg.recover_max_s,
+        Phase.LAND: cfg.land_max_s,
+        Phase.DISARM: cfg.disarm_max_s,
+        Phase.FAILSAFE_LAND: cfg.failsafe_max_s,
+        Phase.LINK_LOST: cfg.link_lost_watch_s,
+    }.get(phase)
+
+
+def phase_visits(phase: Phase, cfg: SequencerConfig) -> int:
+    """How often a flight enters ``phase`` at most: RECOVER ``max_recoveries`` times, HOVER once
+    more (each recovery ends in HOVER), every other phase once (the graph has no other cycle)."""
+    if phase is Phase.RECOVER:
+        return cfg.max_recoveries
+    if phase is Phase.HOVER:
+        return 1 + cfg.max_recoveries
+    return 1
+
+
+def flight_limit_s(cfg: SequencerConfig) -> float:
+    """The sum of the limits: from any phase and any inputs, DONE is reached within this."""
+    return sum(phase_visits(p, cfg) * (phase_limit_s(p, cfg) or 0.0) for p in Phase)
 
 
 def pitch_rate(est: Estimate) -> float:
@@ -341,8 +423,13 @@ def _corridor_breach_predicted(st: SeqState, inp: Inputs, cfg: SequencerConfig, 
         return None
     if st.phase is Phase.RECOVER and st.abort_reason is AbortReason.CORRIDOR:
         return None
-    nxt = Phase.ABORT if st.phase is Phase.APPROACH else Phase.RECOVER
-    st = _go(st, nxt, inp.t_s, abort_reason=AbortReason.CORRIDOR, after_abort=True)
+    if st.phase is Phase.APPROACH:
+        st = _go(st, Phase.ABORT, inp.t_s, abort_reason=AbortReason.CORRIDOR, after_abort=True)
+    elif st.recoveries >= cfg.max_recoveries:     # recovered often enough: land where it is
+        st = _go(st, Phase.LAND, inp.t_s, abort_reason=AbortReason.CORRIDOR, after_abort=True)
+        return st, Output(_stop_here(inp.est, cfg), (), ("corridor breach predicted again: landing",))
+    else:
+        st = _to_recover(st, inp.t_s, abort_reason=AbortReason.CORRIDOR)
     return st, Output(_stop_here(inp.est, cfg), (), ("corridor breach predicted: abort",))
 
 
@@ -360,7 +447,8 @@ def _preflight(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) 
     named = [f"vehicle_params ({'; '.join(inp.params_missing)})" if m == "vehicle_params" and inp.params_missing
              else m for m in missing]
     named = named + ([f"streams ({', '.join(inp.streams_missing)})"] if streams else [])
-    if named and t - st.t_phase_s > cfg.preflight_timeout_s:
+    if t - st.t_phase_s > cfg.preflight_timeout_s and (named or not inp.guided):
+        named = named or ["mode (not GUIDED_NOGPS)"]
         st = _go(st, Phase.DONE, t, outcome=Outcome.ABORTED, abort_reason=AbortReason.PREFLIGHT,
                  preflight_failure=",".join(named))
         return st, Output(Silent(), (), (f"preflight failed: {', '.join(named)}",))
@@ -384,6 +472,9 @@ def _arm(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tup
     t, idle = inp.t_s, _idle(cfg)
     if inp.armed:
         return _go(st, Phase.SPOOL_UP, t), Output(idle, (Request.INTERLOCK_HIGH,), ("armed",))
+    if t - st.t_phase_s >= cfg.arm_timeout_s:
+        st = _go(st, Phase.DISARM, t, abort_reason=AbortReason.PREFLIGHT, after_abort=True, preflight_failure="arm")
+        return st, Output(idle, (Request.INTERLOCK_LOW,), (f"not armed after {cfg.arm_timeout_s:.0f} s: giving up",))
     if _retry(st, t, cfg):
         return _requested(st, t, idle, Request.INTERLOCK_LOW)
     if t - st.t_request_s >= cfg.interlock_settle_s and st.arm_requested_s < st.t_request_s:
@@ -394,7 +485,7 @@ def _arm(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tup
 def spool_wait_s(runup_s: float | None, cfg: SequencerConfig) -> float | None:
     """From arming (SPOOL_UP's start, when the interlock is asked high) to the end of the
     autopilot's run-up estimate: the arming delay, the run-up, a margin."""
-    return None if runup_s is None else cfg.arming_delay_s + runup_s + cfg.spool_margin_s
+    return None if runup_s is None else cfg.arming_delay_s + min(runup_s, cfg.runup_max_s) + cfg.spool_margin_s
 
 
 def _spool_up(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
@@ -488,6 +579,9 @@ def _approach(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -
         return _go(st, Phase.ABORT, t, abort_reason=reason), Output(g, (), (f"abort: {reason.value}",))
     if sit.corridor_margin_m < 0.0:
         return _go(st, Phase.ABORT, t, abort_reason=AbortReason.CORRIDOR), Output(g, (), ("abort: corridor",))
+    if t - st.t_phase_s >= cfg.approach_max_s:
+        st = _go(st, Phase.ABORT, t, abort_reason=AbortReason.NO_FLARE_SOLUTION)
+        return st, Output(g, (), (f"abort: no flare switch in {cfg.approach_max_s:.0f} s of approach",))
     if cfg.closed_loop_flare:
         return _switch_online(st, inp, cfg, pad, g, at_speed=vx >= 0.95 * vx_target)
     return _switch_at_x(st, inp, cfg, pad, g)
@@ -548,14 +642,38 @@ def _flare(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
 
 
 def _abort(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
-    """Brake where we are; bonded if the vehicle stays stuck to the pad for 0.3 s, else recover."""
-    t, g = inp.t_s, _stop_here(inp.est, cfg)
-    st = _settling(st, t, cfg.has_pad and looks_bonded(inp.est, sit.height_m, sit.alignment_rad))
-    if st.still_since_s is not None and t - st.still_since_s >= 0.3:
+    """The pull-off test (the paper's abort after every flare). On the pad (CG on the touchdown
+    plane, aligned) the vehicle is pulled away along the pad normal with a modest thrust
+    (``pull_off``): moving away from the pad, or off the touchdown plane, it followed the pull,
+    so it is not held: RECOVER. Still after ``pull_min_s`` of pulling (the fitted motion of the
+    last 0.3 s, all of it under the pull's thrust): held by the Velcro, BONDED. Neither by
+    ``pull_max_s``: undecided, the vehicle is or may be attached, so the safe state (zero-thrust
+    idle, interlock low, disarm: DISARM), never more thrust. In the air (never on the pad, a
+    bounce, a miss): brake where it is, and RECOVER after ``abort_brake_s`` unless it reaches the
+    pad first."""
+    t, est, pad = inp.t_s, inp.est, sit.pad
+    at_pad = cfg.has_pad and pad is not None and on_pad(sit.height_m, sit.alignment_rad)
+    if st.pull_since_s is None:
+        if t - st.t_phase_s >= cfg.abort_brake_s:      # (on the pad only now: RECOVER watches for that too)
+            return _to_recover(st, t), Output(_stop_here(est, cfg), (), ("missed: recovering",))
+        if not at_pad:
+            return st, Output(_stop_here(est, cfg))
+        st = replace(st, pull_since_s=t)
+    g, m = pull_off(est, pad, cfg), motion(est)
+    pulled_s = t - st.pull_since_s
+    if not at_pad or moving_away(m, pad.normal_ned):
+        return _to_recover(st, t), Output(_stop_here(est, cfg), (), (
+            f"pull-off: the vehicle followed it after {pulled_s:.2f} s: not bonded, recovering",))
+    if pulled_s >= cfg.pull_min_s and is_still(m):
         st = _go(st, Phase.BONDED, t, abort_reason=st.abort_reason)
-        return st, Output(g, (Request.INTERLOCK_LOW,), ("bonded to the pad: rotor down, disarming",))
-    if t - st.t_phase_s >= 0.6:
-        return _go(st, Phase.RECOVER, t, after_abort=True), Output(g, (), ("missed: recovering",))
+        return st, Output(_idle(cfg), (Request.INTERLOCK_LOW,), (
+            f"bonded: held still against the pull-off for {pulled_s:.2f} s "
+            f"({m.speed_m_s:.3f} m/s, {m.rate_rad_s:.3f} rad/s): rotor down, disarming",))
+    if pulled_s >= cfg.pull_max_s:
+        st = _go(st, Phase.DISARM, t, after_abort=True)
+        return st, Output(_idle(cfg), (Request.INTERLOCK_LOW, Request.DISARM), (
+            f"pull-off undecided after {pulled_s:.2f} s ({m.speed_m_s:.3f} m/s, {m.rate_rad_s:.3f} rad/s, "
+            f"on the pad): safe state, rotor down, disarming",))
     return st, Output(g)
 
 
@@ -567,8 +685,22 @@ def _bonded(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> 
 
 
 def _recover(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
-    """Brake until slow, then fly to the recovery point inside the corridor."""
+    """Brake until slow, then fly to the recovery point inside the corridor. On the pad the
+    cascade is not flown (it would wind up to full collective against a vehicle that may be
+    attached): the pull-off's modest thrust instead, and on the pad and still for
+    ``recover_stuck_s``, the vehicle is attached: BONDED (rotor down). Not at the recovery point
+    after ``recover_max_s``: LAND where it is."""
     t, est = inp.t_s, inp.est
+    if t - st.t_phase_s >= cfg.recover_max_s:
+        st = _go(st, Phase.LAND, t, after_abort=True)
+        return st, Output(_stop_here(est, cfg), (), (f"recovery not done in {cfg.recover_max_s:.0f} s: landing",))
+    if cfg.has_pad and sit.pad is not None and on_pad(sit.height_m, sit.alignment_rad):
+        st = _settling(st, t, is_still(motion(est)))
+        if st.still_since_s is not None and t - st.still_since_s >= cfg.recover_stuck_s:
+            st = _go(st, Phase.BONDED, t)
+            return st, Output(_idle(cfg), (Request.INTERLOCK_LOW,), ("held by the pad while recovering: rotor down",))
+        return st, Output(pull_off(est, sit.pad, cfg))
+    st = replace(st, still_since_s=None)
     slow = float(np.linalg.norm(est.vel_ned_m_s[:2])) < 0.3
     braked = st.arrived_s is not None or slow
     if slow and st.arrived_s is None:
@@ -580,11 +712,19 @@ def _recover(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) ->
 
 
 def _land(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
-    """Descend below the hover point (the recovery point after an abort) until on the ground for 0.5 s."""
+    """Descend below the hover point (the recovery point after an abort) until on the ground for
+    0.5 s: mocap shows the skids on the floor and no vertical motion (the windowed fit), or the
+    vehicle's own land detector says landed. Not down after ``land_max_s``: DISARM (interlock
+    low; ArduPilot refuses a plain disarm in the air, ``AP_Arming_Copter::disarm``)."""
     t, est = inp.t_s, inp.est
     home = cfg.recover_pos_ned_m if st.after_abort and cfg.has_pad else cfg.hover_pos_ned_m
     g = Land(np.array([home[0], home[1], 0.0]), cfg.hover_yaw_rad, cfg.landing_descent_m_s)
-    low = float(-est.pos_ned_m[2]) < cfg.skid_depth_m + 0.05 and abs(float(est.vel_ned_m_s[2])) < 0.15
+    if t - st.t_phase_s >= cfg.land_max_s:
+        st = _go(st, Phase.DISARM, t)
+        return st, Output(_idle(cfg), (Request.INTERLOCK_LOW, Request.DISARM),
+                          (f"not down after {cfg.land_max_s:.0f} s of landing: rotor down, disarming",))
+    low = (float(-est.pos_ned_m[2]) < cfg.skid_depth_m + 0.05
+           and abs(float(motion(est).vel_ned_m_s[2])) < 0.15)
     st = _settling(st, t, low or inp.landed)
     if st.still_since_s is not None and t - st.still_since_s > 0.5:
         st = _go(st, Phase.DISARM, t)
@@ -599,11 +739,14 @@ def _disarm(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> 
     the interlock, so the ground station keeps asking, and only after ``disarm_force_after_s``
     with mocap showing the vehicle still does it force the disarm."""
     t = inp.t_s
+    outcome = Outcome.BONDED if st.bonded else (Outcome.ABORTED if st.after_abort else Outcome.LANDED)
     if not inp.armed:
-        outcome = Outcome.BONDED if st.bonded else (Outcome.ABORTED if st.after_abort else Outcome.LANDED)
         return _go(st, Phase.DONE, t, outcome=outcome), Output(Silent(), (), ("disarmed",))
+    if t - st.t_phase_s >= cfg.disarm_max_s:     # the rotor has been down (interlock low) all this time
+        return _go(st, Phase.DONE, t, outcome=outcome), Output(Silent(), (Request.INTERLOCK_LOW, Request.FORCE_DISARM), (
+            f"still armed after {cfg.disarm_max_s:.0f} s of disarming: forced disarm, not confirmed",))
     e = inp.est
-    still = e is not None and inp.est_fresh and float(np.linalg.norm(e.vel_ned_m_s)) < 0.1
+    still = e is not None and inp.est_fresh and is_still(motion(e))
     if t - st.t_phase_s >= cfg.disarm_force_after_s and still and _retry(st, t, cfg):
         return replace(st, t_request_s=t), Output(_idle(cfg), (Request.INTERLOCK_LOW, Request.FORCE_DISARM),
                                                   ("vehicle still armed on the ground: forcing the disarm",))
@@ -613,26 +756,32 @@ def _disarm(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> 
 
 
 def _down_and_still(inp: Inputs, cfg: SequencerConfig) -> bool:
-    """Mocap (fresh) shows the vehicle on the floor and not moving."""
+    """Mocap (fresh) shows the vehicle on the floor and not moving (the windowed fit)."""
     e = inp.est
     return (e is not None and inp.est_fresh and float(-e.pos_ned_m[2]) < cfg.skid_depth_m + 0.1
-            and float(np.linalg.norm(e.vel_ned_m_s)) < 0.1)
+            and is_still(motion(e)))
 
 
 def _failsafe_land(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
     """Mocap lost: the open-loop brake planned on entry, then the vehicle's own LAND mode. Once
-    mocap is back and shows the vehicle down and still for 1 s, the rotor comes down and the
-    vehicle is disarmed as in DISARM (ArduPilot's LAND does not disarm a heli whose interlock is
-    still high): interlock low and DISARM every ``request_retry_s``, forced after
-    ``disarm_force_after_s`` more."""
+    mocap is back and shows the vehicle down and still for 1 s, or the vehicle's own land
+    detector says landed for 1 s (EXTENDED_SYS_STATE, ArduCopter land_detector.cpp), the rotor
+    comes down and the vehicle is disarmed as in DISARM (ArduPilot's LAND does not disarm a heli
+    whose interlock is still high): interlock low and DISARM every ``request_retry_s``, forced
+    after ``disarm_force_after_s`` more. After ``failsafe_max_s``: DONE, the vehicle left to its
+    own LAND mode."""
     t = inp.t_s
     if not inp.armed:
         st = _go(st, Phase.DONE, t, outcome=Outcome.FAILSAFE)
         return st, Output(Silent(), (), ("vehicle down and disarmed",))
+    if t - st.t_phase_s >= cfg.failsafe_max_s:
+        st = _go(st, Phase.DONE, t, outcome=Outcome.FAILSAFE)
+        return st, Output(Silent(), (), (f"failsafe landing not confirmed after {cfg.failsafe_max_s:.0f} s: "
+                                         "left to the vehicle's LAND mode",))
     plan = st.failsafe_brake
     if plan is not None and t - st.t_phase_s < plan.duration_s:
         return st, Output(plan.guidance)
-    st = _settling(st, t, _down_and_still(inp, cfg))
+    st = _settling(st, t, _down_and_still(inp, cfg) or inp.landed)
     if st.still_since_s is not None and t - st.still_since_s >= 1.0:
         if not _retry(st, t, cfg):
             return st, Output(_idle(cfg))
