@@ -916,3 +916,23 @@ def test_after_a_mocap_loss_a_vehicle_seen_down_and_still_is_disarmed_by_the_gro
     assert out.requests == (Request.INTERLOCK_LOW, Request.FORCE_DISARM)
     s, out = step(s, inp(16.0, ON_GROUND, armed=False), CFG)
     assert s.phase is Phase.DONE and s.outcome == "failsafe"
+
+
+def test_level_beside_a_shallow_pad_in_its_touchdown_plane_is_not_on_the_pad():
+    """The touchdown plane goes on beyond the plate: a vehicle hovering level 1.5 m short of a
+    10 deg pad, at the plane's height, is aligned within 15 deg and on the plane, yet not on the
+    pad. RECOVER flies it home (no pull-off guidance), ABORT brakes it (no pull-off)."""
+    cfg, _, _ = config_for("slope10")
+    c, a = np.asarray(cfg.pad_nominal_center_ned_m), float(cfg.pad_nominal_pitch_rad)
+    td, n = touchdown_point(c, a, cfg)
+    beside = td - 1.5 * np.array([math.cos(a), 0.0, -math.sin(a)])       # down the slope, in the plane
+    pad = PadEstimate(c, Rotation.from_euler("ZYX", [0.0, a, 0.0]), 50, 0.0)
+    e = est(beside)
+    assert alignment_rad(e.rot, n) < math.radians(15.0) and abs(float((beside - td) @ n)) < 1e-9
+    s, out = step(state(Phase.RECOVER, 0.0, after_abort=True), inp(0.1, e, pad=pad), cfg)
+    assert isinstance(out.guidance, (Brake, Hover))
+    s, out = step(state(Phase.ABORT, 0.0), inp(0.1, e, pad=pad), cfg)
+    assert isinstance(out.guidance, Brake) and s.pull_since_s is None
+    on = est(td, rot=Rotation.from_euler("ZYX", [0.0, a, 0.0]))
+    s, out = step(state(Phase.ABORT, 0.0), inp(0.1, on, pad=pad), cfg)
+    assert isinstance(out.guidance, OpenLoopAttitude) and s.pull_since_s == 0.1

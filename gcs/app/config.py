@@ -61,6 +61,7 @@ def build_config(mission: Mission) -> StationConfig:
         corridor=Corridor(c["x_min_m"], c["x_max_m"], c["half_width_start_m"], c["half_width_end_m"], c["ceiling_m"]),
         pad_nominal_center_ned_m=None if pad is None else vec(pad["center_ned_m"]),
         pad_nominal_pitch_rad=None if pad is None else math.radians(pad["pitch_deg"]),
+        pad_half_size_m=0.6 if pad is None else 0.5 * pad["size_m"],
         approach_speed_m_s=ap["speed_m_s"], x_switch_m=ap["x_switch_m"],
         closed_loop_flare=fl["mode"] == "closed_loop", flare_tau_s=fl["pitch_time_constant_s"],
         flare_max_s=fl["max_duration_s"],

@@ -39,11 +39,14 @@ STILL_RATE_RAD_S = 0.15                  # and |fitted body rates| below this
 AWAY_SPEED_M_S = 0.15                    # fitted speed along the outward normal above this: moving away
 
 
-def on_pad(height_m: float | None, alignment_rad: float | None) -> bool:
-    """The CG on the touchdown plane (``height_m`` above it) and the body z axis along the pad
-    normal (``alignment_rad``); False without a pad or an estimate."""
+def on_pad(height_m: float | None, alignment_rad: float | None, in_plane_m: float = 0.0,
+           half_size_m: float = math.inf) -> bool:
+    """The CG on the touchdown plane (``height_m`` above it), over the plate (``in_plane_m`` from
+    the touchdown point, in the plane, within ``half_size_m``: the plane goes on beyond the
+    plate, and a vehicle hovering level beside a shallow pad lies in it) and the body z axis
+    along the pad normal (``alignment_rad``); False without a pad or an estimate."""
     return (height_m is not None and alignment_rad is not None and abs(height_m) < BOND_HEIGHT_M
-            and alignment_rad < BOND_ALIGNMENT_RAD)
+            and alignment_rad < BOND_ALIGNMENT_RAD and in_plane_m <= half_size_m)
 
 
 def is_still(m: Motion) -> bool:
@@ -55,7 +58,8 @@ def moving_away(m: Motion, normal_ned: np.ndarray) -> bool:
     return float(m.vel_ned_m_s @ np.asarray(normal_ned)) > AWAY_SPEED_M_S
 
 
-def looks_bonded(est: Estimate, height_m: float, alignment_rad: float) -> bool:
+def looks_bonded(est: Estimate, height_m: float, alignment_rad: float, in_plane_m: float = 0.0,
+                 half_size_m: float = math.inf) -> bool:
     """Still, on the pad surface, aligned. ``height_m`` is the CG's height above the touchdown
     plane and ``alignment_rad`` the body z axis against the pad normal (gcs.estimation.pad_frame)."""
-    return on_pad(height_m, alignment_rad) and is_still(motion(est))
+    return on_pad(height_m, alignment_rad, in_plane_m, half_size_m) and is_still(motion(est))

@@ -180,6 +180,7 @@ class SequencerConfig:
     recover_max_s: float = 20.0
     recover_stuck_s: float = 1.0          # RECOVER: on the pad and still this long: attached, rotor down
     max_recoveries: int = 3
+    pad_half_size_m: float = 0.6          # half the plate's side (the mission's pad.size_m): "on the pad" is over it
     land_max_s: float = 40.0
     disarm_max_s: float = 30.0
     failsafe_max_s: float = 60.0
@@ -357,6 +358,7 @@ class Situation:
     pad: PadFrame | None = None              # the pad we land on (pad_target); None without one
     height_m: float | None = None            # CG above the touchdown plane (needs an estimate and a pad)
     alignment_rad: float | None = None       # body z against the pad normal (needs an estimate and a pad)
+    in_plane_m: float | None = None          # CG from the touchdown point, in the touchdown plane (the same)
     corridor_margin_m: float | None = None   # to the nearest corridor wall, end or ceiling (needs an estimate)
     lookahead_margin_m: float | None = None  # the same, corridor_lookahead_s ahead; the ends ignored in APPROACH
 
@@ -376,11 +378,19 @@ def situation(phase: Phase, inp: Inputs, cfg: SequencerConfig) -> Situation:
     if e is None:
         return Situation(pad)
     ahead = e.pos_ned_m + cfg.corridor_lookahead_s * e.vel_ned_m_s
-    return Situation(pad,
-                     None if pad is None else height_above_plane_m(e.pos_ned_m, pad),
+    h = None if pad is None else height_above_plane_m(e.pos_ned_m, pad)
+    return Situation(pad, h,
                      None if pad is None else alignment_rad(e.rot, pad.normal_ned),
+                     None if pad is None else float(np.linalg.norm(e.pos_ned_m - pad.touchdown_ned_m
+                                                                   - h * pad.normal_ned)),
                      cfg.corridor.margin_m(e.pos_ned_m),
                      cfg.corridor.margin_m(ahead, ends=phase is not Phase.APPROACH))
+
+
+def _on_pad(cfg: SequencerConfig, sit: Situation) -> bool:
+    """The CG on the touchdown plane over the plate, body z along the normal (gcs.estimation.bond)."""
+    return (cfg.has_pad and sit.pad is not None and sit.in_plane_m is not None
+            and on_pad(sit.height_m, sit.alignment_rad, sit.in_plane_m, cfg.pad_half_size_m))
 
 
 # ------------------------------------------------------------------ global transitions
@@ -652,7 +662,7 @@ def _abort(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
     bounce, a miss): brake where it is, and RECOVER after ``abort_brake_s`` unless it reaches the
     pad first."""
     t, est, pad = inp.t_s, inp.est, sit.pad
-    at_pad = cfg.has_pad and pad is not None and on_pad(sit.height_m, sit.alignment_rad)
+    at_pad = _on_pad(cfg, sit)
     if st.pull_since_s is None:
         if t - st.t_phase_s >= cfg.abort_brake_s:      # (on the pad only now: RECOVER watches for that too)
             return _to_recover(st, t), Output(_stop_here(est, cfg), (), ("missed: recovering",))
@@ -694,7 +704,7 @@ def _recover(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) ->
     if t - st.t_phase_s >= cfg.recover_max_s:
         st = _go(st, Phase.LAND, t, after_abort=True)
         return st, Output(_stop_here(est, cfg), (), (f"recovery not done in {cfg.recover_max_s:.0f} s: landing",))
-    if cfg.has_pad and sit.pad is not None and on_pad(sit.height_m, sit.alignment_rad):
+    if _on_pad(cfg, sit):
         st = _settling(st, t, is_still(motion(est)))
         if st.still_since_s is not None and t - st.still_since_s >= cfg.recover_stuck_s:
             st = _go(st, Phase.BONDED, t)
@@ -743,8 +753,9 @@ def _disarm(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> 
     if not inp.armed:
         return _go(st, Phase.DONE, t, outcome=outcome), Output(Silent(), (), ("disarmed",))
     if t - st.t_phase_s >= cfg.disarm_max_s:     # the rotor has been down (interlock low) all this time
-        return _go(st, Phase.DONE, t, outcome=outcome), Output(Silent(), (Request.INTERLOCK_LOW, Request.FORCE_DISARM), (
-            f"still armed after {cfg.disarm_max_s:.0f} s of disarming: forced disarm, not confirmed",))
+        return _go(st, Phase.DONE, t, outcome=outcome), Output(
+            Silent(), (Request.INTERLOCK_LOW, Request.FORCE_DISARM),
+            (f"still armed after {cfg.disarm_max_s:.0f} s of disarming: forced disarm, not confirmed",))
     e = inp.est
     still = e is not None and inp.est_fresh and is_still(motion(e))
     if t - st.t_phase_s >= cfg.disarm_force_after_s and still and _retry(st, t, cfg):
