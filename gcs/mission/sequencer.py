@@ -302,7 +302,7 @@ def pull_off(est: Estimate, pad: PadFrame, cfg: SequencerConfig) -> OpenLoopAtti
     normal, 0.3 weights more than a resting vehicle's weight presses into it on a flat pad;
     steeper, the vertical thrust still carries the weight (1.3 cos 40 deg = 1.0). Open loop,
     so that nothing integrates against a vehicle that cannot move, and never more than that
-    thrust (1.3 weights is 0.67 collective for the Eolo Pro, full collective is 2.2)."""
+    thrust (1.3 weights is collective 0.67 for the Eolo Pro; full collective would give 2.2)."""
     pitch = min(float(pad.pitch_rad), cfg.pull_tilt_max_rad)
     coll = cfg.zero_thrust_collective + (cfg.hover_collective - cfg.zero_thrust_collective) * cfg.pull_weights
     return OpenLoopAttitude(0.0, pitch, est.euler[2], min(1.0, coll))
