@@ -26,7 +26,7 @@ from gcs.app.config import StationConfig
 from gcs.app.pacer import FreeRunning, Lockstep
 from gcs.control.cascade import ControlState
 from gcs.control.guidance import guide
-from gcs.estimation.estimator import Estimate, EstimatorConfig, PadEstimate, estimate_step, pad_step
+from gcs.estimation.estimator import coasted, Estimate, EstimatorConfig, PadEstimate, estimate_step, pad_step
 from gcs.estimation.impact import NO_IMPACT, ImpactFlags, ImpactState, ImpactVerdict, impact_step
 from gcs.io.link import VehicleLink
 from gcs.io.mocap import wait_readable
@@ -132,7 +132,10 @@ class Runner:
         # an RPM sensor is streaming: its reading must confirm the governed speed
         rpm_ok = s.rpm >= 0.97 * c.governed_rpm if self.link.streams.rate_hz("RPM", now) > 0.0 else None
         link_ok = s.heartbeat_t_s is not None and now - s.heartbeat_t_s <= self.cfg.link_timeout_s and not self.child_died
-        return Inputs(t_s=now, est=self.est, est_fresh=fresh, pad=self.pad, link_ok=link_ok, armed=s.armed,
+        # a pose late by more than a frame and a half: the controller flies the dead-reckoned
+        # state until mocap is back or mocap_timeout_s has passed
+        est = coasted(self.est, now, 1.5 / c.mocap_min_rate_hz)
+        return Inputs(t_s=now, est=est, est_fresh=fresh, pad=self.pad, link_ok=link_ok, armed=s.armed,
                       guided=s.mode == GUIDED_NOGPS, runup_s=runup_estimate_s(s.params), rpm_ok=rpm_ok,
                       landed=s.on_ground, operator_abort=operator_abort, crash=self.crash.reason if self.crash else None,
                       battery_low=s.battery_v is not None and s.battery_v < c.battery_reserve_v, dt_s=dt,

@@ -27,7 +27,7 @@ Derivation and figures: docs/control.md, "Closed-loop flare".
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -54,6 +54,8 @@ class FlareModel:
     # the servos' transport delay and the mocap latency (the vehicle file's attitude_response)
     delay_s: float = 0.0
     thrust_delay_s: float = 0.0         # from a thrust command to the thrust, as the estimate sees it
+    response_margins_s: tuple[float, ...] = ()   # later responses every plan must also survive
+    thrust_slew_n_s: float = 0.0        # most thrust change per second the flare asks for (0: any)
     heave_damping_n_s_m: float = 0.0    # thrust per m/s of air through the disc (vehicle file's drag)
     rotor_radius_m: float = 0.0         # for the pad's ground effect (0: none)
     hub_height_m: float = 0.0           # rotor plane above the CG
@@ -61,8 +63,8 @@ class FlareModel:
     pitch_shortfalls_rad: tuple[float, ...] = tuple(math.radians(d) for d in (0.0, 5.0, 10.0, 15.0))
     dt_s: float = 0.01
     horizon_s: float = 1.2
-    n_thrust: int = 17
-    n_step_levels: int = 6
+    n_thrust: int = 13
+    n_step_levels: int = 5
     step_times_s: tuple[float, ...] = (0.1, 0.2, 0.3)
     align_tol_rad: float = math.radians(18.0)   # the Velcro takes 30 deg (docs/model.md); 12 deg margin
     min_normal_speed_m_s: float = 0.5
@@ -222,11 +224,14 @@ def _fly(rel, vel_ned_m_s, th, qs, thrust, n, a, skid_depth_m, m: FlareModel, th
     t_c, th_c, q_c = np.full(k, np.inf), np.zeros(k), np.zeros(k)
     live = np.ones(k, bool)
     drag = 1.0 - m.drag_per_s * dt
+    slew = m.thrust_slew_n_s * dt if m.thrust_slew_n_s > 0.0 else np.inf
+    t_prev = np.full(k, float(thrust_history_n[-1]) if thrust_history_n else 0.0) if thrust_history_n else thrust[0].copy()
     for i in range(steps):
+        t_prev = np.clip(thrust[i], t_prev - slew, t_prev + slew) if i >= nd else thrust[i]
         h = x[0] * n[0] + x[1] * n[1]                   # CG above the touchdown plane
         ge = ground_effect_ratio((h + skid_depth_m + m.hub_height_m * axis_cos[i]) / axis_cos[i], m.rotor_radius_m)
         w_body = v[0] * sin_t[i] + v[1] * cos_t[i]
-        t_eff = np.maximum((thrust[i] + m.heave_damping_n_s_m * w_body) * ge, 0.0) / mass
+        t_eff = np.maximum((t_prev + m.heave_damping_n_s_m * w_body) * ge, 0.0) / mass
         v[0] = drag * v[0] - dt * t_eff * sin_t[i]
         v[1] = drag * v[1] + dt * (g - t_eff * cos_t[i])
         x += v * dt
@@ -257,32 +262,54 @@ def plan_flare(pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, pitch_rad: float,
     t_up = np.array([math.cos(a), -math.sin(a)])    # (x, z) upslope
     p0 = touchdown_plane(pad_center_ned_m, [n[0], 0.0, n[1]], skid_depth_m)
     rel = np.array([pos_ned_m[0] - p0[0], pos_ned_m[2] - p0[2]])
-    steps, dt = int(m.horizon_s / m.dt_s), m.dt_s
+    steps = int(m.horizon_s / m.dt_s)
     # One pitch path per final pitch target: the pad's pitch, or short of it (the disc still
     # tilted back from the pad at contact keeps pushing upslope against gravity's pull down it).
     targets = [a - d for d in m.pitch_shortfalls_rad]
-    resp = [pitch_response(pitch_rad, pitch_rate_rad_s, pitch_cmd_rad, tgt, m, steps, cmd_history_rad=cmd_history_rad)
-            for tgt in targets]
-    laws = thrust_laws(np.array([r[0] for r in resp]).T, a, m)         # (steps, n_targets, n_laws)
+    nominal = [pitch_response(pitch_rad, pitch_rate_rad_s, pitch_cmd_rad, tgt, m, steps, cmd_history_rad=cmd_history_rad)
+               for tgt in targets]
+    laws = thrust_laws(np.array([r[0] for r in nominal]).T, a, m)      # (steps, n_targets, n_laws)
     n_laws = laws.shape[2]
     thrust = laws.reshape(steps, -1)                                    # (steps, k): target-major
-    th = np.repeat(np.array([r[0] for r in resp]).T, n_laws, axis=1)
-    qs = np.repeat(np.array([r[1] for r in resp]).T, n_laws, axis=1)
-    x_c, v_c, t_c, th_c, q_c = _fly(rel, vel_ned_m_s, th, qs, thrust, n, a, skid_depth_m, m, thrust_history_n)
+    # Each law is flown under the nominal response and under each scenario of the vehicle
+    # responding later (``m.response_margins_s``: the servo delay, CG offset and lags the world
+    # draws, docs/control.md): its cost is the worst, and it is feasible only if feasible in all.
+    worst = None
+    for extra in (0.0,) + tuple(m.response_margins_s):
+        mm = replace(m, delay_s=m.delay_s + extra, thrust_delay_s=m.thrust_delay_s + extra) if extra else m
+        resp = nominal if not extra else [
+            pitch_response(pitch_rad, pitch_rate_rad_s, pitch_cmd_rad, tgt, mm, steps, cmd_history_rad=cmd_history_rad)
+            for tgt in targets]
+        th = np.repeat(np.array([r[0] for r in resp]).T, n_laws, axis=1)
+        qs = np.repeat(np.array([r[1] for r in resp]).T, n_laws, axis=1)
+        out = _judge(*_fly(rel, vel_ned_m_s, th, qs, thrust, n, a, skid_depth_m, mm, thrust_history_n), n, t_up, a, m)
+        if worst is None:
+            worst, nominal_out = (out[0], out[1]), out
+        else:
+            worst = (np.maximum(worst[0], out[0]), worst[1] & out[1])
+    cost, ok = worst
+    j = int(np.argmin(cost))
+    t_c, s_c, vn, vt, err = (nominal_out[2][q][j] for q in range(5))
+    thrust_now = float(thrust[0, j])
+    if thrust_history_n and m.thrust_slew_n_s > 0.0:      # as _fly slews it from the last one sent
+        last, step = float(thrust_history_n[-1]), m.thrust_slew_n_s * m.dt_s
+        thrust_now = min(last + step, max(last - step, thrust_now))
+    return FlarePlan(bool(ok[j]), thrust_now, float(t_c), float(s_c), float(vn), float(vt), float(err),
+                     float(targets[j // n_laws]))
+
+
+def _judge(x_c, v_c, t_c, th_c, q_c, n, t_up, a, m: FlareModel):
+    """Cost and feasibility of each candidate's contact, and its figures (t, s, vn, vt, err)."""
     done = np.isfinite(t_c)
-    cols = np.arange(th.shape[1])
     s = x_c @ t_up
     vn = -(v_c @ n)
     vt = np.abs(v_c @ t_up)
     err = np.abs(th_c - a)
     cost = np.where(done, (s / 0.1) ** 2 + (vt / 0.3) ** 2 + ((vn - m.target_normal_speed_m_s) / 0.25) ** 2
                     + (err / m.align_tol_rad) ** 2 + (q_c / m.max_contact_rate_rad_s) ** 2, 1e6 + x_c @ n)
-    j = int(np.argmin(cost))
-    thrust_now = float(thrust[0, j])
-    feasible = bool(done[j] and err[j] <= m.align_tol_rad and q_c[j] <= m.max_contact_rate_rad_s and abs(s[j]) <= 0.35 and vt[j] <= m.max_tangential_speed_m_s
-                    and m.min_normal_speed_m_s <= vn[j] <= m.max_normal_speed_m_s)
-    return FlarePlan(feasible, thrust_now, float(t_c[j]), float(s[j]), float(vn[j]), float(vt[j]), float(err[j]),
-                     float(targets[j // n_laws]))
+    ok = (done & (err <= m.align_tol_rad) & (q_c <= m.max_contact_rate_rad_s) & (np.abs(s) <= 0.35)
+          & (vt <= m.max_tangential_speed_m_s) & (vn >= m.min_normal_speed_m_s) & (vn <= m.max_normal_speed_m_s))
+    return cost, ok, (t_c, s, vn, vt, err)
 
 
 def _brake_final_speed(u0: float, th0: float, q0: float, brake: float, hold_s: float, m: FlareModel) -> float:

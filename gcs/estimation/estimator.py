@@ -52,6 +52,20 @@ class Estimate:
         return now_s - self.t_rx_s
 
 
+def coasted(est: Estimate | None, now_s: float, after_s: float) -> Estimate | None:
+    """The estimate dead-reckoned to ``now_s`` once no pose has arrived for ``after_s``:
+    position advanced by the velocity, attitude by the body rates, over the pose's age. Its
+    timestamps stay the last pose's, so its age still says how long mocap has been silent
+    (a lab's tracker drops out for 50 to 200 ms now and then: docs/worlds.md)."""
+    if est is None:
+        return None
+    age = est.age_s(now_s)
+    if not age > after_s:
+        return est
+    return replace(est, pos_ned_m=est.pos_ned_m + est.vel_ned_m_s * age,
+                   rot=est.rot * Rotation.from_rotvec(est.omega_frd_rad_s * age))
+
+
 @dataclass(frozen=True, slots=True)
 class EstimatorConfig:
     tau_s: float = 0.025

@@ -152,7 +152,7 @@ class SequencerConfig:
     takeoff_climb_m_s: float = 0.8        # the altitude target rises at this rate after lift-off (vz_max)
     glide_rad: float | None = None
     switch_offset_tol_m: float = 0.15     # switch only when the predicted contact is this near the centre
-    go_around_contact_s: float = 0.25     # no flare solution this close to the pad: abort
+    go_around_contact_s: float = 0.4      # no flare solution this close to the pad: the softest contact
     contact_h_m: float = 0.03             # CG this close to the touchdown plane counts as contact
     missed_speed_m_s: float = 0.2         # receding from the pad faster than this in the flare: missed
     brake_tilt_rad: float = math.radians(40.0)
@@ -622,6 +622,15 @@ def _switch_online(st: SeqState, inp: Inputs, cfg: SequencerConfig, pad: PadFram
                  flare_start_pitch_rad=est.euler[1], flare_thrusts_n=approach_thrusts)
         return st, Output(g, (), (f"flare: online switch at x = {est.pos_ned_m[0]:.2f} m, "
                                   f"contact predicted in {plan.t_contact_s:.2f} s",))
+    if plan.t_contact_s < cfg.go_around_contact_s and at_speed:
+        # Too near to brake short of the pad (a 3 m/s approach needs about 0.8 s to stop): the
+        # safest contact is the softest one the planner finds, then the pull-off decides.
+        st = _go(st, Phase.FLARE, t, pitch_cmd_rad=est.euler[1], flare_plan=plan,
+                 flare_switch_x_m=float(est.pos_ned_m[0]), flare_t_contact_s=plan.t_contact_s,
+                 flare_start_pitch_rad=est.euler[1], flare_thrusts_n=approach_thrusts)
+        return st, Output(g, (), (f"flare: no feasible plan {plan.t_contact_s:.2f} s from the pad, "
+                                  f"the softest contact found ({plan.normal_speed_m_s:.2f} m/s normal, "
+                                  f"{plan.tangential_speed_m_s:.2f} m/s tangential)",))
     if plan.t_contact_s < cfg.go_around_contact_s:
         st = _go(st, Phase.ABORT, t, abort_reason=AbortReason.NO_FLARE_SOLUTION)
         return st, Output(g, (), ("abort: no flare solution",))
