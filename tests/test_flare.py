@@ -103,10 +103,11 @@ def check_feasible_plan(p: FlarePlan):
     assert 0.0 <= p.thrust_n <= m.thrust_max_n
 
 
-# A point of the feasible band, found by a scan (see the test below): 0.9 m from the touchdown
-# plane, at 3 m/s down the 30 deg line, level. The band lies further out (0.7..0.93 m) than
-# with the unshaped pitch response (0.5..0.8 m): the vehicle's shaping makes the pitch-up slower.
-H_FEASIBLE_M = 0.9
+# A point of the feasible band, found by a scan (see the test below): 1.1 m from the touchdown
+# plane, at 3 m/s down the 30 deg line, level. The band lies further out (about 1.0..1.1 m)
+# than with the first round's pitch model (0.7..0.93 m): the identified response is slower
+# and later (docs/control.md, "The vehicle's response, identified").
+H_FEASIBLE_M = 1.1
 
 
 def test_a_feasible_flare_from_the_glide_line_near_the_pad():
@@ -118,15 +119,15 @@ def test_a_feasible_flare_from_the_glide_line_near_the_pad():
 
 
 def test_feasible_band_exists_about_half_a_metre_out():
-    hs = np.round(np.arange(0.45, 1.0, 0.01), 3)
+    hs = np.round(np.arange(0.45, 1.5, 0.01), 3)
     plans = {h: plan(*on_glide_line(h)) for h in hs}
     feasible = [h for h, p in plans.items() if p.feasible]
-    assert feasible, "no feasible flare anywhere 0.45..1.0 m from the touchdown plane"
+    assert feasible, "no feasible flare anywhere 0.45..1.5 m from the touchdown plane"
     assert H_FEASIBLE_M in feasible
     for h in feasible:
         check_feasible_plan(plans[h])
-    assert not plan(*on_glide_line(1.2)).feasible
-    assert not plan(*on_glide_line(0.2)).feasible    # too close: no time to pitch up
+    assert not plan(*on_glide_line(1.5)).feasible
+    assert not plan(*on_glide_line(0.5)).feasible    # too close: no time to pitch up
 
 
 def test_plan_is_deterministic():
@@ -148,20 +149,14 @@ def test_plan_depends_only_on_the_vehicle_relative_to_the_pad():
         assert moved.thrust_n == pytest.approx(base.thrust_n)
 
 
-def test_predicted_contact_offset_moves_upslope_as_the_vehicle_comes_down_the_line():
-    """Short of the plate far out, past the centre close in: the offset changes sign and,
-    tick by tick along the line, mostly grows (the planner picks from a discrete grid, whose
-    choices jump by up to 7 cm). From 1.5 m down to 0.6 m, below which no flare is feasible."""
+def test_predicted_contact_time_shrinks_as_the_vehicle_comes_down_the_line():
+    """Tick by tick along the line the predicted contact comes sooner: the planner's grid of
+    laws and final pitches changes its choice, not the approach's closing on the pad."""
     hs = np.round(np.arange(1.5, 0.59, -0.05), 3)
-    offsets = np.array([plan(*on_glide_line(h)).offset_m for h in hs])
-    assert offsets[0] < -0.3
-    assert offsets[-1] > 0.0
-    steps = np.diff(offsets)
-    assert np.mean(steps > 0.0) >= 0.8
-    assert steps.min() > -0.07
-    # one sign change from - to +
-    signs = np.sign(offsets)
-    assert np.count_nonzero(np.diff(signs) < 0) <= 1 and np.count_nonzero(np.diff(signs) > 0) >= 1
+    t = np.array([plan(*on_glide_line(h)).t_contact_s for h in hs])
+    assert np.all(np.isfinite(t))
+    assert t[0] > 0.6 > 0.3 > t[-1]
+    assert np.mean(np.diff(t) < 0.0) >= 0.8
 
 
 def test_plan_uses_the_measured_pad_pitch():

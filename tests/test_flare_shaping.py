@@ -11,7 +11,7 @@ import pytest
 
 from contract.frames import GRAVITY_M_S2, dcm_from_euler, so3_log_matrix
 from gcs.app.config import build_config, planner_shaping
-from gcs.control.flare import FlareModel, FlarePlan, brake_time_s, pitch_path, plan_flare
+from gcs.control.flare import FlareModel, brake_time_s, pitch_path
 from gcs.control.shaping import AttitudeShaping, shaped_rate
 from gcs.estimation.pad_frame import touchdown_plane
 from gcs.mission.missionfile import load_mission
@@ -74,8 +74,9 @@ def test_shaped_rate_is_the_emulators_shaper_on_the_pitch_axis(s):
 
 
 # ---------------------------------------------------------------- the predicted pitch
-def model(shaping: AttitudeShaping) -> FlareModel:
-    return dataclasses.replace(CFG.flare_model, shaping=shaping)
+def model(shaping: AttitudeShaping, delay_s: float = 0.0) -> FlareModel:
+    """The mission's planner model with this shaping and no command delay (unless given)."""
+    return dataclasses.replace(CFG.flare_model, shaping=shaping, delay_s=delay_s)
 
 
 def t_to(path, level_rad, dt=0.01) -> float:
@@ -105,84 +106,81 @@ def test_pitch_path_off_is_the_paper_law_model():
     assert pitch_path(0.1, 0.5, 0.2, a, m, 50) == pytest.approx(want, abs=1e-12)
 
 
+def test_a_command_delay_shifts_the_path_by_its_steps():
+    """With a delay of d steps and the commands already sent all equal to the current one, a
+    vehicle at rest on that command stays there for d steps, then flies the undelayed path;
+    a different history of commands sent changes the first steps."""
+    a = math.radians(60.0)
+    for s in (OFF, AttitudeShaping(0.05)):
+        m0, m4 = model(s), model(s, delay_s=0.04)
+        base = pitch_path(0.3, 0.0, 0.3, a, m0, 60)
+        late = pitch_path(0.3, 0.0, 0.3, a, m4, 64)
+        assert late[:4] == pytest.approx([0.3] * 4, abs=1e-12)      # a vehicle at rest on its command
+        assert late[4:] == pytest.approx(base, abs=1e-12)
+        other = pitch_path(0.3, 0.0, 0.3, a, m4, 64, cmd_history_rad=[0.5] * 4)
+        assert other[3] > late[3]
+
+
 def test_brake_hold_depends_on_the_shaping():
     tilt = math.radians(20.0)
     fast, slow = (brake_time_s(2.0, 0.0, 0.0, tilt, model(s)) for s in (OFF, AttitudeShaping(0.3)))
     assert fast != slow and 0.0 < fast < 3.0 and 0.0 < slow < 3.0
 
 
-# ---------------------------------------------------------------- oracle: the loop it replaced
-def reference_plan(pos_ned_m, vel_ned_m_s, pitch_rad, pitch_cmd_rad, pad_center_ned_m, pad_pitch_rad, skid_depth_m,
-                   m, pitch_rate_rad_s=0.0) -> FlarePlan:
-    """The planner as it was: every candidate's pitch and translation stepped together, one
-    10 ms step at a time, paper-law pitch model (shaping off)."""
-    a = pad_pitch_rad
-    n = np.array([-math.sin(a), -math.cos(a)])
-    t_up = np.array([math.cos(a), -math.sin(a)])
-    p0 = touchdown_plane(pad_center_ned_m, [n[0], 0.0, n[1]], skid_depth_m)
-    rel = np.array([pos_ned_m[0] - p0[0], pos_ned_m[2] - p0[2]])
-    const = np.linspace(0.0, m.thrust_max_n, m.n_thrust)
-    kappa = np.linspace(0.6, 1.6, m.n_thrust)
-    k = 2 * m.n_thrust
-    is_null = np.r_[np.zeros(m.n_thrust, bool), np.ones(m.n_thrust, bool)]
-    level = np.r_[const, kappa]
-    w_null = m.mass_kg * GRAVITY_M_S2 * math.sin(a)
-
-    def thrust_of(theta):
-        null = level * w_null / np.maximum(np.sin(a - theta), 0.05)
-        return np.clip(np.where(is_null, null, level), 0.0, m.thrust_max_n)
-    x = np.tile(rel, (k, 1))
-    v = np.tile([vel_ned_m_s[0], vel_ned_m_s[2]], (k, 1)).astype(float)
-    th = np.full(k, float(pitch_rad))
-    q = np.full(k, float(pitch_rate_rad_s))
-    thc = float(pitch_cmd_rad)
-    done = np.zeros(k, bool)
-    t_c = np.full(k, np.inf)
-    x_c, v_c, th_c = np.zeros((k, 2)), np.zeros((k, 2)), np.zeros(k)
-    af = math.exp(-m.dt_s / m.pitch_filter_tau_s)
-    aq = 1.0 - math.exp(-m.dt_s / m.rate_lag_s)
-    qmax = m.pitch_rate_max_rad_s
-    h_prev = x @ n
-    for i in range(int(m.horizon_s / m.dt_s)):
-        thc = a + (thc - a) * af
-        q = q + aq * (np.clip(m.attitude_gain_per_s * (thc - th), -qmax, qmax) - q)
-        th = th + q * m.dt_s
-        thrust = thrust_of(th)
-        acc = np.stack([-thrust / m.mass_kg * np.sin(th), GRAVITY_M_S2 - thrust / m.mass_kg * np.cos(th)], 1)
-        acc -= m.drag_per_s * v
-        v = v + acc * m.dt_s
-        x = x + v * m.dt_s
-        h = x @ n
-        hit = (~done) & (h <= 0.0) & (h_prev > 0.0)
-        t_c[hit] = (i + 1) * m.dt_s
-        x_c[hit], v_c[hit], th_c[hit] = x[hit], v[hit], th[hit]
-        done |= hit
-        h_prev = h
-    s = x_c @ t_up
-    vn, vt, err = -(v_c @ n), np.abs(v_c @ t_up), np.abs(th_c - a)
-    cost = np.where(done, (s / 0.1) ** 2 + (vt / 0.3) ** 2 + ((vn - m.target_normal_speed_m_s) / 0.25) ** 2
-                    + (err / m.align_tol_rad) ** 2, 1e6 + np.abs(h_prev))
-    j = int(np.argmin(cost))
-    thrust_now = float(thrust_of(np.array([float(pitch_rad)]).repeat(k))[j])
-    feasible = bool(done[j] and err[j] <= m.align_tol_rad and abs(s[j]) <= 0.35 and vt[j] <= m.max_tangential_speed_m_s
-                    and m.min_normal_speed_m_s <= vn[j] <= m.max_normal_speed_m_s)
-    return FlarePlan(feasible, thrust_now, float(t_c[j]), float(s[j]), float(vn[j]), float(vt[j]), float(err[j]))
+# ---------------------------------------------------------------- oracle: one candidate at a time
+def reference_fly(rel, v0, th, qs, thrust, n, a, skid, m, history):
+    """One candidate, scalar Python: the integrator _fly is for every candidate at once."""
+    nd = int(round(m.thrust_delay_s / m.dt_s))
+    hist = list(history)[-nd:] if history else []
+    cmds = [thrust[0]] * (nd - len(hist)) + hist + list(thrust[:len(thrust) - nd])
+    x, z = rel
+    vx, vz = v0[0], v0[2]
+    last = history[-1] if history else thrust[0]
+    slew = m.thrust_slew_n_s * m.dt_s if m.thrust_slew_n_s > 0 else math.inf
+    for i in range(len(th)):
+        last = min(last + slew, max(last - slew, cmds[i])) if i >= nd else cmds[i]
+        h = x * n[0] + z * n[1]
+        ac = max(math.cos(th[i] - a), 0.1)
+        dist = (h + skid + m.hub_height_m * ac) / ac
+        ge = 1.0
+        if m.rotor_radius_m > 0 and dist < 8 * m.rotor_radius_m:
+            kk = m.rotor_radius_m / (4 * max(dist, 0.5 * m.rotor_radius_m))
+            ge = 1.0 / (1.0 - kk * kk)
+        w = vx * math.sin(th[i]) + vz * math.cos(th[i])
+        t = max((last + m.heave_damping_n_s_m * w) * ge, 0.0) / m.mass_kg
+        vx = (1 - m.drag_per_s * m.dt_s) * vx - m.dt_s * t * math.sin(th[i])
+        vz = (1 - m.drag_per_s * m.dt_s) * vz + m.dt_s * (GRAVITY_M_S2 - t * math.cos(th[i]))
+        x, z = x + vx * m.dt_s, z + vz * m.dt_s
+        if x * n[0] + z * n[1] <= 0.0 < h:
+            return (x, z), (vx, vz), (i + 1) * m.dt_s, th[i], abs(qs[i])
+    return (x, z), (vx, vz), math.inf, 0.0, 0.0
 
 
-def test_vectorised_planner_equals_the_step_loop():
+@pytest.mark.parametrize("extra", [{}, {"thrust_slew_n_s": 60.0, "heave_damping_n_s_m": 0.78}])
+def test_vectorised_integrator_equals_the_step_loop(extra):
+    from gcs.control.flare import _fly, pitch_response, thrust_laws
     rng = np.random.default_rng(7)
-    m = model(OFF)
-    center = np.asarray(CFG.pad_nominal_center_ned_m)
-    reached = feasible = 0
-    for _ in range(150):
-        pos, vel = center + rng.normal(0.0, 0.6, 3), rng.normal(0.0, 2.0, 3)
-        th = rng.uniform(-0.3, 1.0)
-        args = (pos, vel, th, th + rng.uniform(-0.2, 0.5), center, float(CFG.pad_nominal_pitch_rad), CFG.skid_depth_m,
-                m, rng.uniform(-2.0, 2.0))
-        want, got = reference_plan(*args), plan_flare(*args)
-        assert got.feasible == want.feasible and got.t_contact_s == want.t_contact_s
-        for f in ("thrust_n", "offset_m", "normal_speed_m_s", "tangential_speed_m_s", "pitch_error_rad"):
-            assert getattr(got, f) == pytest.approx(getattr(want, f), abs=1e-9), f
-        reached += math.isfinite(want.t_contact_s)
-        feasible += want.feasible
-    assert reached > 30 and feasible > 0          # the sample covers contacts, misses and a feasible plan
+    m = dataclasses.replace(CFG.flare_model, **extra)
+    a = float(CFG.pad_nominal_pitch_rad)
+    n = np.array([-math.sin(a), -math.cos(a)])
+    steps = int(m.horizon_s / m.dt_s)
+    reached = 0
+    for _ in range(40):
+        rel = rng.normal(0.0, 0.6, 2) - 0.8 * n
+        v0 = np.array([-2.5 * n[0], 0.0, -2.5 * n[1]]) + rng.normal(0.0, 0.7, 3)    # towards the pad
+        th0 = rng.uniform(-0.3, 1.0)
+        th, q = pitch_response(th0, rng.uniform(-2, 2), th0, a, m, steps)
+        laws = thrust_laws(np.array(th)[:, None], a, m)[:, 0, :]
+        cols = rng.choice(laws.shape[1], 12, replace=False)
+        hist = list(rng.uniform(5.0, 20.0, 15)) if rng.random() < 0.5 else None
+        thp = np.repeat(np.array(th)[:, None], cols.size, axis=1)
+        qp = np.repeat(np.array(q)[:, None], cols.size, axis=1)
+        got = _fly(rel, v0, thp, qp, laws[:, cols], n, a, CFG.skid_depth_m, m, hist)
+        for c in range(cols.size):
+            want = reference_fly(rel, v0, th, q, list(laws[:, cols[c]]), n, a, CFG.skid_depth_m, m, hist)
+            assert got[2][c] == want[2]
+            assert got[0][c] == pytest.approx(want[0], abs=1e-9) and got[1][c] == pytest.approx(want[1], abs=1e-9)
+            if math.isfinite(want[2]):
+                assert got[3][c] == pytest.approx(want[3]) and got[4][c] == pytest.approx(want[4])
+                reached += 1
+    assert reached > 30                        # the sample covers contacts

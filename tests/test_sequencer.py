@@ -321,7 +321,7 @@ def test_approach_corridor_breach_aborts():
 
 
 def test_approach_switches_to_flare_online():
-    e = glide(0.9)
+    e = glide(1.1)
     s, out = step(state(Phase.APPROACH, 0.0, approach_vx_m_s=VX_TARGET), inp(1.0, e), CFG)
     assert s.phase is Phase.FLARE
     assert s.flare_plan is not None and s.flare_plan.feasible
@@ -332,14 +332,22 @@ def test_approach_switches_to_flare_online():
 
 
 def test_approach_does_not_switch_before_reaching_approach_speed():
-    s, out = step(state(Phase.APPROACH, 0.0, approach_vx_m_s=0.0), inp(1.0, glide(0.9)), CFG)
+    s, out = step(state(Phase.APPROACH, 0.0, approach_vx_m_s=0.0), inp(1.0, glide(1.1)), CFG)
     assert s.phase is Phase.APPROACH
 
 
-def test_approach_too_close_without_a_solution_aborts():
-    s, out = step(state(Phase.APPROACH, 0.0, approach_vx_m_s=VX_TARGET), inp(1.0, glide(0.2)), CFG)
+def test_approach_too_close_without_a_solution_aborts_before_approach_speed():
+    s, out = step(state(Phase.APPROACH, 0.0, approach_vx_m_s=0.0), inp(1.0, glide(0.2)), CFG)
     assert s.phase is Phase.ABORT
     assert s.abort_reason is AbortReason.NO_FLARE_SOLUTION
+
+
+def test_approach_too_close_at_speed_flies_the_softest_contact():
+    """At approach speed and too near the pad to brake short of it, the sequencer flares on
+    the planner's best (infeasible) plan rather than brake into the pad, and says so."""
+    s, out = step(state(Phase.APPROACH, 0.0, approach_vx_m_s=VX_TARGET), inp(1.0, glide(0.2)), CFG)
+    assert s.phase is Phase.FLARE and s.flare_plan is not None and not s.flare_plan.feasible
+    assert any("softest contact" in e for e in out.events)
 
 
 def test_open_loop_approach_switches_at_x_switch():
@@ -737,7 +745,7 @@ REASONS = {
     AbortReason.LOW_BATTERY: (state(Phase.HOVER), inp(CFG.hold_s, AT_HOVER, battery_low=True), CFG, Phase.LAND),
     AbortReason.TAKEOFF_TIMEOUT: (state(Phase.TAKEOFF), inp(CFG.takeoff_timeout_s + 1, ON_GROUND), CFG, Phase.LAND),
     AbortReason.PREFLIGHT: (state(Phase.PREFLIGHT), inp(CFG.preflight_timeout_s + 1, link_ok=False), CFG, Phase.DONE),
-    AbortReason.NO_FLARE_SOLUTION: (state(Phase.APPROACH, approach_vx_m_s=VX_TARGET), inp(1.0, glide(0.2)), CFG,
+    AbortReason.NO_FLARE_SOLUTION: (state(Phase.APPROACH, approach_vx_m_s=0.0), inp(1.0, glide(0.2)), CFG,
                                     Phase.ABORT),
     AbortReason.MISSED: (flare_state(), inp(0.05, est(P_TD + 0.5 * N, 0.5 * N)), CFG, Phase.ABORT),
     AbortReason.CRASH: (state(Phase.FLARE), inp(0.05, glide(0.3), crash="rotor disc into the pad"), CFG, Phase.DONE),
@@ -770,7 +778,7 @@ def test_every_phase_is_reached_in_a_scripted_bonded_flight():
         t += 0.1
         s, _ = step(s, inp(t, glide(1.5), dt_s=0.1), CFG)
     assert s.phase is Phase.APPROACH and s.approach_vx_m_s == pytest.approx(VX_TARGET)
-    s, _ = step(s, inp(t + 0.1, glide(0.9), dt_s=0.1), CFG)
+    s, _ = step(s, inp(t + 0.1, glide(1.1), dt_s=0.1), CFG)
     assert s.phase is Phase.FLARE
     t_flare = t + 0.1
     s, _ = step(s, inp(t_flare + s.flare_t_contact_s + 0.35 + 1e-9, ON_THE_PAD), CFG)   # (float sums)

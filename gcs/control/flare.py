@@ -235,7 +235,7 @@ def _fly(rel, vel_ned_m_s, th, qs, thrust, n, a, skid_depth_m, m: FlareModel, th
         v[0] = drag * v[0] - dt * t_eff * sin_t[i]
         v[1] = drag * v[1] + dt * (g - t_eff * cos_t[i])
         x += v * dt
-        hit = live & (x[0] * n[0] + x[1] * n[1] <= 0.0)
+        hit = live & (x[0] * n[0] + x[1] * n[1] <= 0.0) & (h > 0.0)    # crossing the plane from above
         if hit.any():
             x_c[:, hit], v_c[:, hit] = x[:, hit], v[:, hit]
             t_c[hit], th_c[hit], q_c[hit] = (i + 1) * dt, th[i, hit], qs[i, hit]

@@ -42,10 +42,10 @@ SCHEMA = MappingProxyType({
         "gain_per_s": F("float", lo=0.1, hi=100.0, unit="1/s", doc="pitch-rate demand per radian of attitude error"),
         "rate_lag_s": F("float", lo=0.001, hi=1.0, unit="s", doc="first-order lag from rate demand to body rate"),
         "pitch_rate_max_rad_s": F("float", lo=0.1, hi=20.0, unit="rad/s", doc="pitch-rate authority"),
-        "delay_s": F("float", 0.0, lo=0.0, hi=0.5, unit="s",
+        "delay_s": F("float", lo=0.0, hi=0.5, unit="s",
                      doc="from a command leaving the ground station to the measured response starting "
                          "(link, servo transport, mocap latency)"),
-        "thrust_delay_s": F("float", 0.0, lo=0.0, hi=0.5, unit="s",
+        "thrust_delay_s": F("float", lo=0.0, hi=0.5, unit="s",
                             doc="from a thrust command to the thrust, as the ground station's estimate sees it "
                                 "(link, collective servo, the velocity estimate's lag)"),
         "drag_per_s": F("float", lo=0.0, hi=10.0, unit="1/s", doc="linear drag the flare planner assumes"),

@@ -18,6 +18,8 @@ attitude_response:
   gain_per_s: 12.5
   rate_lag_s: 0.05
   pitch_rate_max_rad_s: 4.5
+  delay_s: 0.04
+  thrust_delay_s: 0.12
   drag_per_s: 0.1
 autopilot_params:
   GUID_TIMEOUT: half a second
