@@ -9,10 +9,10 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 MISSIONS = ROOT / "missions"
-# The first round's idealised helicopter (worlds/ideal.yaml): the flights that test something
-# other than the landing itself (faults, logs, plots, signing, the dashboard) fly it until the
-# robust-landing issue makes the flare land the truer default helicopter.
-IDEAL = ("--world", str(ROOT / "worlds" / "ideal.yaml"))
+# The world the fault, log, plot, signing and dashboard flights fly: the default one (the truer
+# helicopter, noise-free mocap, seed 0), since the flare lands it (issue 11). worlds/ideal.yaml
+# is the first round's helicopter, which the identified vehicle file no longer describes.
+IDEAL: tuple[str, ...] = ()
 
 
 def run_gcs(tmp_path: Path, mission: Path | str, *extra: str, timeout: float = 240.0) -> tuple[int, dict | None, str]:

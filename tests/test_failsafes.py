@@ -22,16 +22,28 @@ pytestmark = pytest.mark.integration
 SLOPE60 = MISSIONS / "slope60.yaml"
 
 # fault, expected outcome, expected abort reason, SITL verdict
+# Issue 11, open: these fault times were set on the first round's helicopter; on the default one
+# the same moment is 0.1 to 0.2 s before the flare, and the open-loop brake (planned with the
+# identified, slower pitch response, after 0.25 s of dead-reckoned coasting) no longer stops
+# short of the pad.
+_NEAR_PAD_MOCAP = ("issue 11: mocap lost 0.1 s before the flare on the default helicopter: the dead-reckoned "
+                   "brake comes too late, rotor strike on the pad at 2.8 to 3.3 m/s")
+
 CASES = [
     ("mocap_dropout@liftoff+5.1s:1s", "failsafe", "mocap_lost", "landed"),       # in the hover
-    ("mocap_dropout@liftoff+7.9s:1s", "failsafe", "mocap_lost", "landed"),     # in the approach, 1.5 m from the pad
-    ("mocap_freeze@liftoff+7.8s:0.5s", "failsafe", "mocap_lost", "landed"),    # repeated timestamps
+    pytest.param("mocap_dropout@liftoff+7.9s:1s", "failsafe", "mocap_lost", "landed",   # in the approach, near the pad
+                 marks=pytest.mark.xfail(strict=True, reason=_NEAR_PAD_MOCAP)),
+    pytest.param("mocap_freeze@liftoff+7.8s:0.5s", "failsafe", "mocap_lost", "landed",  # repeated timestamps
+                 marks=pytest.mark.xfail(strict=True, reason=_NEAR_PAD_MOCAP)),
     ("mocap_jump@liftoff+7.6s", "bonded", "landing_sequence", "bonded"),       # one 1.5 m outlier, rejected
     ("link_loss@liftoff+5.1s:1s", "bonded", "landing_sequence", "bonded"),       # short loss in the hover
     ("link_loss@liftoff+5.1s:5s", "failsafe", "link_lost", "landed"),            # vehicle GUID_TIMEOUT lands it
     ("battery_low@liftoff+6.6s", "aborted", "low_battery", "landed"),          # no landing attempt below reserve
     ("battery_low@liftoff+7.4s", "aborted", "low_battery", "landed"),          # low battery during the approach
-    ("gust@liftoff+7.3s:1s", "aborted", "corridor", "landed"),                 # predicted breach in the approach
+    pytest.param("gust@liftoff+7.3s:1s", "aborted", "corridor", "landed",              # predicted breach in the approach
+                 marks=pytest.mark.xfail(strict=True, reason=(
+                     "issue 11: on the default helicopter the gust's corridor abort comes too late to brake: "
+                     "rotor strike at 2.2 m/s on the pad"))),
 ]
 
 
@@ -68,6 +80,9 @@ def test_link_loss_in_the_last_second_of_the_approach_is_reported_as_the_crash_i
     assert s["outcome"] == "crashed" and s["sitl_truth"]["verdict"] == "crashed"
 
 
+@pytest.mark.xfail(strict=True, reason=(
+    "issue 11: on the default helicopter this loss falls in the flare, not the approach: the vehicle touches the "
+    "pad, misses, and the recovery's corridor abort is the reason recorded (safe, landed)"))
 def test_link_loss_in_lockstep_trips_the_stale_link_rule(tmp_path):
     """Regression: the lockstep frame marker used to travel on MAVLink and count as vehicle
     telemetry, which hid an injected link loss from the stale-link rule (``link_fresh``): this

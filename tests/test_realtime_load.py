@@ -28,7 +28,9 @@ from gcs.app.config import build_config
 from gcs.mission.missionfile import load_mission
 from procs import IDEAL, MISSIONS, run_gcs
 
-pytestmark = [pytest.mark.integration, pytest.mark.realtime]
+# `load`, not `realtime`: ten real-time flights beside two CPU hogs take minutes and need the
+# machine to itself; run them with `pytest -m load tests/test_realtime_load.py -rsP`.
+pytestmark = [pytest.mark.integration, pytest.mark.load]
 
 FLIGHTS = int(os.environ.get("GCS_RT_LOAD_FLIGHTS", "10"))
 EXTRA = os.environ.get("GCS_RT_LOAD_ARGS", "").split()

@@ -2,10 +2,10 @@
 # ground or pad effect, an instant tail, still air and the nominal lab mocap. No pad and no
 # start: the mission's survey and start (`gcs run --mission M --world worlds/ideal.yaml`).
 #
-# Not a lab. The failsafe and fault tests fly it, because they test what the ground station does
-# when a fault strikes, and the truer default helicopter (docs/model.md, "Actuators") makes
-# today's flare miss or crash on slope45-75 before any fault matters (docs/performance.md,
-# "Campaigns"). The robust-landing issue moves them back to the default world.
+# Not a lab, and since issue 11 not the vehicle the ground station's vehicle file describes:
+# that file's attitude response is identified on the truer default helicopter
+# (docs/control.md, "The vehicle's response, identified"), so on this one the flare lands hard.
+# The fault, log and dashboard tests fly the default world again.
 name: ideal
 airframe:
   servo_delay_s: 0.0
