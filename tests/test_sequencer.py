@@ -748,6 +748,8 @@ REASONS = {
     AbortReason.NO_FLARE_SOLUTION: (state(Phase.APPROACH, approach_vx_m_s=0.0), inp(1.0, glide(0.2)), CFG,
                                     Phase.ABORT),
     AbortReason.MISSED: (flare_state(), inp(0.05, est(P_TD + 0.5 * N, 0.5 * N)), CFG, Phase.ABORT),
+    AbortReason.PAD_CHECK: (state(Phase.HOVER), inp(CFG.hold_s, AT_HOVER, pad=PadEstimate(
+        CENTER + np.array([0.5, 0.0, 0.0]), PAD.rot, 50, 0.0)), CFG, Phase.LAND),
     AbortReason.CRASH: (state(Phase.FLARE), inp(0.05, glide(0.3), crash="rotor disc into the pad"), CFG, Phase.DONE),
 }
 
@@ -944,3 +946,20 @@ def test_level_beside_a_shallow_pad_in_its_touchdown_plane_is_not_on_the_pad():
     on = est(td, rot=Rotation.from_euler("ZYX", [0.0, a, 0.0]))
     s, out = step(state(Phase.ABORT, 0.0), inp(0.1, on, pad=pad), cfg)
     assert isinstance(out.guidance, OpenLoopAttitude) and s.pull_since_s == 0.1
+
+
+@pytest.mark.parametrize("offset_m,pitch_deg,approach", [
+    ((0.0, 0.0, 0.0), 0.0, True), ((0.2, 0.0, 0.0), 0.0, True), ((0.0, 0.2, 0.0), 3.0, True),
+    ((2.0, 0.0, 0.0), 0.0, False), ((0.0, 1.0, 0.0), 0.0, False), ((0.0, 0.0, 0.0), 8.0, False),
+])
+def test_the_measured_pad_is_checked_against_its_survey_before_the_approach(offset_m, pitch_deg, approach):
+    """A pad mocap measures 2 m north or 1 m east of its survey, or 8 deg off its pitch, is
+    refused with the reason named (issue 11); within the mission's tolerance the approach flies."""
+    pad = PadEstimate(CENTER + np.array(offset_m), Rotation.from_euler("ZYX", [0.0, PITCH + math.radians(pitch_deg), 0.0]),
+                      50, 0.0)
+    s, out = step(state(Phase.HOVER), inp(CFG.hold_s, AT_HOVER, pad=pad), CFG)
+    if approach:
+        assert s.phase is Phase.APPROACH
+    else:
+        assert s.phase is Phase.LAND and s.abort_reason is AbortReason.PAD_CHECK
+        assert any(e.startswith("no approach: the measured pad") for e in out.events), out.events

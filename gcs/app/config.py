@@ -12,7 +12,7 @@ from gcs.control.corridor import Corridor
 from gcs.control.flare import FlareModel
 from gcs.estimation.impact import ImpactConfig
 from gcs.control.shaping import AttitudeShaping
-from gcs.mission.missionfile import Mission, vec
+from gcs.mission.missionfile import SURVEY_TOL_DEG, SURVEY_TOL_M, Mission, vec
 from gcs.mission.sequencer import SequencerConfig
 
 LINK_STALE_S = 0.3            # no vehicle telemetry for this long: do not start or continue a landing
@@ -75,6 +75,8 @@ def build_config(mission: Mission) -> StationConfig:
         preflight_timeout_s=lim["preflight_timeout_s"],
         hover_collective=model.collective_from_thrust(v.mass_kg * GRAVITY_M_S2),
         glide_rad=None if ap["glide_deg"] is None else math.radians(ap["glide_deg"]),
+        survey_tolerance_m=SURVEY_TOL_M if pad is None else pad["survey_tolerance_m"],
+        survey_tolerance_rad=math.radians(SURVEY_TOL_DEG if pad is None else pad["survey_tolerance_deg"]),
     )
     return StationConfig(mission_name=mission.name, mission_text=mission.raw_text, seq=cfg, model=model, gains=gains,
                          vehicle_params=v.autopilot_params,

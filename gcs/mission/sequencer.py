@@ -47,6 +47,7 @@ from gcs.control.corridor import Corridor
 from gcs.control.flare import FlareModel, FlarePlan, flare_cmd_history, plan_flare
 from gcs.control.guidance import (Approach, Brake, Flare, Guidance, Hover, Idle, Land,  # noqa: F401
                                   OpenLoopAttitude, Silent)
+from gcs.mission.checks import measured_pad_problem
 from gcs.estimation.bond import is_still, moving_away, on_pad
 from gcs.estimation.estimator import Estimate, PadEstimate
 from gcs.estimation.motion import motion
@@ -82,6 +83,7 @@ class AbortReason(str, enum.Enum):
     TAKEOFF_TIMEOUT = "takeoff_timeout"
     PREFLIGHT = "preflight"
     NO_FLARE_SOLUTION = "no_flare_solution"
+    PAD_CHECK = "pad_check"                 # the measured pad is not where the approach can land on it
     MISSED = "missed"                       # moving away from the pad before any contact
     CRASH = "crash"
 
@@ -166,6 +168,8 @@ class SequencerConfig:
     link_lost_watch_s: float = 60.0
     disarm_force_after_s: float = 10.0    # DISARM refused this long with the vehicle still: force it
     brake_decel_m_s2: float = 6.0
+    survey_tolerance_m: float = 0.3       # the measured pad this far from its survey: no approach
+    survey_tolerance_rad: float = math.radians(5.0)
     # the abort's pull-off test: a thrust of pull_weights weights along the thrust axis, pitched
     # as the pad up to pull_tilt_max_rad; bonded when still after pull_min_s of it, missed when it
     # moves away; undecided at pull_max_s: the safe state. docs/control.md,
@@ -580,9 +584,25 @@ def _hover(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
             if inp.battery_low:
                 st = _go(st, Phase.LAND, t, abort_reason=AbortReason.LOW_BATTERY, after_abort=True)
                 return st, Output(hv, (), ("battery below reserve: no landing attempt",))
+            problem = _pad_problem(inp, cfg)
+            if problem is not None:
+                st = _go(st, Phase.LAND, t, abort_reason=AbortReason.PAD_CHECK, after_abort=True)
+                return st, Output(hv, (), (f"no approach: {problem}",))
             return _go(st, Phase.APPROACH, t, approach_vx_m_s=0.0), Output(hv, (), ("approach",))
         return _go(st, Phase.LAND, t), Output(hv, (), ("landing",))
     return st, Output(hv)
+
+
+def _pad_problem(inp: Inputs, cfg: SequencerConfig) -> str | None:
+    """Before the approach, in closed loop: the measured pad against its survey and the corridor
+    (gcs.mission.checks.measured_pad_problem); None when the approach may fly to it."""
+    if not cfg.closed_loop_flare or inp.pad is None:
+        return None
+    return measured_pad_problem(inp.pad.center_ned_m, inp.pad.pitch_rad,
+                                survey_center_ned_m=cfg.pad_nominal_center_ned_m,
+                                survey_pitch_rad=cfg.pad_nominal_pitch_rad, tolerance_m=cfg.survey_tolerance_m,
+                                tolerance_rad=cfg.survey_tolerance_rad, corridor=cfg.corridor,
+                                hover_ned_m=cfg.hover_pos_ned_m, skid_depth_m=cfg.skid_depth_m, glide_rad=cfg.glide_rad)
 
 
 def _approach(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
