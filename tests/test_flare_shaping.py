@@ -131,14 +131,11 @@ def test_brake_hold_depends_on_the_shaping():
 def reference_fly(rel, v0, th, qs, thrust, n, a, skid, m, history):
     """One candidate, scalar Python: the integrator _fly is for every candidate at once."""
     nd = int(round(m.thrust_delay_s / m.dt_s))
-    hist = list(history)[-nd:] if history else []
+    hist = list(history)[-nd:] if history and nd else []
     cmds = [thrust[0]] * (nd - len(hist)) + hist + list(thrust[:len(thrust) - nd])
     x, z = rel
     vx, vz = v0[0], v0[2]
-    last = history[-1] if history else thrust[0]
-    slew = m.thrust_slew_n_s * m.dt_s if m.thrust_slew_n_s > 0 else math.inf
     for i in range(len(th)):
-        last = min(last + slew, max(last - slew, cmds[i])) if i >= nd else cmds[i]
         h = x * n[0] + z * n[1]
         ac = max(math.cos(th[i] - a), 0.1)
         dist = (h + skid + m.hub_height_m * ac) / ac
@@ -146,8 +143,7 @@ def reference_fly(rel, v0, th, qs, thrust, n, a, skid, m, history):
         if m.rotor_radius_m > 0 and dist < 8 * m.rotor_radius_m:
             kk = m.rotor_radius_m / (4 * max(dist, 0.5 * m.rotor_radius_m))
             ge = 1.0 / (1.0 - kk * kk)
-        w = vx * math.sin(th[i]) + vz * math.cos(th[i])
-        t = max((last + m.heave_damping_n_s_m * w) * ge, 0.0) / m.mass_kg
+        t = max(cmds[i] * ge, 0.0) / m.mass_kg
         vx = (1 - m.drag_per_s * m.dt_s) * vx - m.dt_s * t * math.sin(th[i])
         vz = (1 - m.drag_per_s * m.dt_s) * vz + m.dt_s * (GRAVITY_M_S2 - t * math.cos(th[i]))
         x, z = x + vx * m.dt_s, z + vz * m.dt_s
@@ -156,7 +152,7 @@ def reference_fly(rel, v0, th, qs, thrust, n, a, skid, m, history):
     return (x, z), (vx, vz), math.inf, 0.0, 0.0
 
 
-@pytest.mark.parametrize("extra", [{}, {"thrust_slew_n_s": 60.0, "heave_damping_n_s_m": 0.78}])
+@pytest.mark.parametrize("extra", [{}, {"thrust_delay_s": 0.0, "rotor_radius_m": 0.0}])
 def test_vectorised_integrator_equals_the_step_loop(extra):
     from gcs.control.flare import _fly, pitch_response, thrust_laws
     rng = np.random.default_rng(7)

@@ -55,8 +55,6 @@ class FlareModel:
     delay_s: float = 0.0
     thrust_delay_s: float = 0.0         # from a thrust command to the thrust, as the estimate sees it
     response_margins_s: tuple[float, ...] = ()   # later responses every plan must also survive
-    thrust_slew_n_s: float = 0.0        # most thrust change per second the flare asks for (0: any)
-    heave_damping_n_s_m: float = 0.0    # thrust per m/s of air through the disc (vehicle file's drag)
     rotor_radius_m: float = 0.0         # for the pad's ground effect (0: none)
     hub_height_m: float = 0.0           # rotor plane above the CG
     # the final pitch targets tried: the pad's pitch and these short of it
@@ -202,10 +200,8 @@ def _fly(rel, vel_ned_m_s, th, qs, thrust, n, a, skid_depth_m, m: FlareModel, th
     """Integrate every candidate in the pad's vertical plane until its CG crosses the
     touchdown plane: semi-implicit Euler at ``m.dt_s``. The rotor's thrust is the commanded
     thrust ``m.thrust_delay_s`` late (before that, ``thrust_history_n``: the thrusts already sent,
-    oldest first, one per step; by default each candidate's own first value), plus the
-    heave damping on the air's flow through the disc (``m.heave_damping_n_s_m`` times the
-    body-z velocity, as the vehicle file's drag), times the pad's ground effect on the hub's
-    distance to the plate along the rotor axis. Returns, per candidate, the contact position
+    oldest first, one per step; by default each candidate's own first value), times the pad's
+    ground effect on the hub's distance to the plate along the rotor axis. Returns, per candidate, the contact position
     and velocity (x, z), time (inf: none within the horizon; then the last state), pitch and
     pitch rate."""
     steps, k = th.shape
@@ -224,14 +220,10 @@ def _fly(rel, vel_ned_m_s, th, qs, thrust, n, a, skid_depth_m, m: FlareModel, th
     t_c, th_c, q_c = np.full(k, np.inf), np.zeros(k), np.zeros(k)
     live = np.ones(k, bool)
     drag = 1.0 - m.drag_per_s * dt
-    slew = m.thrust_slew_n_s * dt if m.thrust_slew_n_s > 0.0 else np.inf
-    t_prev = np.full(k, float(thrust_history_n[-1]) if thrust_history_n else 0.0) if thrust_history_n else thrust[0].copy()
     for i in range(steps):
-        t_prev = np.clip(thrust[i], t_prev - slew, t_prev + slew) if i >= nd else thrust[i]
         h = x[0] * n[0] + x[1] * n[1]                   # CG above the touchdown plane
         ge = ground_effect_ratio((h + skid_depth_m + m.hub_height_m * axis_cos[i]) / axis_cos[i], m.rotor_radius_m)
-        w_body = v[0] * sin_t[i] + v[1] * cos_t[i]
-        t_eff = np.maximum((t_prev + m.heave_damping_n_s_m * w_body) * ge, 0.0) / mass
+        t_eff = np.maximum(thrust[i] * ge, 0.0) / mass
         v[0] = drag * v[0] - dt * t_eff * sin_t[i]
         v[1] = drag * v[1] + dt * (g - t_eff * cos_t[i])
         x += v * dt
@@ -253,10 +245,9 @@ def plan_flare(pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, pitch_rad: float,
     """Predict the flare for a grid of thrust laws and return the best one.
 
     One pitch path per final pitch target (:func:`pitch_response`), the thrust laws on each
-    (:func:`thrust_laws`); the translation of all candidates over the whole horizon at once:
-    with r = 1 - drag dt the semi-implicit Euler steps v_{i+1} = r v_i + f_i dt,
-    x_{i+1} = x_i + v_{i+1} dt are a first-order recursion, solved as cumulative sums; contact is the first step at which the height above
-    the touchdown plane goes from positive to <= 0."""
+    (:func:`thrust_laws`), every candidate integrated at once by :func:`_fly` until it crosses
+    the touchdown plane; each judged by :func:`_judge`, under the nominal response and the
+    later ones of ``m.response_margins_s``."""
     a = pad_pitch_rad
     n = np.array([-math.sin(a), -math.cos(a)])      # (x, z) outward normal
     t_up = np.array([math.cos(a), -math.sin(a)])    # (x, z) upslope
@@ -290,11 +281,7 @@ def plan_flare(pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, pitch_rad: float,
     cost, ok = worst
     j = int(np.argmin(cost))
     t_c, s_c, vn, vt, err = (nominal_out[2][q][j] for q in range(5))
-    thrust_now = float(thrust[0, j])
-    if thrust_history_n and m.thrust_slew_n_s > 0.0:      # as _fly slews it from the last one sent
-        last, step = float(thrust_history_n[-1]), m.thrust_slew_n_s * m.dt_s
-        thrust_now = min(last + step, max(last - step, thrust_now))
-    return FlarePlan(bool(ok[j]), thrust_now, float(t_c), float(s_c), float(vn), float(vt), float(err),
+    return FlarePlan(bool(ok[j]), float(thrust[0, j]), float(t_c), float(s_c), float(vn), float(vt), float(err),
                      float(targets[j // n_laws]))
 
 
