@@ -17,6 +17,8 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+from contract.shaping import input_shaping_angle
+
 _CDEG = math.pi / 18000.0
 
 
@@ -44,32 +46,8 @@ class AttitudeShaping:
                    int(params["ATC_RATE_FF_ENAB"]) != 0 if "ATC_RATE_FF_ENAB" in params else d.enabled)
 
 
-def sqrt_controller(error: float, p: float, accel_max: float, dt_s: float) -> float:
-    """ArduPilot's ``sqrt_controller``: p e within a/p^2 of zero, sqrt(2 a (|e| - a/(2 p^2)))
-    beyond, at most |e|/dt."""
-    if accel_max <= 0.0:
-        rate = error * p
-    else:
-        linear = accel_max / (p * p)
-        if error > linear:
-            rate = math.sqrt(2.0 * accel_max * (error - 0.5 * linear))
-        elif error < -linear:
-            rate = -math.sqrt(2.0 * accel_max * (-error - 0.5 * linear))
-        else:
-            rate = error * p
-    lim = abs(error) / dt_s
-    return max(-lim, min(lim, rate))
-
-
 def shaped_rate(error_rad: float, rate_rad_s: float, s: AttitudeShaping, dt_s: float) -> float:
-    """The target's new angular velocity (``input_shaping_angle``): the sqrt controller on the
-    error from target to command with p = 1/TC, capped at the rate limit, slewed at the
-    acceleration limit."""
-    w = sqrt_controller(error_rad, 1.0 / max(s.input_tc_s, 0.01), s.accel_max_rad_s2, dt_s)
-    if s.rate_max_rad_s > 0.0:
-        w = max(-s.rate_max_rad_s, min(s.rate_max_rad_s, w))
-    if s.accel_max_rad_s2 > 0.0:
-        step = s.accel_max_rad_s2 * dt_s
-        w = max(rate_rad_s - step, min(rate_rad_s + step, w))
-    return w
-
+    """The target's new angular velocity (the contract's ``input_shaping_angle``): the sqrt
+    controller on the error from target to command with p = 1/TC, capped at the rate limit,
+    slewed at the acceleration limit."""
+    return input_shaping_angle(error_rad, s.input_tc_s, s.accel_max_rad_s2, rate_rad_s, s.rate_max_rad_s, dt_s)

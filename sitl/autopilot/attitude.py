@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from contract.frames import so3_log_matrix
+from contract.shaping import input_shaping_angle, sqrt_controller  # noqa: F401  (the law this module flies)
 
 # ArduPilot firmware defaults (AC_AttitudeControl.cpp / .h, Copter): ATC_INPUT_TC 0.15 s
 # (AC_ATTITUDE_CONTROL_INPUT_TC_DEFAULT), ATC_ACCEL_R_MAX / P_MAX 110000 cdeg/s^2
@@ -82,40 +83,6 @@ class Target:
     velocity in the target frame (ArduPilot's ``_attitude_target``, ``_ang_vel_target``)."""
     dcm: np.ndarray
     omega_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
-
-
-def sqrt_controller(error: float, p: float, accel_max: float, dt_s: float) -> float:
-    """``sqrt_controller`` (libraries/AP_Math/control.cpp): p e near zero, sqrt(2 a (|e| - a/2p^2))
-    beyond a/p^2, never more than |e|/dt (no overshoot within one step)."""
-    if accel_max <= 0.0:
-        rate = error * p
-    elif p == 0.0:
-        rate = math.copysign(math.sqrt(2.0 * accel_max * abs(error)), error)
-    else:
-        linear = accel_max / (p * p)
-        if error > linear:
-            rate = math.sqrt(2.0 * accel_max * (error - 0.5 * linear))
-        elif error < -linear:
-            rate = -math.sqrt(2.0 * accel_max * (-error - 0.5 * linear))
-        else:
-            rate = error * p
-    if dt_s > 0.0:
-        lim = abs(error) / dt_s
-        rate = max(-lim, min(lim, rate))
-    return rate
-
-
-def input_shaping_angle(error: float, input_tc_s: float, accel_max: float, target_rate: float,
-                        rate_max: float, dt_s: float) -> float:
-    """``AC_AttitudeControl::input_shaping_angle`` with no desired rate (SET_ATTITUDE_TARGET's
-    body rates are ignored): the new target angular velocity on one axis."""
-    desired = sqrt_controller(error, 1.0 / max(input_tc_s, 0.01), accel_max, dt_s)
-    if rate_max > 0.0:
-        desired = max(-rate_max, min(rate_max, desired))
-    if accel_max > 0.0:                     # input_shaping_ang_vel: slew at accel_max
-        step = accel_max * dt_s
-        desired = max(target_rate - step, min(target_rate + step, desired))
-    return desired
 
 
 def _exp_so3(wx: float, wy: float, wz: float) -> list[list[float]]:
