@@ -22,6 +22,13 @@ with probability 0.9999 (chi-square, 3 degrees of freedom):
 * moving away: the speed along the pad's outward normal, one axis: 4 mm/s sigma under stress
   noise; ``AWAY_SPEED_M_S`` 0.15 m/s is 37 sigma, and a vehicle lifted by the pull-off
   (0.3 weights net, 3 m/s^2 on a flat pad) passes it 0.05 s after it starts to move.
+* sliding: the speed in the pad's plane, on a shorter fit (``SLIDE_WINDOW_S`` 0.1 s, N = 11 at
+  100 Hz: S_tt = 0.011 s^2, slope sigma 9.5 x the mocap sigma per second), because a vehicle
+  that the Velcro did not take slides down a steep plate at g (sin a - mu cos a), 6 m/s^2 on
+  60 deg, and is off its lower edge within half a second. Stress noise gives 19 mm/s per axis,
+  82 mm/s for the norm of the two in-plane axes at 0.9999 (chi-square, 2 degrees of freedom);
+  ``SLIDE_SPEED_M_S`` 0.3 m/s is 3.7 times that, and a 60 deg slide passes it 0.05 s after it
+  starts.
 """
 from __future__ import annotations
 
@@ -30,13 +37,15 @@ import math
 import numpy as np
 
 from gcs.estimation.estimator import Estimate
-from gcs.estimation.motion import Motion, motion
+from gcs.estimation.motion import Motion, fit_motion, motion
 
 BOND_HEIGHT_M = 0.08                     # |CG height above the touchdown plane| below this
 BOND_ALIGNMENT_RAD = math.radians(15.0)  # thrust axis within this of the pad normal
 STILL_SPEED_M_S = 0.05                   # still: |fitted velocity| below this
 STILL_RATE_RAD_S = 0.15                  # and |fitted body rates| below this
 AWAY_SPEED_M_S = 0.15                    # fitted speed along the outward normal above this: moving away
+SLIDE_WINDOW_S = 0.1                     # the sliding test's fit
+SLIDE_SPEED_M_S = 0.3                    # fitted speed in the pad's plane above this: sliding
 
 
 def on_pad(height_m: float | None, alignment_rad: float | None, in_plane_m: float = 0.0,
@@ -63,3 +72,15 @@ def looks_bonded(est: Estimate, height_m: float, alignment_rad: float, in_plane_
     """Still, on the pad surface, aligned. ``height_m`` is the CG's height above the touchdown
     plane and ``alignment_rad`` the body z axis against the pad normal (gcs.estimation.pad_frame)."""
     return on_pad(height_m, alignment_rad, in_plane_m, half_size_m) and is_still(motion(est))
+
+
+def sliding(est: Estimate, normal_ned: np.ndarray) -> bool:
+    """Moving in the pad's plane faster than ``SLIDE_SPEED_M_S`` on a ``SLIDE_WINDOW_S`` fit: on
+    the pad, not held. False when there are too few samples to fit (a dropout): the other
+    tests and the phase limits still decide."""
+    m = fit_motion(est, SLIDE_WINDOW_S, min_samples=6, min_span_s=0.06)
+    if m is None:
+        return False
+    n = np.asarray(normal_ned, float)
+    v = m.vel_ned_m_s
+    return float(np.linalg.norm(v - (v @ n) * n)) > SLIDE_SPEED_M_S

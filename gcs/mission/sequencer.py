@@ -48,7 +48,7 @@ from gcs.control.flare import FlareModel, FlarePlan, flare_cmd_history, plan_fla
 from gcs.control.guidance import (Approach, Brake, Flare, Guidance, Hover, Idle, Land,  # noqa: F401
                                   OpenLoopAttitude, Silent)
 from gcs.mission.checks import measured_pad_problem
-from gcs.estimation.bond import is_still, moving_away, on_pad
+from gcs.estimation.bond import is_still, moving_away, on_pad, sliding
 from gcs.estimation.estimator import Estimate, PadEstimate
 from gcs.estimation.motion import motion
 from gcs.estimation.pad_frame import PadFrame, alignment_rad, height_above_plane_m, pad_frame
@@ -177,6 +177,7 @@ class SequencerConfig:
     pull_weights: float = 1.3
     pull_tilt_max_rad: float = math.radians(40.0)
     pull_min_s: float = 0.5
+    slide_check_after_s: float = 0.1      # FLARE, on the pad: the Velcro holds within this, or it slides
     pull_max_s: float = 1.0
     abort_brake_s: float = 0.6            # ABORT in the air: brake this long for the pad to be reached, then RECOVER
     # the limits of the phases that had none (docs/control.md, "Every phase ends")
@@ -249,6 +250,7 @@ class SeqState:
     bonded: bool = False
     failsafe_brake: BrakePlan | None = None
     pull_since_s: float | None = None  # ABORT: when the pull-off started (the vehicle on the pad)
+    on_pad_since_s: float | None = None  # FLARE: when the vehicle was first seen on the pad
     recoveries: int = 0                # times RECOVER was entered
 
 
@@ -271,7 +273,8 @@ IMPACT_WATCHED = FLIGHT_PHASES | FAILSAFE_PHASES | {Phase.SPOOL_UP, Phase.DISARM
 
 def _go(st: SeqState, phase: Phase, t: float, **kw) -> SeqState:
     return replace(st, phase=phase, t_phase_s=t, phases=st.phases + ((phase.value, round(t, 3)),),
-                   **{"arrived_s": None, "still_since_s": None, "t_request_s": -1e9, "pull_since_s": None, **kw})
+                   **{"arrived_s": None, "still_since_s": None, "t_request_s": -1e9, "pull_since_s": None,
+                      "on_pad_since_s": None, **kw})
 
 
 def _to_recover(st: SeqState, t: float, **kw) -> SeqState:
@@ -695,6 +698,13 @@ def _flare(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
     if float(-(est.vel_ned_m_s @ pad.normal_ned)) < -cfg.missed_speed_m_s and sit.height_m > 0.1:
         st = _go(st, Phase.ABORT, t, abort_reason=AbortReason.MISSED)
         return st, Output(g, (), ("missed: moving away from the pad",))
+    if _on_pad(cfg, sit):
+        st = replace(st, on_pad_since_s=t if st.on_pad_since_s is None else st.on_pad_since_s)
+        if t - st.on_pad_since_s >= cfg.slide_check_after_s and sliding(est, pad.normal_ned):
+            # Not held: an unbonded vehicle slides off a steep plate within half a second, so
+            # no pull-off test (it would idle it there): thrust and fly away now.
+            st = _to_recover(st, t, abort_reason=AbortReason.MISSED)
+            return st, Output(_stop_here(est, cfg), (), ("missed: sliding on the pad, not held: recovering",))
     if t - st.t_phase_s >= min(cfg.flare_max_s, t_contact + 0.35) or inp.operator_abort:
         reason = AbortReason.OPERATOR if inp.operator_abort else AbortReason.LANDING_SEQUENCE
         return _go(st, Phase.ABORT, t, abort_reason=reason), Output(g, (), ("abort sequence (runs after every flare)",))
@@ -721,7 +731,7 @@ def _abort(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
         st = replace(st, pull_since_s=t)
     g, m = pull_off(est, pad, cfg), motion(est)
     pulled_s = t - st.pull_since_s
-    if not at_pad or moving_away(m, pad.normal_ned):
+    if not at_pad or moving_away(m, pad.normal_ned) or sliding(est, pad.normal_ned):
         return _to_recover(st, t), Output(_stop_here(est, cfg), (), (
             f"pull-off: the vehicle followed it after {pulled_s:.2f} s: not bonded, recovering",))
     if pulled_s >= cfg.pull_min_s and is_still(m):
