@@ -19,8 +19,6 @@ import json
 import os
 from collections import deque
 
-import numpy as np
-
 from contract.frames import q_wxyz_from_rotation
 from contract.ids import GUIDED_NOGPS, LAND
 from gcs.app import report
@@ -29,7 +27,6 @@ from gcs.app.pacer import FreeRunning, Lockstep
 from gcs.control.cascade import ControlState
 from gcs.control.guidance import guide
 from gcs.estimation.estimator import coasted, Estimate, EstimatorConfig, PadEstimate, estimate_step, pad_step
-from gcs.estimation.trim import Trim, trim_update
 from gcs.estimation.impact import NO_IMPACT, ImpactFlags, ImpactState, ImpactVerdict, impact_step
 from gcs.io.link import VehicleLink
 from gcs.io.mocap import wait_readable
@@ -76,7 +73,6 @@ class Runner:
         self.cs = ControlState()
         self.rec = report.FlightRecord()
         self.target = None
-        self.trim = Trim()                          # the hover hold's attitude trim error (gcs.estimation.trim)
         self.child_died = False
         self.est_cfg = EstimatorConfig()
         self.wall_start = clock.wall()
@@ -215,13 +211,7 @@ class Runner:
         if self.seq.phase is not prev_phase:
             self.out(f"[{now:8.2f}] phase {prev_phase.value} -> {self.seq.phase.value}")
         self._requests(out.requests, now)
-        if (prev_phase is Phase.HOVER and self.seq.phase is Phase.HOVER and not self.seq.after_abort
-                and self.target is not None and self.est is not None):
-            roll, pitch, _ = self.est.euler
-            thrust = (self.target.collective - self.model.collective_zero_thrust) * self.model.thrust_per_collective_n
-            self.trim = trim_update(self.trim, self.target.roll_rad, self.target.pitch_rad, roll, pitch, thrust,
-                                    float(np.linalg.norm(self.est.vel_ned_m_s)))
-        self.target, self.cs = guide(out.guidance, self.est, self.cs, self.model, self.gains, dt, self.trim)
+        self.target, self.cs = guide(out.guidance, self.est, self.cs, self.model, self.gains, dt)
         self.link.service(now)
         if self.target is not None:
             self.link.attitude_target(int(round(now * 1000)), q_wxyz_from_rotation(self.target.rot_cmd),

@@ -9,7 +9,6 @@ import numpy as np
 from gcs.control.cascade import (AttitudeTarget, ControlState, Gains, VehicleModel, hover_cascade,
                          planar_velocity_law, position_law, vertical_velocity_law)
 from gcs.estimation.estimator import Estimate
-from gcs.estimation.trim import Trim, trim_offset
 from contract.frames import heading_from_ned, rotation_from_euler
 
 
@@ -77,10 +76,8 @@ Guidance = Idle | Hover | Approach | Flare | Land | Brake | Silent | OpenLoopAtt
 
 
 def guide(g: Guidance, est: Estimate | None, cs: ControlState, m: VehicleModel, gains: Gains,
-          dt_s: float, trim: Trim | None = None) -> tuple[AttitudeTarget | None, ControlState]:
-    """One control tick. Returns ``(None, state)`` for Silent guidance (send nothing).
-    ``trim``: the hover's measured trim error (gcs.estimation.trim); the flare adds the error
-    its thrust will cause to the attitude it commands."""
+          dt_s: float) -> tuple[AttitudeTarget | None, ControlState]:
+    """One control tick. Returns ``(None, state)`` for Silent guidance (send nothing)."""
     if isinstance(g, OpenLoopAttitude):
         rot = rotation_from_euler(g.roll_rad, g.pitch_rad, g.yaw_rad)
         return AttitudeTarget(rot, g.collective, g.roll_rad, g.pitch_rad, g.yaw_rad), ControlState()
@@ -121,13 +118,6 @@ def guide(g: Guidance, est: Estimate | None, cs: ControlState, m: VehicleModel, 
             coll = min(1.0, max(0.0, m.collective_from_thrust(g.thrust_n)))
         else:                        # open loop (paper): the vertical loop holds z
             coll, cs = vertical_velocity_law(float(vel[2]), float(v_cmd[2]), phi, g.pitch_cmd_rad, cs, m, gains, dt_s)
-        pitch_cmd = g.pitch_cmd_rad
-        if trim is not None:
-            # Pitch is flown open loop here: all of the thrust's trim error. Roll comes from the
-            # lateral loop, whose integrator holds the hover's share: only the change from it.
-            thrust = max(0.0, (coll - m.collective_zero_thrust) * m.thrust_per_collective_n)
-            off, off_hover = trim_offset(trim, thrust), trim_offset(trim, trim.hover_thrust_n)
-            phi, pitch_cmd = phi + float(off[0] - off_hover[0]), pitch_cmd + float(off[1])
-        rot = rotation_from_euler(phi, pitch_cmd, g.yaw_rad)
-        return AttitudeTarget(rot, coll, phi, pitch_cmd, g.yaw_rad), cs
+        rot = rotation_from_euler(phi, g.pitch_cmd_rad, g.yaw_rad)
+        return AttitudeTarget(rot, coll, phi, g.pitch_cmd_rad, g.yaw_rad), cs
     return None, cs
