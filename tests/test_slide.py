@@ -40,22 +40,23 @@ def fly_on_pad(pitch_deg: float, held: bool, seed: int) -> tuple[list[tuple[floa
     downslope = -np.array([math.cos(a), 0.0, -math.sin(a)])
     accel = 0.0 if held else GRAVITY_M_S2 * (math.sin(a) - MU_SLIDING * math.cos(a))
     rng = np.random.default_rng([seed, int(pitch_deg), int(held)])
-    est, t = None, 0.0
-    for _ in range(30):                           # the approach's last 0.3 s, along the normal
-        pos = frame.touchdown_ned_m + frame.normal_ned * 0.8 * (0.3 - t)
-        est = _sample(est, t, pos, a, rng)
-        t += DT_S
-    t_seat = t
-    st = SeqState(phase=Phase.FLARE, t_phase_s=t - 0.5, phases=(("FLARE", t - 0.5),), flare_t_contact_s=0.5,
-                  pitch_cmd_rad=a)
-    phases, events = [], []
+    t_seat = 0.3
+    # the flare's last 0.3 s: into the plate at 1.4 m/s and down it at 0.6 m/s (the default
+    # helicopter's first contact on slope60), so that a fit reaching back before the contact
+    # would read a slide that is not there
+    st = SeqState(phase=Phase.FLARE, t_phase_s=t_seat - 0.5, phases=(("FLARE", t_seat - 0.5),),
+                  flare_t_contact_s=0.5, pitch_cmd_rad=a)
+    phases, events, est, t = [], [], None, 0.0
     while t - t_seat < 1.5 and st.phase in (Phase.FLARE, Phase.ABORT):
         s = t - t_seat
-        pos = frame.touchdown_ned_m + downslope * 0.5 * accel * s * s
+        if s < 0.0:
+            pos = frame.touchdown_ned_m - (frame.normal_ned * 1.4 + downslope * 0.6) * s
+        else:
+            pos = frame.touchdown_ned_m + downslope * 0.5 * accel * s * s
         est = _sample(est, t, pos, a, rng)
         st, out = step(st, Inputs(t_s=t, est=est, est_fresh=True, pad=pad, link_ok=True, armed=True, guided=True,
                                   landed=False, dt_s=DT_S), CFG)
-        phases.append((t - t_seat, st.phase))
+        phases.append((s, st.phase))
         events.extend(out.events)
         t += DT_S
     return phases, events, t_seat

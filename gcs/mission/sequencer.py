@@ -177,7 +177,8 @@ class SequencerConfig:
     pull_weights: float = 1.3
     pull_tilt_max_rad: float = math.radians(40.0)
     pull_min_s: float = 0.5
-    slide_check_after_s: float = 0.1      # FLARE, on the pad: the Velcro holds within this, or it slides
+    slide_check_after_s: float = 0.12     # FLARE, at the plane: the Velcro holds within this, or it slides
+    # (longer than the slide's 0.1 s fit, so that the fit holds no sample of the approach)
     pull_max_s: float = 1.0
     abort_brake_s: float = 0.6            # ABORT in the air: brake this long for the pad to be reached, then RECOVER
     # the limits of the phases that had none (docs/control.md, "Every phase ends")
@@ -698,7 +699,8 @@ def _flare(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
     if float(-(est.vel_ned_m_s @ pad.normal_ned)) < -cfg.missed_speed_m_s and sit.height_m > 0.1:
         st = _go(st, Phase.ABORT, t, abort_reason=AbortReason.MISSED)
         return st, Output(g, (), ("missed: moving away from the pad",))
-    if _on_pad(cfg, sit):
+    if _on_pad(cfg, sit) and sit.height_m <= cfg.contact_h_m:
+        # from the first tick at the plane, so that the slide's fit sees no approach motion
         st = replace(st, on_pad_since_s=t if st.on_pad_since_s is None else st.on_pad_since_s)
         if t - st.on_pad_since_s >= cfg.slide_check_after_s and sliding(est, pad.normal_ned):
             # Not held: an unbonded vehicle slides off a steep plate within half a second, so
