@@ -13,8 +13,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from scipy.spatial.transform import Rotation
 
 from contract.frames import dcm_from_euler, q_wxyz_from_rotation, so3_log_matrix
-from sitl.autopilot.attitude import (AttitudeGains, Shaping, Target, _exp_so3, _log_vee, attitude_law, shape,
-                                     sqrt_controller, track)
+from contract.shaping import sqrt_controller
+from sitl.autopilot.attitude import AttitudeGains, Shaping, Target, _exp_so3, _log_vee, attitude_law, shape, track
 from sitl.autopilot.emulator import DEFAULT_PARAMS, GUIDED_NOGPS, PARAM_TYPES, Autopilot
 
 DT = 0.001

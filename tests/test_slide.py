@@ -17,10 +17,10 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from contract.frames import GRAVITY_M_S2, q_wxyz_from_rotation
-from gcs.estimation.bond import SLIDE_SPEED_M_S
+from gcs.estimation.bond import SLIDE_MIN_SAMPLES, SLIDE_MIN_SPAN_S, SLIDE_SPEED_M_S, SLIDE_WINDOW_S
 from gcs.estimation.estimator import PadEstimate, PoseSample, estimate_step
 from gcs.estimation.pad_frame import pad_frame
-from gcs.mission.sequencer import AbortReason, Inputs, Phase, SeqState, step
+from gcs.mission.sequencer import Inputs, Phase, SeqState, step
 
 from conftest import config_for
 
@@ -31,8 +31,9 @@ MU_SLIDING = 0.5
 
 
 def fly_on_pad(pitch_deg: float, held: bool, seed: int) -> tuple[list[tuple[float, Phase]], list[str], float]:
-    """FLARE from the moment the skids seat on a pad of ``pitch_deg``, then whatever follows,
-    for 1.5 s; returns the phases by time, the events and the time of the seating."""
+    """FLARE over the last 0.3 s before the skids seat on a pad of ``pitch_deg`` and then whatever
+    follows, until 1.5 s after the seating; returns the phases by time from the seating, the
+    events and the seating time."""
     a = math.radians(pitch_deg)
     center = np.array([4.5, 0.0, -1.2])
     pad = PadEstimate(center, Rotation.from_euler("ZYX", [0.0, a, 0.0]), 200, 0.0)
@@ -93,7 +94,6 @@ def test_a_held_vehicle_is_never_read_as_sliding(pitch_deg, seed):
 def test_the_threshold_stands_well_clear_of_the_fit_noise():
     """SLIDE_SPEED_M_S against the in-plane speed a held vehicle reads on the 0.1 s fit, over
     many noisy windows (gcs/estimation/bond.py derives it; this checks the derivation)."""
-    from gcs.estimation.bond import SLIDE_WINDOW_S
     from gcs.estimation.motion import fit_motion
     a = math.radians(60.0)
     n = np.array([-math.sin(a), 0.0, -math.cos(a)])
@@ -101,7 +101,7 @@ def test_the_threshold_stands_well_clear_of_the_fit_noise():
     est, speeds = None, []
     for k in range(3000):
         est = _sample(est, k * DT_S, np.array([4.0, 0.0, -1.0]), a, rng)
-        m = fit_motion(est, SLIDE_WINDOW_S, min_samples=6, min_span_s=0.06)
+        m = fit_motion(est, SLIDE_WINDOW_S, SLIDE_MIN_SAMPLES, SLIDE_MIN_SPAN_S)
         if m is not None:
             v = m.vel_ned_m_s
             speeds.append(float(np.linalg.norm(v - (v @ n) * n)))

@@ -44,7 +44,9 @@ BOND_ALIGNMENT_RAD = math.radians(15.0)  # thrust axis within this of the pad no
 STILL_SPEED_M_S = 0.05                   # still: |fitted velocity| below this
 STILL_RATE_RAD_S = 0.15                  # and |fitted body rates| below this
 AWAY_SPEED_M_S = 0.15                    # fitted speed along the outward normal above this: moving away
-SLIDE_WINDOW_S = 0.1                     # the sliding test's fit
+SLIDE_WINDOW_S = 0.1                     # the sliding test's fit: over this window,
+SLIDE_MIN_SAMPLES = 6                    # of at least these samples (fewer: no fit, a dropout)
+SLIDE_MIN_SPAN_S = 0.06                  # spanning at least this
 SLIDE_SPEED_M_S = 0.3                    # fitted speed in the pad's plane above this: sliding
 
 
@@ -78,7 +80,7 @@ def sliding(est: Estimate, normal_ned: np.ndarray) -> bool:
     """Moving in the pad's plane faster than ``SLIDE_SPEED_M_S`` on a ``SLIDE_WINDOW_S`` fit: on
     the pad, not held. False when there are too few samples to fit (a dropout): the other
     tests and the phase limits still decide."""
-    m = fit_motion(est, SLIDE_WINDOW_S, min_samples=6, min_span_s=0.06)
+    m = fit_motion(est, SLIDE_WINDOW_S, SLIDE_MIN_SAMPLES, SLIDE_MIN_SPAN_S)
     if m is None:
         return False
     n = np.asarray(normal_ned, float)

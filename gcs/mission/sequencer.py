@@ -177,9 +177,9 @@ class SequencerConfig:
     pull_weights: float = 1.3
     pull_tilt_max_rad: float = math.radians(40.0)
     pull_min_s: float = 0.5
+    pull_max_s: float = 1.0
     slide_check_after_s: float = 0.12     # FLARE, at the plane: the Velcro holds within this, or it slides
     # (longer than the slide's 0.1 s fit, so that the fit holds no sample of the approach)
-    pull_max_s: float = 1.0
     abort_brake_s: float = 0.6            # ABORT in the air: brake this long for the pad to be reached, then RECOVER
     # the limits of the phases that had none (docs/control.md, "Every phase ends")
     arm_timeout_s: float = 20.0
@@ -251,7 +251,7 @@ class SeqState:
     bonded: bool = False
     failsafe_brake: BrakePlan | None = None
     pull_since_s: float | None = None  # ABORT: when the pull-off started (the vehicle on the pad)
-    on_pad_since_s: float | None = None  # FLARE: when the vehicle was first seen on the pad
+    at_plane_since_s: float | None = None  # FLARE: when the CG first reached the touchdown plane on the pad
     recoveries: int = 0                # times RECOVER was entered
 
 
@@ -275,7 +275,7 @@ IMPACT_WATCHED = FLIGHT_PHASES | FAILSAFE_PHASES | {Phase.SPOOL_UP, Phase.DISARM
 def _go(st: SeqState, phase: Phase, t: float, **kw) -> SeqState:
     return replace(st, phase=phase, t_phase_s=t, phases=st.phases + ((phase.value, round(t, 3)),),
                    **{"arrived_s": None, "still_since_s": None, "t_request_s": -1e9, "pull_since_s": None,
-                      "on_pad_since_s": None, **kw})
+                      "at_plane_since_s": None, **kw})
 
 
 def _to_recover(st: SeqState, t: float, **kw) -> SeqState:
@@ -701,8 +701,8 @@ def _flare(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
         return st, Output(g, (), ("missed: moving away from the pad",))
     if _on_pad(cfg, sit) and sit.height_m <= cfg.contact_h_m:
         # from the first tick at the plane, so that the slide's fit sees no approach motion
-        st = replace(st, on_pad_since_s=t if st.on_pad_since_s is None else st.on_pad_since_s)
-        if t - st.on_pad_since_s >= cfg.slide_check_after_s and sliding(est, pad.normal_ned):
+        st = replace(st, at_plane_since_s=t if st.at_plane_since_s is None else st.at_plane_since_s)
+        if t - st.at_plane_since_s >= cfg.slide_check_after_s and sliding(est, pad.normal_ned):
             # Not held: an unbonded vehicle slides off a steep plate within half a second, so
             # no pull-off test (it would idle it there): thrust and fly away now.
             st = _to_recover(st, t, abort_reason=AbortReason.MISSED)
@@ -733,9 +733,11 @@ def _abort(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
         st = replace(st, pull_since_s=t)
     g, m = pull_off(est, pad, cfg), motion(est)
     pulled_s = t - st.pull_since_s
-    if not at_pad or moving_away(m, pad.normal_ned) or sliding(est, pad.normal_ned):
+    slid = at_pad and sliding(est, pad.normal_ned)
+    if not at_pad or moving_away(m, pad.normal_ned) or slid:
+        how = "slid along the pad" if slid else "followed it"
         return _to_recover(st, t), Output(_stop_here(est, cfg), (), (
-            f"pull-off: the vehicle followed it after {pulled_s:.2f} s: not bonded, recovering",))
+            f"pull-off: the vehicle {how} after {pulled_s:.2f} s: not bonded, recovering",))
     if pulled_s >= cfg.pull_min_s and is_still(m):
         st = _go(st, Phase.BONDED, t, abort_reason=st.abort_reason)
         return st, Output(_idle(cfg), (Request.INTERLOCK_LOW,), (

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from contract.frames import so3_log_matrix
-from contract.shaping import input_shaping_angle, sqrt_controller  # noqa: F401  (the law this module flies)
+from contract.shaping import input_shaping_angle
 
 # ArduPilot firmware defaults (AC_AttitudeControl.cpp / .h, Copter): ATC_INPUT_TC 0.15 s
 # (AC_ATTITUDE_CONTROL_INPUT_TC_DEFAULT), ATC_ACCEL_R_MAX / P_MAX 110000 cdeg/s^2
