@@ -74,8 +74,9 @@ def wrap_pi(angle_rad: float) -> float:
 
 
 # --------------------------------------------------------------------------------------
-# Matrix fast paths for the SITL's 1 kHz loop, where a SciPy Rotation costs ~50-100 us per
-# call. Tested against SciPy (tests/test_frames.py); use SciPy everywhere else.
+# Matrix and quaternion fast paths for the SITL's 1 kHz loop and its 100 Hz mocap, where a SciPy
+# Rotation costs ~20-100 us per call. Tested against SciPy (tests/test_frames.py); use SciPy
+# everywhere else.
 
 def dcm_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
     """R_ned_from_frd (3x3) from ZYX Euler angles; equals rotation_from_euler(...).as_matrix()."""
@@ -87,6 +88,37 @@ def dcm_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndar
         [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
         [-sp, cp * sr, cp * cr],
     ])
+
+
+def q_wxyz_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
+    """(w, x, y, z) of R_ned_from_frd from ZYX Euler angles, w >= 0; equals
+    q_wxyz_from_rotation(rotation_from_euler(...))."""
+    cr, sr = math.cos(0.5 * roll_rad), math.sin(0.5 * roll_rad)
+    cp, sp = math.cos(0.5 * pitch_rad), math.sin(0.5 * pitch_rad)
+    cy, sy = math.cos(0.5 * yaw_rad), math.sin(0.5 * yaw_rad)
+    q = (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+         cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+    return np.array(q if q[0] >= 0.0 else tuple(-v for v in q))
+
+
+def q_wxyz_from_rotvec(rotvec) -> np.ndarray:
+    """(w, x, y, z) of the rotation ``rotvec`` (axis * angle, rad), w >= 0 for angles up to pi;
+    equals q_wxyz_from_rotation(Rotation.from_rotvec(rotvec))."""
+    x, y, z = (float(v) for v in rotvec)
+    angle = math.sqrt(x * x + y * y + z * z)
+    # sin(a/2)/a, by its series near 0 (as SciPy does)
+    k = 0.5 - angle * angle / 48.0 if angle < 1e-3 else math.sin(0.5 * angle) / angle
+    return np.array((math.cos(0.5 * angle), k * x, k * y, k * z))
+
+
+def q_mul_wxyz(a, b) -> np.ndarray:
+    """Hamilton product a b of (w, x, y, z) quaternions: the rotation ``b`` then ``a`` (as
+    ``Rotation a * b``), w >= 0."""
+    aw, ax, ay, az = (float(v) for v in a)
+    bw, bx, by, bz = (float(v) for v in b)
+    q = (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+         aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+    return np.array(q if q[0] >= 0.0 else tuple(-v for v in q))
 
 
 def so3_log_matrix(r: np.ndarray) -> np.ndarray:

@@ -14,7 +14,7 @@ from contract.frames import q_wxyz_from_rotation
 from contract.ids import LAND
 from contract.mav import mavlink
 from emulator_helpers import ARM, Sim, autopilot, command, heartbeat, interlock, setpoint
-from sitl.autopilot.emulator import DEFAULT_PARAMS, PARAM_TYPES
+from sitl.autopilot.emulator import DEFAULT_PARAMS, LOOP_PERIOD_S, PARAM_TYPES
 
 
 def flying(thrust=0.8, **kw):
@@ -99,7 +99,7 @@ def test_gcs_failsafe_lands_on_mav_gcs_sysid_heartbeat_loss_only():
     sim.run_until(t0 + 5.2, lambda t: [setpoint(0.5, t)] if round(t * 1000) % 20 == 0 else [])
     assert ap.mode == LAND and "GCS Failsafe" in sim.texts()
     sim.step([heartbeat(255)])
-    sim.step()
+    sim.run_until(sim.t + LOOP_PERIOD_S)       # the next run of the 400 Hz loop
     assert "GCS Failsafe Cleared" in sim.texts()
 
 

@@ -10,8 +10,8 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from contract.frames import (attitude_error_frd, dcm_from_euler, euler_from_rotation, heading_from_ned,
-                        q_wxyz_from_rotation, rotation_from_euler, rotation_from_q_wxyz, so3_log,
-                        so3_log_matrix, wrap_pi)
+                        q_mul_wxyz, q_wxyz_from_euler, q_wxyz_from_rotation, q_wxyz_from_rotvec,
+                        rotation_from_euler, rotation_from_q_wxyz, so3_log, so3_log_matrix, wrap_pi)
 
 angle = st.floats(-math.pi, math.pi, allow_nan=False)
 # pitch strictly inside (-90, 90) deg so that ZYX Euler angles are unique
@@ -102,6 +102,38 @@ def test_euler_signs_are_nose_up_right_wing_down_nose_right():
 def test_dcm_from_euler_equals_scipy(roll, pitch, yaw):
     np.testing.assert_allclose(dcm_from_euler(roll, pitch, yaw),
                                rotation_from_euler(roll, pitch, yaw).as_matrix(), atol=1e-12)
+
+
+@settings(max_examples=300)
+@given(angle, st.floats(-math.pi / 2, math.pi / 2), angle)
+def test_q_wxyz_from_euler_equals_scipy(roll, pitch, yaw):
+    got = q_wxyz_from_euler(roll, pitch, yaw)
+    assert got[0] >= 0.0
+    assert_same_rotation(got, q_wxyz_from_rotation(rotation_from_euler(roll, pitch, yaw)))
+
+
+@settings(max_examples=300)
+@given(st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3).filter(lambda v: np.linalg.norm(v) < math.pi - 1e-6))
+def test_q_wxyz_from_rotvec_equals_scipy(v):
+    np.testing.assert_allclose(q_wxyz_from_rotvec(v), q_wxyz_from_rotation(Rotation.from_rotvec(v)), atol=1e-12)
+
+
+@pytest.mark.parametrize("v", [(0.0, 0.0, 0.0), (1e-9, 0.0, 0.0), (0.0, 5e-4, 0.0), (2e-3, -1e-3, 1e-3)])
+def test_q_wxyz_from_rotvec_near_zero(v):
+    np.testing.assert_allclose(q_wxyz_from_rotvec(v), q_wxyz_from_rotation(Rotation.from_rotvec(v)), atol=1e-15)
+
+
+@settings(max_examples=300)
+@given(rotations(), rotations())
+def test_q_mul_wxyz_equals_scipy_composition(a, b):
+    got = q_mul_wxyz(q_wxyz_from_rotation(a), q_wxyz_from_rotation(b))
+    assert got[0] >= 0.0
+    assert_same_rotation(got, q_wxyz_from_rotation(a * b))
+
+
+def assert_same_rotation(q1, q2, atol=1e-12):
+    """q and -q are one rotation: at w = 0 the hemisphere is a rounding's choice."""
+    assert min(np.abs(q1 - q2).max(), np.abs(q1 + q2).max()) <= atol, (q1, q2)
 
 
 @settings(max_examples=300)

@@ -9,11 +9,13 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from contract.frames import q_wxyz_from_rotation
 from contract.ids import BODY_HELI, BODY_PAD
 from sitl.sensors.mocap import FREEZE_FRAMES, MocapEmulator, MocapNoise
 
 POS = np.array([1.0, 2.0, -3.0])
 ROT = Rotation.identity()
+Q = q_wxyz_from_rotation(ROT)
 
 
 def fly(noise: MocapNoise, seconds: float, seed: int = 0, bodies=(BODY_HELI,), step_s: float = 0.001):
@@ -26,7 +28,7 @@ def fly(noise: MocapNoise, seconds: float, seed: int = 0, bodies=(BODY_HELI,), s
         t = k * step_s
         if k % steps_per_frame == 0 and not emu.begin_frame(t):
             for b in bodies:
-                emu.capture(t, b, POS, ROT)
+                emu.capture(t, b, POS, Q)
         out += [(t, s) for s in emu.due(t)]
     return out, emu
 
@@ -41,7 +43,7 @@ def test_defaults_draw_exactly_the_noise_and_nothing_else():
     for k in range(50):
         t = 0.01 * k
         assert emu.begin_frame(t) is False
-        emu.capture(t, BODY_HELI, POS, ROT)
+        emu.capture(t, BODY_HELI, POS, Q)
         want_pos = POS + oracle.normal(0.0, n.pos_sigma_m, 3)
         want_rot = Rotation.from_rotvec(oracle.normal(0.0, n.att_sigma_rad, 3)) * ROT
         (s,) = emu.due(t + n.latency_s)

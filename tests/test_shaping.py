@@ -15,7 +15,7 @@ from scipy.spatial.transform import Rotation
 from contract.frames import dcm_from_euler, q_wxyz_from_rotation, so3_log_matrix
 from contract.shaping import sqrt_controller
 from sitl.autopilot.attitude import AttitudeGains, Shaping, Target, _exp_so3, _log_vee, attitude_law, shape, track
-from sitl.autopilot.emulator import DEFAULT_PARAMS, GUIDED_NOGPS, PARAM_TYPES, Autopilot
+from sitl.autopilot.emulator import DEFAULT_PARAMS, GUIDED_NOGPS, LOOP_PERIOD_S, PARAM_TYPES, Autopilot
 
 DT = 0.001
 LEVEL = dcm_from_euler(0.0, 0.0, 0.0)
@@ -206,4 +206,4 @@ def test_relaxed_on_the_ground_the_target_is_the_attitude():
     assert (c.roll_cyclic, c.pitch_cyclic, c.rudder) == (0.0, 0.0, 0.0)
     # reset to the attitude with zero rate, then one step of shaping towards the command
     assert so3_log_matrix(ap.att_target.dcm)[1] == pytest.approx(math.radians(60.0), abs=1e-9)
-    assert abs(ap.att_target.omega_rad_s[1]) <= Shaping().accel_max_rad_s2[1] * DT + 1e-12
+    assert abs(ap.att_target.omega_rad_s[1]) <= Shaping().accel_max_rad_s2[1] * LOOP_PERIOD_S + 1e-12

@@ -187,7 +187,8 @@ def cmd_run(args) -> int:
     if args.summary_json:
         write_json(args.summary_json, summary)
     out(f"outcome: {summary['outcome']} (reason {summary['abort_reason']}), sim {summary['sim_time_s']:.1f} s, "
-        f"wall {summary['wall_time_s']:.1f} s")
+        f"wall {summary['wall_time_s']:.1f} s" + ("" if summary["real_time_factor"] is None
+                                                  else f" ({summary['real_time_factor']:.1f}x real time)"))
     out(realtime_line(summary["realtime"]))
     if truth is not None:
         out(truth_line(truth))

@@ -124,7 +124,8 @@ def _rates(ticks: Sequence[TickTiming]) -> dict:
             "deadline_misses": sum(1 for t in ticks if t.late),
             "worst_gap_ms": round(1e3 * max(gaps), 2) if gaps else None,
             "tick_p50_ms": round(1e3 * float(np.percentile(compute, 50)), 3) if compute else None,
-            "tick_p99_ms": round(1e3 * float(np.percentile(compute, 99)), 3) if compute else None}
+            "tick_p99_ms": round(1e3 * float(np.percentile(compute, 99)), 3) if compute else None,
+            "tick_max_ms": round(1e3 * max(compute), 3) if compute else None}
 
 
 def realtime(ticks: Sequence[TickTiming], deadline_s: float | None, bursts: int) -> dict:
@@ -151,7 +152,7 @@ def realtime_line(rt: dict) -> str:
                  + ("" if rt["miss_bursts"] == 1 else "s")
                  + ("" if rt["worst_gap_ms"] is None else f" (worst gap {rt['worst_gap_ms']:.0f} ms)"))
     if rt["tick_p50_ms"] is not None:
-        line += f", tick p50 {rt['tick_p50_ms']:.2f} ms p99 {rt['tick_p99_ms']:.2f} ms"
+        line += f", tick p50 {rt['tick_p50_ms']:.2f} ms p99 {rt['tick_p99_ms']:.2f} ms max {rt['tick_max_ms']:.2f} ms"
     return line
 
 
@@ -169,6 +170,8 @@ def summary(*, mission: str, st: SeqState, rec: FlightRecord, sim_time_s: float,
         "abort_reason": st.abort_reason.value,
         "sim_time_s": round(sim_time_s, 3),
         "wall_time_s": round(wall_time_s, 3),
+        # simulated over wall time: 1 in real time; how fast lockstep flies (docs/performance.md)
+        "real_time_factor": round(sim_time_s / wall_time_s, 3) if wall_time_s > 0 else None,
         "hover_error_m": {"rms": rec.hover_rms_m, "max": rec.hover_max_m if rec.hover_n else None},
         "touchdown": None if rec.touchdown is None else rec.touchdown.as_dict(),
         "pad_pitch_deg": None if pad_nominal_pitch_rad is None else round(math.degrees(pad_nominal_pitch_rad), 3),

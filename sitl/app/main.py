@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from contract.frames import q_wxyz_from_euler
 from contract.signing import SigningKeyError, load_key
 from sitl.autopilot.emulator import Autopilot
 from contract.faults import parse_fault
@@ -102,8 +103,11 @@ def run(args) -> int:
     wall0 = time.monotonic()
     track: list[list[float]] = []   # true CG position at 10 Hz while armed: [t, n, e, d]
     max_lag_s = 0.0          # free-running, while armed: how far the simulation fell behind the wall clock at worst
+    perf = {"physics_s": 0.0, "autopilot_s": 0.0, "handshake_s": 0.0}   # wall time per part (bench/)
+    clock = time.perf_counter
     log(f"sitl start: lockstep={args.lockstep} speedup={args.speedup} seed={args.seed} "
         f"pad={'none' if world.pad is None else f'{math.degrees(world.pad.pitch_rad):.0f} deg'}")
+    loop_wall0 = time.monotonic()
     try:
         if lock is not None:
             # Do not start the clock before someone is listening: at t = 0, announce ourselves
@@ -120,9 +124,13 @@ def run(args) -> int:
             if args.max_sim_time and t >= args.max_sim_time:
                 break
             tr = world.truth
+            w0 = clock()
             controls = ap.controls(t, tr.dcm_ned_from_frd, tr.euler_rad, tr.vel_ned_m_s, world.on_ground)
+            w1 = clock()
             world.disturbance_ned_n = GUST_NED_N if faults.active("gust", t) else None
             world.step(controls, ap.rotor_running)
+            perf["physics_s"] += clock() - w1
+            perf["autopilot_s"] += w1 - w0
             step += 1
             t = world.truth.t_s
             if faults.fire_once("battery_low", t):
@@ -147,7 +155,7 @@ def run(args) -> int:
             # helicopter pose, and on loopback a datagram is in the receiver's buffer when sendto
             # returns, so it has seen all telemetry up to that step.
             for m in ap.telemetry(t, world.truth, world.rotor.spool, world.battery, world.bonded,
-                                  world.fdm.specific_force_frd_m_s2(world.truth)):
+                                  lambda: world.fdm.specific_force_frd_m_s2(world.truth)):
                 link.send(m)
             for smp in mocap.due(t):
                 mocap_pub.send(smp)
@@ -155,7 +163,10 @@ def run(args) -> int:
                 # The FRAME goes last, counting the frame's telemetry and mocap: the ground
                 # station ticks on it once it has them all (docs/architecture.md#lockstep-protocol).
                 if lockstep:
-                    if not lock.end_frame(t):
+                    w0 = clock()
+                    answered = lock.end_frame(t)
+                    perf["handshake_s"] += clock() - w0
+                    if not answered:
                         lockstep = False                   # the ground station is gone: run on alone
                         wall0 = time.monotonic() - t / args.speedup
                 elif lock.frame_free(t):
@@ -209,6 +220,10 @@ def run(args) -> int:
             # real vehicle would have caused (docs/performance.md, "Real time").
             "realtime_lag_max_s": None if lock is not None else round(max_lag_s, 4),
             "final_pos_ned_m": [float(v) for v in world.truth.pos_ned_m],
+            # Where the SITL's wall time went (bench/run.py): the 1 ms physics steps, the onboard
+            # autopilot, the lockstep handshake (waiting for the ground station), the rest of the loop.
+            "perf": {"steps": step, "loop_wall_s": round(time.monotonic() - loop_wall0, 4),
+                     **{k: round(v, 4) for k, v in perf.items()}},
             "battery_v": world.battery.voltage_v,
         }
         log(f"sitl end: verdict {verdict.value}", "verdict")
@@ -234,11 +249,12 @@ def _capture_frame(mocap: MocapEmulator, world: World, faults: Schedule, t: floa
         return
     frozen = faults.active("mocap_freeze", t)
     if world.pad is not None and not faults.active("pad_hidden", t):
-        mocap.capture(t, BODY_PAD, world.pad.center_ned_m, world.pad.rotation, frozen=frozen)
+        mocap.capture(t, BODY_PAD, world.pad.center_ned_m, q_wxyz_from_euler(0.0, world.pad.pitch_rad, 0.0),
+                      frozen=frozen)
     pos = world.truth.pos_ned_m
     if faults.fire_once("mocap_jump", t):
         pos = pos + MOCAP_JUMP_NED_M
-    mocap.capture(t, BODY_HELI, pos, world.truth.rot_ned_from_frd, frozen=frozen)
+    mocap.capture(t, BODY_HELI, pos, q_wxyz_from_euler(*world.truth.euler_rad), frozen=frozen)
 
 
 def _floats(text: str, n_min: int, n_max: int, form: str) -> list[float]:

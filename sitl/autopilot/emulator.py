@@ -117,6 +117,7 @@ DEFAULT_PARAMS = MappingProxyType({k: v for k, (v, _) in PARAMS.items()})
 PARAM_TYPES = MappingProxyType({k: t for k, (_, t) in PARAMS.items()})
 _INT_RANGE = {_I8: (-128, 127), _I16: (-32768, 32767), _I32: (-2 ** 31, 2 ** 31 - 1)}
 THRUST_AS_THRUST = 8       # GUID_OPTIONS bit 3
+LOOP_PERIOD_S = 1.0 / 400.0   # ArduCopter's main loop (SCHED_LOOP_RATE, default 400 Hz): the attitude loop runs once per loop
 CLIMB_GAIN = 0.08          # collective per m/s of climb-rate error (the LAND descent loop's gain)
 CLIMB_I_GAIN = 0.15        # collective per m of integrated climb-rate error (AC_PosControl's PSC_ACCZ_I role)
 CLIMB_I_LIMIT = 0.3        # its authority, collective
@@ -183,6 +184,7 @@ class Autopilot:
         self.armed_at_s = 0.0
         self._use_thrust = False
         self._last_t_s: float | None = None
+        self._next_loop_s = 0.0               # the next main-loop run (LOOP_PERIOD_S grid)
         self._prearm_second = -1
         self.prearm_ok = False                # copter.ap.pre_arm_check, refreshed at 1 Hz
         self._disarm_timer_s = 0.0            # auto_disarm_begin
@@ -396,12 +398,18 @@ class Autopilot:
     # ------------------------------------------------------------------ control
     def controls(self, t_s: float, dcm: np.ndarray, euler_rad, vel_ned_m_s: np.ndarray,
                  on_ground: bool) -> RotorControls:
-        """Servo demands for this 1 ms step; ``dcm`` is R_ned_from_frd, ``euler_rad`` (roll, pitch, yaw).
+        """Servo demands for this physics step; ``dcm`` is R_ned_from_frd, ``euler_rad`` (roll, pitch, yaw).
 
         ``throttle`` is the RSC's output to the governor. While held on the ground (disarmed,
         landed without a climb demand, or landed waiting for the run-up: ModeGuided::
         angle_control_run's ``zero_throttle_and_relax_ac``) the attitude target is the current
-        attitude, the cyclic zero and the collective at ground idle, whatever the setpoint says."""
+        attitude, the cyclic zero and the collective at ground idle, whatever the setpoint says.
+
+        The loop runs at ArduCopter's 400 Hz (``LOOP_PERIOD_S``): between its runs the servo
+        demands hold, as the real outputs do between loops."""
+        if t_s + 1e-9 < self._next_loop_s:
+            return self.last_controls
+        self._next_loop_s = max(self._next_loop_s + LOOP_PERIOD_S, t_s)
         dt = 0.0 if self._last_t_s is None else min(0.1, max(0.0, t_s - self._last_t_s))
         self._last_t_s = t_s
         self._dt_s = dt
@@ -650,12 +658,13 @@ class Autopilot:
         return False
 
     def telemetry(self, t_s: float, truth, spool: float, battery, world_bonded: bool,
-                  specific_force_frd_m_s2: np.ndarray | None = None) -> list:
+                  specific_force_frd_m_s2=None) -> list:
         """Messages due at ``t_s``: the outbox (ACKs, texts, parameters), HEARTBEAT at 1 Hz, and
         the streams a ground station asked for (``intervals_s``, ``MAV_CMD_SET_MESSAGE_INTERVAL``)
         or one copy of (``MAV_CMD_REQUEST_MESSAGE``). Nothing else is sent unasked, as ArduPilot
         Copter with its ``MAVn_*`` stream rates at their default 0. The accelerometer
-        (SCALED_IMU) reads ``specific_force``, which is 1 g upwards while held by the Velcro."""
+        (SCALED_IMU) reads ``specific_force`` (or what it returns, if a callable: computed only
+        when the stream is due), which is 1 g upwards while held by the Velcro."""
         out, self._outbox = self._outbox, []
         if self._due("HEARTBEAT", t_s, 1.0):
             base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
@@ -734,7 +743,8 @@ class Autopilot:
         if name == "RPM":
             return self.mav.rpm_encode(float(spool * self.governed_rpm), 0.0)
         if name == "SCALED_IMU":
-            acc = specific_force_frd_m_s2 if specific_force_frd_m_s2 is not None else np.zeros(3)
+            acc = specific_force_frd_m_s2() if callable(specific_force_frd_m_s2) else specific_force_frd_m_s2
+            acc = np.zeros(3) if acc is None else acc
             i16 = lambda v: max(-32768, min(32767, int(round(v))))  # noqa: E731  (an impact is > 32 g)
             mg = [i16(v / 9.80665 * 1000.0) for v in acc]
             gyro = [i16(v * 1000.0) for v in truth.omega_frd_rad_s]

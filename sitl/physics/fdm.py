@@ -102,45 +102,55 @@ class Fdm:
         f["ic/w-fps"] = 0.0
         f.run_ic()
         self.n_contacts = len(CONTACT_NAMES)
-        self._prev_vel = np.zeros(3)
-        self._accel = np.zeros(3)
+        # Property nodes, looked up once: the 1 kHz path reads and writes through them.
+        node = f.get_property_manager().get_node
+        self._wrench_in = tuple(node(k).set_double_value for k in (
+            "external_reactions/fx/magnitude", "external_reactions/fy/magnitude", "external_reactions/fz/magnitude",
+            "external_reactions/mx/magnitude-lbsft", "external_reactions/my/magnitude-lbsft",
+            "external_reactions/mz/magnitude-lbsft"))
+        self._state_out = tuple(node(k).get_double_value for k in (
+            "simulation/sim-time-sec", "position/lat-geod-rad", "position/long-gc-rad", "position/h-agl-ft",
+            "velocities/v-north-fps", "velocities/v-east-fps", "velocities/v-down-fps",
+            "attitude/phi-rad", "attitude/theta-rad", "attitude/psi-rad",
+            "velocities/p-rad_sec", "velocities/q-rad_sec", "velocities/r-rad_sec", "accelerations/gravity-ft_sec2"))
+        self._wow = tuple(node(f"contact/unit[{i}]/WOW").get_double_value for i in range(self.n_contacts))
+        self._truth = self._read(np.zeros(3))
 
-    def set_wrench(self, force_frd_n: np.ndarray, moment_frd_nm: np.ndarray) -> None:
-        f = self._f
-        f["external_reactions/fx/magnitude"] = float(force_frd_n[0]) / LBF_N
-        f["external_reactions/fy/magnitude"] = float(force_frd_n[1]) / LBF_N
-        f["external_reactions/fz/magnitude"] = float(force_frd_n[2]) / LBF_N
-        f["external_reactions/mx/magnitude-lbsft"] = float(moment_frd_nm[0]) / LBFFT_NM
-        f["external_reactions/my/magnitude-lbsft"] = float(moment_frd_nm[1]) / LBFFT_NM
-        f["external_reactions/mz/magnitude-lbsft"] = float(moment_frd_nm[2]) / LBFFT_NM
+    def set_wrench(self, force_frd_n, moment_frd_nm) -> None:
+        """The external force (N) and moment (N m) at the CG, FRD: any float triples."""
+        sx, sy, sz, smx, smy, smz = self._wrench_in
+        fx, fy, fz = force_frd_n
+        mx, my, mz = moment_frd_nm
+        sx(float(fx) / LBF_N)
+        sy(float(fy) / LBF_N)
+        sz(float(fz) / LBF_N)
+        smx(float(mx) / LBFFT_NM)
+        smy(float(my) / LBFFT_NM)
+        smz(float(mz) / LBFFT_NM)
 
     def set_hold_down(self, held: bool) -> None:
         """``forces/hold-down``: JSBSim freezes the vehicle (the Velcro bond)."""
         self._f["forces/hold-down"] = 1.0 if held else 0.0
 
     def step(self) -> None:
+        """One JSBSim step; the new state is read once (``truth``), the acceleration from the
+        velocity change over the step."""
         self._f.run()
-        vel = self._vel()
-        self._accel = (vel - self._prev_vel) / self.dt_s
-        self._prev_vel = vel
+        prev = self._truth.vel_ned_m_s
+        self._truth = self._read(prev)
 
-    def _vel(self) -> np.ndarray:
-        f = self._f
-        return np.array([f["velocities/v-north-fps"], f["velocities/v-east-fps"],
-                         f["velocities/v-down-fps"]]) * FT_M
+    def _read(self, prev_vel_ned_m_s: np.ndarray) -> Truth:
+        t, lat, lon, h_ft, vn, ve, vd, phi, theta, psi, p, q, r, g = [get() for get in self._state_out]
+        vel = np.array((vn * FT_M, ve * FT_M, vd * FT_M))
+        return Truth(t_s=t, pos_ned_m=np.array(((lat - self._lat0) * self._r_north, (lon - self._lon0) * self._r_east,
+                                                -h_ft * FT_M)),
+                     vel_ned_m_s=vel, dcm_ned_from_frd=dcm_from_euler(phi, theta, psi), euler_rad=(phi, theta, psi),
+                     omega_frd_rad_s=np.array((p, q, r)), accel_ned_m_s2=(vel - prev_vel_ned_m_s) / self.dt_s,
+                     gravity_m_s2=g * FT_M)
 
     def truth(self) -> Truth:
-        f = self._f
-        pos = np.array([
-            (f["position/lat-geod-rad"] - self._lat0) * self._r_north,
-            (f["position/long-gc-rad"] - self._lon0) * self._r_east,
-            -(f["position/h-agl-ft"] * FT_M),
-        ])
-        euler = (f["attitude/phi-rad"], f["attitude/theta-rad"], f["attitude/psi-rad"])
-        omega = np.array([f["velocities/p-rad_sec"], f["velocities/q-rad_sec"], f["velocities/r-rad_sec"]])
-        return Truth(t_s=float(f["simulation/sim-time-sec"]), pos_ned_m=pos, vel_ned_m_s=self._vel(),
-                     dcm_ned_from_frd=dcm_from_euler(*euler), euler_rad=euler, omega_frd_rad_s=omega, accel_ned_m_s2=self._accel.copy(),
-                     gravity_m_s2=float(f["accelerations/gravity-ft_sec2"]) * FT_M)
+        """The state after the last step (the initial state before the first)."""
+        return self._truth
 
     def specific_force_frd_m_s2(self, truth: Truth) -> np.ndarray:
         """What an accelerometer reads: R^T (a - g). While held down a = 0, so it reads -g (1 g up)."""
@@ -149,7 +159,6 @@ class Fdm:
 
     def contacts_on_ground(self) -> list[str]:
         """Names of the JSBSim contact points touching the ground, in eolo.xml order."""
-        f = self._f
-        return [CONTACT_NAMES[i] for i in range(self.n_contacts) if f[f"contact/unit[{i}]/WOW"] > 0.5]
+        return [name for name, wow in zip(CONTACT_NAMES, self._wow) if wow() > 0.5]
 
 

@@ -17,6 +17,9 @@ from scipy.spatial.transform import Rotation
 from contract.frames import rotation_from_euler
 
 
+PAD_DEPTH_M = 0.1     # a body point this far behind the plate's surface still touches it (its thickness budget)
+
+
 @dataclass(frozen=True, slots=True)
 class PadGeometry:
     center_ned_m: np.ndarray
@@ -118,7 +121,7 @@ def pad_contacts(pad: PadGeometry, pos_ned_m, vel_ned_m_s, dcm: np.ndarray, omeg
     """Penalty contact of the named body points against the plate (vectorised over points).
 
     Returns ``(force_frd_n, moment_frd_nm, contacts)`` about the CG. A point touches when it
-    is behind the surface by less than 0.1 m (the plate's thickness budget) and inside the
+    is behind the surface by less than ``PAD_DEPTH_M`` and inside the
     plate's square. Normal force: spring-damper, pushing only; friction: Coulomb, smoothed
     near zero slip (a 50 N s/m viscous stick up to the static limit, the dynamic one beyond).
     """
@@ -129,7 +132,7 @@ def pad_contacts(pad: PadGeometry, pos_ned_m, vel_ned_m_s, dcm: np.ndarray, omeg
     n, up, lat = pad.normal_ned, pad.upslope_ned, pad.lateral_ned
     h, s_up, s_lat = d @ n, d @ up, d @ lat
     half = 0.5 * pad.size_m
-    touching = (h < 0.0) & (h > -0.1) & (np.abs(s_up) <= half) & (np.abs(s_lat) <= half)
+    touching = (h < 0.0) & (h > -PAD_DEPTH_M) & (np.abs(s_up) <= half) & (np.abs(s_lat) <= half)
     if not touching.any():
         return np.zeros(3), np.zeros(3), []
     idx = np.nonzero(touching)[0]

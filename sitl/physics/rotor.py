@@ -7,10 +7,8 @@ constants: docs/model.md, section "Rotor".
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-
-import numpy as np
 
 from sitl.physics.airframe import AIR_DENSITY_KG_M3, HeliParams
 
@@ -43,8 +41,10 @@ class RotorState:
 
 @dataclass(frozen=True, slots=True)
 class Wrench:
-    force_frd_n: np.ndarray
-    moment_frd_nm: np.ndarray
+    """The rotor's force and moment at the CG, FRD: plain float triples (the 1 kHz path builds
+    no arrays)."""
+    force_frd_n: tuple[float, float, float]
+    moment_frd_nm: tuple[float, float, float]
     thrust_n: float
     power_w: float
 
@@ -69,8 +69,8 @@ def ground_effect_ratio(z_m: float, radius_m: float, gain: float = 1.0) -> float
     return 1.0 + gain * (1.0 / (1.0 - k * k) - 1.0)
 
 
-def rotor_step(state: RotorState, u: RotorControls, omega_frd_rad_s: np.ndarray,
-               vel_air_frd_m_s: np.ndarray, running: bool, p: HeliParams,
+def rotor_step(state: RotorState, u: RotorControls, omega_frd_rad_s: Sequence[float],
+               vel_air_frd_m_s: Sequence[float], running: bool, p: HeliParams,
                dt_s: float, ground_effect: float = 1.0,
                tail_servo: Callable[[float], float] | None = None) -> tuple[RotorState, Wrench]:
     """Advance the rotor one step and return ``(state, wrench)``.
@@ -94,12 +94,14 @@ def rotor_step(state: RotorState, u: RotorControls, omega_frd_rad_s: np.ndarray,
     ``ground_effect`` is g_e (``ground_effect_ratio``); ``tail_servo`` maps the gyro's tail
     thrust demand to the thrust (sitl/physics/servo.py ``TailServo``; None: instantaneous).
     The thrust acts at the hub: a CG offset from the shaft adds (hub - datum hub) x F.
+    ``omega_frd_rad_s`` and ``vel_air_frd_m_s`` are any float triples. Plain float arithmetic,
+    no arrays: it runs every 1 ms physics step.
     """
     c = min(1.0, max(0.0, u.collective))
     s = spool_step(state.spool, running, p, dt_s, u.throttle)
     s2 = s * s
-    pq_p, pq_q, pq_r = (float(x) for x in omega_frd_rad_s)
-    vu, vv, vw = (float(x) for x in vel_air_frd_m_s)
+    pq_p, pq_q, pq_r = omega_frd_rad_s
+    vu, vv, vw = vel_air_frd_m_s
 
     tau = p.flap_time_constant_s
     lon = p.cyclic_max_flap_rad * max(-1.0, min(1.0, u.pitch_cyclic))
@@ -126,19 +128,18 @@ def rotor_step(state: RotorState, u: RotorControls, omega_frd_rad_s: np.ndarray,
         thrust_oge += p.mass_kg * p.heave_damping_per_s * vw * s
     thrust = ground_effect * thrust_oge
     sa, ca, sb, cb = math.sin(a1), math.cos(a1), math.sin(b1), math.cos(b1)
-    force = np.array([-thrust * sa, thrust * sb, -thrust * ca * cb])
+    fx, fy, fz = -thrust * sa, thrust * sb, -thrust * ca * cb
 
     ixx, iyy, _ = p.inertia_kg_m2
-    moment = np.array([
-        s2 * p.roll_flap_moment_per_s2 * ixx * b1,
-        s2 * p.pitch_flap_moment_per_s2 * iyy * a1,
-        0.0,
-    ])
+    mx = s2 * p.roll_flap_moment_per_s2 * ixx * b1
+    my = s2 * p.pitch_flap_moment_per_s2 * iyy * a1
+    mz = 0.0
 
     cx, cy, cz = p.cg_offset_frd_m
     if cx or cy or cz:   # thrust at the hub: lever (-offset) x F about the CG
-        fx, fy, fz = (float(x) for x in force)
-        moment += np.array([-cy * fz + cz * fy, -cz * fx + cx * fz, -cx * fy + cy * fx])
+        mx += -cy * fz + cz * fy
+        my += -cz * fx + cx * fz
+        mz += -cx * fy + cy * fx
 
     # Main-rotor torque from momentum-theory power (rotor turns clockwise seen from above,
     # so the reaction on the fuselage is nose-left, negative about FRD z).
@@ -157,12 +158,14 @@ def rotor_step(state: RotorState, u: RotorControls, omega_frd_rad_s: np.ndarray,
     tail_thrust = max(-limit, min(limit, p.gyro_kp_n_per_rad_s * err * s2 + gi))
     if tail_servo is not None:
         tail_thrust = tail_servo(tail_thrust)
-    moment[2] = p.tail_arm_m * tail_thrust - torque_mr
-    force[1] += -tail_thrust  # tail aft of the CG: nose-right moment needs a leftward push
+    mz += p.tail_arm_m * tail_thrust - torque_mr
+    fy += -tail_thrust  # tail aft of the CG: nose-right moment needs a leftward push
 
     # Fuselage drag, flat-plate per axis.
-    drag = -0.5 * AIR_DENSITY_KG_M3 * np.asarray(p.drag_area_frd_m2) * np.abs(vel_air_frd_m_s) \
-        * np.asarray(vel_air_frd_m_s)
-    force = force + drag
+    dx, dy, dz = p.drag_area_frd_m2
+    q = -0.5 * AIR_DENSITY_KG_M3
+    fx += q * dx * abs(vu) * vu
+    fy += q * dy * abs(vv) * vv
+    fz += q * dz * abs(vw) * vw
 
-    return RotorState(a1, b1, s, gi, bar_lon, bar_lat), Wrench(force, moment, thrust, power)
+    return RotorState(a1, b1, s, gi, bar_lon, bar_lat), Wrench((fx, fy, fz), (mx, my, mz), thrust, power)

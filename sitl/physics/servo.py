@@ -11,8 +11,6 @@ no SciPy. A zero delay, a zero ``wn`` or a zero time constant switches that part
 """
 from __future__ import annotations
 
-from dataclasses import replace
-
 from sitl.physics.airframe import HeliParams
 from sitl.physics.rotor import RotorControls
 
@@ -69,9 +67,8 @@ class Swashplate:
 
     def step(self, u: RotorControls) -> RotorControls:
         (dc, dr, dp), (sc, sr, sp) = self._d, self._s
-        return replace(u, collective=sc.step(dc.push(u.collective)),
-                       roll_cyclic=sr.step(dr.push(u.roll_cyclic)),
-                       pitch_cyclic=sp.step(dp.push(u.pitch_cyclic)))
+        return RotorControls(sc.step(dc.push(u.collective)), sr.step(dr.push(u.roll_cyclic)),
+                             sp.step(dp.push(u.pitch_cyclic)), u.rudder, u.throttle)
 
 
 class TailServo:

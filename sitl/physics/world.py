@@ -12,7 +12,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from sitl.physics.fdm import Fdm, Truth
-from sitl.physics.pad import (BondLimits, ContactParams, PadGeometry, TouchdownState, bond_verdict,
+from sitl.physics.pad import (PAD_DEPTH_M, BondLimits, ContactParams, PadGeometry, TouchdownState, bond_verdict,
                       pad_contacts, touchdown_state)
 from sitl.physics.rotor import RotorControls, RotorState, ground_effect_ratio, rotor_step
 from sitl.physics.servo import Swashplate, TailServo
@@ -50,8 +50,8 @@ class Battery:
         ocv = self.cells * (3.5 + 0.7 * frac)
         current = power_w / max(ocv, 1.0) / 0.8  # 80 % motor + ESC efficiency, estimate
         used = self.used_mah + current * dt_s / 3.6
-        return replace(self, used_mah=used, voltage_v=ocv - current * self.internal_resistance_ohm,
-                       current_a=current)
+        return Battery(self.capacity_mah, self.cells, self.internal_resistance_ohm, used,
+                       ocv - current * self.internal_resistance_ohm, current)
 
     @property
     def remaining_pct(self) -> int:
@@ -97,6 +97,10 @@ class World:
         self.swash = Swashplate(params, dt_s, params.collective_for_thrust(0.0))
         self.tail_servo = TailServo(params, dt_s)
         self._hub_frd = params.hub_frd_m
+        # the pad as float triples (centre, normal, upslope) and half its size, for the per-step tests
+        self._pad_frame = None if pad is None else (tuple(pad.center_ned_m.tolist()), tuple(pad.normal_ned.tolist()),
+                                                    tuple(pad.upslope_ned.tolist()), 0.5 * pad.size_m)
+        self._reach_m = max(float(np.linalg.norm(r)) for r in self.points.values())   # the farthest body point
         self._on_ground = True
         self.disturbance_ned_n: np.ndarray | None = None   # injected gusts
         self.thrust_n = 0.0
@@ -114,47 +118,60 @@ class World:
 
     def ground_effect(self, tr: Truth) -> float:
         """T_IGE / T_OGE: the hub's distance along the rotor axis (body +z) to the floor and, if
-        the axis meets the plate inside its square, to the pad; the nearer gives more effect."""
+        the axis meets the plate inside its square, to the pad; the nearer gives more effect.
+        Plain floats: it runs every physics step."""
         dcm = tr.dcm_ned_from_frd
-        z_axis = dcm[:, 2]
-        hub = tr.pos_ned_m + dcm @ self._hub_frd
+        (_, _, zx), (_, _, zy), (_, _, zz) = dcm.tolist()      # the body z axis, NED
+        hx, hy, hz = (tr.pos_ned_m + dcm @ self._hub_frd).tolist()
         dist = math.inf
-        if z_axis[2] > 0.1:                                   # the floor, NED z = 0
-            dist = -hub[2] / z_axis[2]
-        pad = self.pad
+        if zz > 0.1:                                          # the floor, NED z = 0
+            dist = -hz / zz
+        pad = self._pad_frame
         if pad is not None:
-            n = pad.normal_ned
-            closing = -float(n @ z_axis)
+            (cx, cy, cz), (nx, ny, nz), (ux, uy, uz), half = pad
+            closing = -(nx * zx + ny * zy + nz * zz)
             if closing > 0.1:
-                d = hub - pad.center_ned_m
-                s = float(d @ n) / closing
+                dx, dy, dz = hx - cx, hy - cy, hz - cz
+                s = (dx * nx + dy * ny + dz * nz) / closing
                 if 0.0 < s < dist:
-                    hit = d + s * z_axis
-                    half = 0.5 * pad.size_m
-                    if abs(float(hit @ pad.upslope_ned)) <= half and abs(float(hit[1])) <= half:
+                    px, py, pz = dx + s * zx, dy + s * zy, dz + s * zz
+                    if abs(px * ux + py * uy + pz * uz) <= half and abs(py) <= half:
                         dist = s
         if not dist > 0.0:
             return 1.0
         return ground_effect_ratio(dist, self.p.rotor_radius_m, self.p.ground_effect_gain)
 
+    def _near_pad(self, tr: Truth) -> bool:
+        """Could any body point touch the plate? False when the CG is farther from the plate's
+        plane, or from its square, than the body's reach (``_reach_m``): then ``pad_contacts``
+        would find nothing, and is not called."""
+        (cx, cy, cz), (nx, ny, nz), (ux, uy, uz), half = self._pad_frame
+        px, py, pz = tr.pos_ned_m.tolist()
+        dx, dy, dz = px - cx, py - cy, pz - cz
+        reach = self._reach_m
+        h = dx * nx + dy * ny + dz * nz
+        return (-reach - PAD_DEPTH_M < h < reach and abs(dx * ux + dy * uy + dz * uz) < half + reach
+                and abs(dy) < half + reach)
+
     def step(self, controls: RotorControls, rotor_running: bool) -> Truth:
         tr = self.truth
         vel_air_ned = tr.vel_ned_m_s if self.wind is None else tr.vel_ned_m_s - self.wind.step()
-        vel_frd = tr.dcm_ned_from_frd.T @ vel_air_ned
+        dcm = tr.dcm_ned_from_frd
+        vel_frd = (vel_air_ned @ dcm).tolist()
         ge = self.ground_effect(tr) if self.p.ground_effect_gain else 1.0
-        self.rotor, wrench = rotor_step(self.rotor, self.swash.step(controls), tr.omega_frd_rad_s, vel_frd,
+        self.rotor, wrench = rotor_step(self.rotor, self.swash.step(controls), tr.omega_frd_rad_s.tolist(), vel_frd,
                                         rotor_running, self.p, self.dt_s, ge, self.tail_servo)
         self.thrust_n = wrench.thrust_n
         self.battery = self.battery.step(wrench.power_w + 3.0, self.dt_s)
         force, moment = wrench.force_frd_n, wrench.moment_frd_nm
         if self.disturbance_ned_n is not None and not self.bonded:
-            force = force + tr.dcm_ned_from_frd.T @ self.disturbance_ned_n
-        if self.verdict is not Verdict.CRASHED and self.pad is not None and not self.bonded:
-            f_pad, m_pad, contacts = pad_contacts(self.pad, tr.pos_ned_m, tr.vel_ned_m_s,
-                                                  tr.dcm_ned_from_frd, tr.omega_frd_rad_s,
-                                                  self.points, self.contact_params)
-            force = force + f_pad
-            moment = moment + m_pad
+            force = dcm.T @ self.disturbance_ned_n + force
+        if (self.verdict is not Verdict.CRASHED and self.pad is not None and not self.bonded
+                and (self._near_pad(tr) or self._touch is not None)):
+            f_pad, m_pad, contacts = pad_contacts(self.pad, tr.pos_ned_m, tr.vel_ned_m_s, dcm,
+                                                  tr.omega_frd_rad_s, self.points, self.contact_params)
+            force = f_pad + force
+            moment = m_pad + moment
             self._pad_contact_logic(tr, contacts)
         self.fdm.set_wrench(force, moment)
         self.fdm.step()

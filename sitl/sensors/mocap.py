@@ -28,9 +28,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
-from contract.frames import q_wxyz_from_rotation
+from contract.frames import q_mul_wxyz, q_wxyz_from_rotvec
 
 FREEZE_FRAMES = (2, 5)     # a frozen tracker repeats this many frames (inclusive range), drawn uniformly
 
@@ -117,9 +116,9 @@ class MocapEmulator:
         self._seq += 1
         heapq.heappush(self._queue, (t_deliver, self._seq, sample))
 
-    def capture(self, t_s: float, body: int, pos_ned_m: np.ndarray, rot: Rotation, frozen: bool = False) -> None:
-        """Take one frame of ``body`` at ``t_s``; it is delivered after its latency unless dropped.
-        ``frozen`` re-sends the body's previous frame unchanged (a stuck tracker, the fault)."""
+    def capture(self, t_s: float, body: int, pos_ned_m: np.ndarray, q_wxyz: np.ndarray, frozen: bool = False) -> None:
+        """Take one frame of ``body`` at ``t_s`` (its true attitude ``q_wxyz``, R_ned_from_frd);
+        it is delivered after its latency unless dropped. ``frozen`` re-sends the body's previous frame unchanged (a stuck tracker, the fault)."""
         n = self.noise
         if frozen and body in self._last:
             self._deliver(body, t_s, self._last[body])
@@ -144,8 +143,8 @@ class MocapEmulator:
             direction = self.rng.normal(0.0, 1.0, 3)
             self._bias_ned_m[body] = n.pos_bias_m * direction / np.linalg.norm(direction)
         pos = np.asarray(pos_ned_m) + self.bias_ned_m(body) + self.rng.normal(0.0, n.pos_sigma_m, 3)
-        rot_noisy = Rotation.from_rotvec(self.rng.normal(0.0, n.att_sigma_rad, 3)) * rot
-        sample = PoseSample(body, t_s, pos, q_wxyz_from_rotation(rot_noisy))
+        q_noisy = q_mul_wxyz(q_wxyz_from_rotvec(self.rng.normal(0.0, n.att_sigma_rad, 3)), q_wxyz)
+        sample = PoseSample(body, t_s, pos, q_noisy)
         self._last[body] = sample
         self._deliver(body, t_s, sample)
 
