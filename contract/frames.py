@@ -101,6 +101,17 @@ def q_wxyz_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.n
     return np.array(q if q[0] >= 0.0 else tuple(-v for v in q))
 
 
+def dcm_from_q_wxyz(q_wxyz) -> np.ndarray:
+    """R_ned_from_frd (3x3) of a unit (w, x, y, z) quaternion; equals
+    rotation_from_q_wxyz(q).as_matrix()."""
+    w, x, y, z = (float(v) for v in q_wxyz)
+    return np.array([
+        [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
+        [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
+        [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)],
+    ])
+
+
 def q_wxyz_from_rotvec(rotvec) -> np.ndarray:
     """(w, x, y, z) of the rotation ``rotvec`` (axis * angle, rad), w >= 0 for angles up to pi;
     equals q_wxyz_from_rotation(Rotation.from_rotvec(rotvec))."""
@@ -119,6 +130,23 @@ def q_mul_wxyz(a, b) -> np.ndarray:
     q = (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
          aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
     return np.array(q if q[0] >= 0.0 else tuple(-v for v in q))
+
+
+def rotvec_between_q(a, b) -> np.ndarray:
+    """The rotation vector (rad) of conj(a) b for unit (w, x, y, z) quaternions: how far ``b``
+    is turned from ``a``, in ``a``'s frame; equals (Rotation a).inv() * (Rotation b) as a rotvec."""
+    aw, ax, ay, az = (float(v) for v in a)
+    bw, bx, by, bz = (float(v) for v in b)
+    w = aw * bw + ax * bx + ay * by + az * bz
+    x = aw * bx - ax * bw - ay * bz + az * by
+    y = aw * by + ax * bz - ay * bw - az * bx
+    z = aw * bz - ax * by + ay * bx - az * bw
+    if w < 0.0:                                   # the shorter way round
+        w, x, y, z = -w, -x, -y, -z
+    s = math.sqrt(x * x + y * y + z * z)
+    angle = 2.0 * math.atan2(s, w)
+    k = 2.0 + angle * angle / 12.0 if angle < 1e-3 else angle / s   # angle / sin(angle/2), its series near 0
+    return np.array((k * x, k * y, k * z))
 
 
 def so3_log_matrix(r: np.ndarray) -> np.ndarray:

@@ -7,12 +7,18 @@ libraries/AP_Math/control.cpp, mid-2025 form) and its rate loop tracks that targ
 part of the message's meaning, so it lives here: the emulator implements it
 (sitl/autopilot/attitude.py) and the flare planner predicts with it (gcs/control/shaping.py).
 The parameters (``ATC_INPUT_TC``, ``ATC_ACCEL_x_MAX``, ``ATC_RATE_x_MAX``) are the vehicle's own.
+
+Both functions are compiled (numba, cached on disk): the flare planner's compiled pitch
+prediction calls them in its inner loop; from Python they are called as ordinary functions.
 """
 from __future__ import annotations
 
 import math
 
+import numba
 
+
+@numba.njit(cache=True, error_model="numpy")
 def sqrt_controller(error: float, p: float, accel_max: float, dt_s: float) -> float:
     """``sqrt_controller``: p e near zero, sqrt(2 a (|e| - a/2p^2)) beyond a/p^2, never more
     than |e|/dt (no overshoot within one step)."""
@@ -34,6 +40,7 @@ def sqrt_controller(error: float, p: float, accel_max: float, dt_s: float) -> fl
     return rate
 
 
+@numba.njit(cache=True, error_model="numpy")
 def input_shaping_angle(error: float, input_tc_s: float, accel_max: float, target_rate: float,
                         rate_max: float, dt_s: float) -> float:
     """``AC_AttitudeControl::input_shaping_angle`` with no desired rate (SET_ATTITUDE_TARGET's

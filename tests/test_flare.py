@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from contract.frames import q_wxyz_from_rotation
+
 from gcs.estimation.estimator import PadEstimate
 from gcs.control.approach import glide_angle_rad, glide_z
 from gcs.control.flare import FlarePlan, plan_flare
@@ -60,7 +62,7 @@ def test_touchdown_plane_is_the_pad_surface_lifted_by_the_skid_depth(pitch_deg):
     np.testing.assert_allclose(p_td, touchdown_plane(CENTER, pad.normal_ned, CFG.skid_depth_m))
     np.testing.assert_allclose(pad.to_pad(p_td), [0.0, 0.0, CFG.skid_depth_m], atol=1e-12)
     # the mocap pad estimate (a rigid body pitched like the pad) agrees on the normal and pitch
-    pe = PadEstimate(CENTER, Rotation.from_euler("ZYX", [0.0, a, 0.0]), 1, 0.0)
+    pe = PadEstimate(CENTER, q_wxyz_from_rotation(Rotation.from_euler("ZYX", [0.0, a, 0.0])), 1, 0.0)
     np.testing.assert_allclose(pe.normal_ned, n, atol=1e-12)
     if pitch_deg < 90.0:
         assert pe.pitch_rad == pytest.approx(a)

@@ -9,9 +9,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from contract.frames import (attitude_error_frd, dcm_from_euler, euler_from_rotation, heading_from_ned,
+from contract.frames import (attitude_error_frd, dcm_from_euler, dcm_from_q_wxyz, euler_from_rotation, heading_from_ned,
                         q_mul_wxyz, q_wxyz_from_euler, q_wxyz_from_rotation, q_wxyz_from_rotvec,
-                        rotation_from_euler, rotation_from_q_wxyz, so3_log, so3_log_matrix, wrap_pi)
+                        rotation_from_euler, rotvec_between_q, rotation_from_q_wxyz, so3_log, so3_log_matrix, wrap_pi)
 
 angle = st.floats(-math.pi, math.pi, allow_nan=False)
 # pitch strictly inside (-90, 90) deg so that ZYX Euler angles are unique
@@ -129,6 +129,28 @@ def test_q_mul_wxyz_equals_scipy_composition(a, b):
     got = q_mul_wxyz(q_wxyz_from_rotation(a), q_wxyz_from_rotation(b))
     assert got[0] >= 0.0
     assert_same_rotation(got, q_wxyz_from_rotation(a * b))
+
+
+@settings(max_examples=300)
+@given(rotations(), rotations())
+def test_rotvec_between_q_equals_scipy(a, b):
+    want = (a.inv() * b).as_rotvec()
+    if math.pi - np.linalg.norm(want) > 1e-6:       # at pi, v and -v are one rotation
+        np.testing.assert_allclose(rotvec_between_q(q_wxyz_from_rotation(a), q_wxyz_from_rotation(b)), want, atol=1e-9)
+
+
+@pytest.mark.parametrize("ang", [0.0, 1e-12, 1e-8, 5e-4, 2e-3, 0.3])
+def test_rotvec_between_q_small_angles(ang):
+    a = Rotation.from_rotvec([0.3, -0.2, 0.1])
+    b = a * Rotation.from_rotvec([ang, 0.0, 0.0])
+    np.testing.assert_allclose(rotvec_between_q(q_wxyz_from_rotation(a), q_wxyz_from_rotation(b)), [ang, 0.0, 0.0],
+                               atol=1e-14)
+
+
+@settings(max_examples=300)
+@given(rotations())
+def test_dcm_from_q_wxyz_equals_scipy(r):
+    np.testing.assert_allclose(dcm_from_q_wxyz(q_wxyz_from_rotation(r)), r.as_matrix(), atol=1e-12)
 
 
 def assert_same_rotation(q1, q2, atol=1e-12):

@@ -29,7 +29,7 @@ REST_Z = -SKID_M                            # CG height when the skids are on th
 
 
 def pad_est(pitch_rad: float, center=PAD_C) -> PadEstimate:
-    return PadEstimate(np.asarray(center, float), rotation_from_euler(0.0, pitch_rad, 0.0), 200, 0.0)
+    return PadEstimate(np.asarray(center, float), q_wxyz_from_rotation(rotation_from_euler(0.0, pitch_rad, 0.0)), 200, 0.0)
 
 
 def fly(traj, t_end, *, pad=None, flags=WATCH, noisy=True, seed=0, gaps=(), cfg=CFG):

@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from contract.frames import q_wxyz_from_rotation
+
 from conftest import config_for
 from gcs.app import report
 from gcs.control.cascade import ControlState
@@ -33,7 +35,7 @@ def est_at(pos, vel=(0.0, 0.0, 0.0), rot=None, t=10.0) -> Estimate:
 def slope():
     cfg, _, gains = config_for("slope60")
     pitch = cfg.pad_nominal_pitch_rad
-    pad = PadEstimate(np.asarray(cfg.pad_nominal_center_ned_m, float), Rotation.from_euler("ZYX", [0, pitch, 0]), 50, 1.0)
+    pad = PadEstimate(np.asarray(cfg.pad_nominal_center_ned_m, float), q_wxyz_from_rotation(Rotation.from_euler("ZYX", [0, pitch, 0])), 50, 1.0)
     return cfg, gains, pad
 
 

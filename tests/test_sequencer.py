@@ -15,6 +15,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
+from contract.frames import q_wxyz_from_rotation
+
 from gcs.estimation.estimator import Estimate, PadEstimate
 from gcs.control.approach import glide_angle_rad
 from gcs.estimation.bond import looks_bonded
@@ -32,7 +34,7 @@ PITCH = float(CFG.pad_nominal_pitch_rad)
 P_TD, N = touchdown_point(CENTER, PITCH, CFG)
 GAMMA = glide_angle_rad(PITCH, CFG.glide_rad)
 VX_TARGET = CFG.approach_speed_m_s * math.cos(GAMMA)
-PAD = PadEstimate(CENTER, Rotation.from_euler("ZYX", [0.0, PITCH, 0.0]), 50, 0.0)
+PAD = PadEstimate(CENTER, q_wxyz_from_rotation(Rotation.from_euler("ZYX", [0.0, PITCH, 0.0])), 50, 0.0)
 ON_PAD_ROT = Rotation.from_euler("ZYX", [0.0, PITCH, 0.0])
 
 
@@ -749,7 +751,7 @@ REASONS = {
                                     Phase.ABORT),
     AbortReason.MISSED: (flare_state(), inp(0.05, est(P_TD + 0.5 * N, 0.5 * N)), CFG, Phase.ABORT),
     AbortReason.PAD_CHECK: (state(Phase.HOVER), inp(CFG.hold_s, AT_HOVER, pad=PadEstimate(
-        CENTER + np.array([0.5, 0.0, 0.0]), PAD.rot, 50, 0.0)), CFG, Phase.LAND),
+        CENTER + np.array([0.5, 0.0, 0.0]), PAD.q_wxyz, 50, 0.0)), CFG, Phase.LAND),
     AbortReason.CRASH: (state(Phase.FLARE), inp(0.05, glide(0.3), crash="rotor disc into the pad"), CFG, Phase.DONE),
 }
 
@@ -936,7 +938,7 @@ def test_level_beside_a_shallow_pad_in_its_touchdown_plane_is_not_on_the_pad():
     c, a = np.asarray(cfg.pad_nominal_center_ned_m), float(cfg.pad_nominal_pitch_rad)
     td, n = touchdown_point(c, a, cfg)
     beside = td - 1.5 * np.array([math.cos(a), 0.0, -math.sin(a)])       # down the slope, in the plane
-    pad = PadEstimate(c, Rotation.from_euler("ZYX", [0.0, a, 0.0]), 50, 0.0)
+    pad = PadEstimate(c, q_wxyz_from_rotation(Rotation.from_euler("ZYX", [0.0, a, 0.0])), 50, 0.0)
     e = est(beside)
     assert alignment_rad(e.rot, n) < math.radians(15.0) and abs(float((beside - td) @ n)) < 1e-9
     s, out = step(state(Phase.RECOVER, 0.0, after_abort=True), inp(0.1, e, pad=pad), cfg)
@@ -955,8 +957,8 @@ def test_level_beside_a_shallow_pad_in_its_touchdown_plane_is_not_on_the_pad():
 def test_the_measured_pad_is_checked_against_its_survey_before_the_approach(offset_m, pitch_deg, approach):
     """A pad mocap measures 2 m north or 1 m east of its survey, or 8 deg off its pitch, is
     refused with the reason named (issue 11); within the mission's tolerance the approach flies."""
-    pad = PadEstimate(CENTER + np.array(offset_m), Rotation.from_euler("ZYX", [0.0, PITCH + math.radians(pitch_deg), 0.0]),
-                      50, 0.0)
+    pad = PadEstimate(CENTER + np.array(offset_m),
+                      q_wxyz_from_rotation(Rotation.from_euler("ZYX", [0.0, PITCH + math.radians(pitch_deg), 0.0])), 50, 0.0)
     s, out = step(state(Phase.HOVER), inp(CFG.hold_s, AT_HOVER, pad=pad), CFG)
     if approach:
         assert s.phase is Phase.APPROACH

@@ -36,7 +36,7 @@ def fly_on_pad(pitch_deg: float, held: bool, seed: int) -> tuple[list[tuple[floa
     events and the seating time."""
     a = math.radians(pitch_deg)
     center = np.array([4.5, 0.0, -1.2])
-    pad = PadEstimate(center, Rotation.from_euler("ZYX", [0.0, a, 0.0]), 200, 0.0)
+    pad = PadEstimate(center, q_wxyz_from_rotation(Rotation.from_euler("ZYX", [0.0, a, 0.0])), 200, 0.0)
     frame = pad_frame(center, a, CFG.skid_depth_m)
     downslope = -np.array([math.cos(a), 0.0, -math.sin(a)])
     accel = 0.0 if held else GRAVITY_M_S2 * (math.sin(a) - MU_SLIDING * math.cos(a))

@@ -25,6 +25,7 @@ from gcs.app import report
 from gcs.app.config import StationConfig
 from gcs.app.pacer import FreeRunning, Lockstep
 from gcs.control.cascade import ControlState
+from gcs.control.flare import warm_up
 from gcs.control.guidance import guide
 from gcs.estimation.estimator import coasted, Estimate, EstimatorConfig, PadEstimate, estimate_step, pad_step
 from gcs.estimation.impact import NO_IMPACT, ImpactFlags, ImpactState, ImpactVerdict, impact_step
@@ -48,6 +49,7 @@ class Runner:
         (``gcs run --max-sim-time``): past it the loop ends and the summary's outcome is ``timeout``."""
         self.config = config
         self.cfg, self.model, self.gains = config.seq, config.model, config.gains
+        warm_up(self.cfg.flare_model)           # the planner's compiled kernels, before any tick
         self.link = link
         self.mocap = mocap
         self.clock = clock

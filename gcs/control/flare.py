@@ -29,11 +29,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+import numba
 import numpy as np
 
 from contract.frames import GRAVITY_M_S2
 
-from gcs.control.shaping import AttitudeShaping, shaped_rate
+from contract.shaping import input_shaping_angle
+from gcs.control.shaping import AttitudeShaping
 from gcs.estimation.pad_frame import touchdown_plane
 
 
@@ -109,20 +111,35 @@ def pitch_response(pitch_rad: float, pitch_rate_rad_s: float, pitch_cmd_rad: flo
     a vehicle holding its last command), and only then this path's filtered commands."""
     a = pad_pitch_rad
     af = math.exp(-m.dt_s / m.pitch_filter_tau_s)
-    aq = 1.0 - math.exp(-m.dt_s / m.rate_lag_s)
     th, q, thc = float(pitch_rad), float(pitch_rate_rad_s), float(pitch_cmd_rad)
     tt = th if target_pitch_rad is None else float(target_pitch_rad)
     wt = q if target_rate_rad_s is None else float(target_rate_rad_s)
     n = delay_steps(m)
     queue = list(cmd_history_rad)[-n:] if cmd_history_rad is not None and n else []
     queue = [thc] * (n - len(queue)) + queue
-    out, rates = [], []
-    for _ in range(steps):
+    out, rates = _pitch_kernel(th, q, thc, tt, wt, a, af, np.array(queue, dtype=float), steps, *_response_args(m))
+    return list(out), list(rates)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _pitch_kernel(th, q, thc, tt, wt, a, af, queue, steps, dt, k, qmax, aq, shaped, tc, acc,
+                  rmax):   # pragma: no cover - compiled
+    """:func:`pitch_response`'s loop: the command filter, the delay line (``queue``, oldest
+    first: a command goes in, the one sent ``len(queue)`` steps before comes out), the response."""
+    n = len(queue)
+    buf = queue.copy()
+    head = 0
+    out, rates = np.empty(steps), np.empty(steps)
+    for i in range(steps):
         thc = a + (thc - a) * af
-        queue.append(thc)
-        th, q, tt, wt = _pitch_step(th, q, tt, wt, queue.pop(0), m, aq)
-        out.append(th)
-        rates.append(q)
+        cmd = thc
+        if n:
+            cmd = buf[head]
+            buf[head] = thc
+            head = (head + 1) % n
+        th, q, tt, wt = _pitch_step(th, q, tt, wt, cmd, dt, k, qmax, aq, shaped, tc, acc, rmax)
+        out[i] = th
+        rates[i] = q
     return out, rates
 
 
@@ -144,14 +161,21 @@ def flare_cmd_history(pitch_cmd_rad: float, pitch_cmd_start_rad: float, pad_pitc
     return out
 
 
-def _pitch_step(th: float, q: float, tt: float, wt: float, cmd: float, m: FlareModel,
-                aq: float) -> tuple[float, float, float, float]:
-    """One ``m.dt_s`` step of the vehicle's pitch response to the command ``cmd``: pitch, pitch
-    rate, shaped target and its rate."""
-    dt, sh, k, qmax = m.dt_s, m.shaping, m.attitude_gain_per_s, m.pitch_rate_max_rad_s
-    if sh.enabled:
-        tt += wt * dt                             # update_attitude_target
-        wt = shaped_rate(cmd - tt, wt, sh, dt)    # input_shaping_angle
+def _response_args(m: FlareModel) -> tuple:
+    """The model's pitch-response constants, as :func:`_pitch_step` takes them."""
+    sh = m.shaping
+    return (m.dt_s, m.attitude_gain_per_s, m.pitch_rate_max_rad_s, 1.0 - math.exp(-m.dt_s / m.rate_lag_s),
+            bool(sh.enabled), float(sh.input_tc_s), float(sh.accel_max_rad_s2), float(sh.rate_max_rad_s))
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _pitch_step(th, q, tt, wt, cmd, dt, k, qmax, aq, shaped, tc, acc, rmax):
+    """One ``dt`` step of the vehicle's pitch response to the command ``cmd``: pitch, pitch
+    rate, shaped target and its rate (``_response_args``: the attitude gain ``k``, the rate
+    authority ``qmax``, the rate lag's factor ``aq``, and the vehicle's shaping)."""
+    if shaped:
+        tt += wt * dt                                             # update_attitude_target
+        wt = input_shaping_angle(cmd - tt, tc, acc, wt, rmax, dt)   # the shaped target's rate
         dem = k * (tt - th) + wt                  # angle correction + target-rate feedforward
     else:
         tt, wt = cmd, 0.0
@@ -196,46 +220,65 @@ def ground_effect_ratio(dist_m: np.ndarray, radius_m: float) -> np.ndarray:
     return np.where(dist_m < 8.0 * radius_m, 1.0 / (1.0 - k * k), 1.0)
 
 
-def _fly(rel, vel_ned_m_s, th, qs, thrust, n, a, skid_depth_m, m: FlareModel, thrust_history_n):
+def _fly(rel, vel_ned_m_s, th, qs, thrust, n, a, skid_depth_m, m: FlareModel, thrust_history_n, path_of=None):
     """Integrate every candidate in the pad's vertical plane until its CG crosses the
     touchdown plane: semi-implicit Euler at ``m.dt_s``. The rotor's thrust is the commanded
     thrust ``m.thrust_delay_s`` late (before that, ``thrust_history_n``: the thrusts already sent,
     oldest first, one per step; by default each candidate's own first value), times the pad's
     ground effect on the hub's distance to the plate along the rotor axis. Returns, per candidate, the contact position
     and velocity (x, z), time (inf: none within the horizon; then the last state), pitch and
-    pitch rate."""
-    steps, k = th.shape
-    dt, g, mass = m.dt_s, GRAVITY_M_S2, m.mass_kg
+    pitch rate. ``th``, ``qs``: the pitch paths (steps, n_paths); ``path_of``: each candidate's
+    path (default: one path per candidate). The integration itself is :func:`_fly_kernel`, compiled."""
+    steps, k = th.shape[0], thrust.shape[1]
+    path_of = np.arange(k) if path_of is None else np.asarray(path_of, dtype=np.int64)
+    dt = m.dt_s
     nd = max(0, int(round(m.thrust_delay_s / dt)))
     if nd:
         hist = [] if thrust_history_n is None else list(thrust_history_n)[-nd:]
         thrust = np.concatenate([np.repeat(thrust[:1], nd - len(hist), axis=0),
                                  np.repeat(np.asarray(hist, float)[:, None], k, axis=1).reshape(len(hist), k),
                                  thrust[:steps - nd]], axis=0)
-    x = np.repeat(np.asarray(rel, float)[:, None], k, axis=1)
-    v = np.repeat(np.array([vel_ned_m_s[0], vel_ned_m_s[2]], float)[:, None], k, axis=1)
     sin_t, cos_t = np.sin(th), np.cos(th)
     axis_cos = np.maximum(np.cos(th - a), 0.1)          # rotor axis against the pad normal
-    x_c, v_c = np.zeros((2, k)), np.zeros((2, k))
+    x_c, v_c, t_c, th_c, q_c = _fly_kernel(
+        float(rel[0]), float(rel[1]), float(vel_ned_m_s[0]), float(vel_ned_m_s[2]), np.ascontiguousarray(th),
+        np.ascontiguousarray(qs), path_of, np.ascontiguousarray(thrust[:steps], dtype=float), sin_t, cos_t, axis_cos,
+        float(n[0]), float(n[1]), float(skid_depth_m), float(m.hub_height_m), float(m.rotor_radius_m), dt,
+        GRAVITY_M_S2, float(m.mass_kg), 1.0 - m.drag_per_s * dt)
+    return x_c, v_c, t_c, th_c, np.abs(q_c)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _fly_kernel(x0, z0, vx0, vz0, th, qs, path_of, thrust, sin_t, cos_t, axis_cos, n0, n1, skid_depth_m,
+                hub_height_m, radius_m, dt, g, mass, drag):   # pragma: no cover - compiled (its Python is the same code)
+    """One candidate at a time, each until its contact: the same arithmetic, in the same order,
+    as a step of all candidates at once (tests/test_flare.py checks it against that vectorised
+    form): h, the ground effect (:func:`ground_effect_ratio`), the thrust, velocity then
+    position, and the crossing from above."""
+    steps, k = thrust.shape          # thrust, th, qs, sin_t, cos_t, axis_cos: ``steps`` rows each (no bounds checks)
+    x_c, v_c = np.zeros((k, 2)), np.zeros((k, 2))
     t_c, th_c, q_c = np.full(k, np.inf), np.zeros(k), np.zeros(k)
-    live = np.ones(k, bool)
-    drag = 1.0 - m.drag_per_s * dt
-    for i in range(steps):
-        h = x[0] * n[0] + x[1] * n[1]                   # CG above the touchdown plane
-        ge = ground_effect_ratio((h + skid_depth_m + m.hub_height_m * axis_cos[i]) / axis_cos[i], m.rotor_radius_m)
-        t_eff = np.maximum(thrust[i] * ge, 0.0) / mass
-        v[0] = drag * v[0] - dt * t_eff * sin_t[i]
-        v[1] = drag * v[1] + dt * (g - t_eff * cos_t[i])
-        x += v * dt
-        hit = live & (x[0] * n[0] + x[1] * n[1] <= 0.0) & (h > 0.0)    # crossing the plane from above
-        if hit.any():
-            x_c[:, hit], v_c[:, hit] = x[:, hit], v[:, hit]
-            t_c[hit], th_c[hit], q_c[hit] = (i + 1) * dt, th[i, hit], qs[i, hit]
-            live &= ~hit
-            if not live.any():
+    for j in range(k):
+        p = path_of[j]
+        x, z, vx, vz = x0, z0, vx0, vz0
+        for i in range(steps):
+            h = x * n0 + z * n1                              # CG above the touchdown plane
+            ac = axis_cos[i, p]
+            d = (h + skid_depth_m + hub_height_m * ac) / ac
+            ge = 1.0
+            if radius_m > 0.0 and d < 8.0 * radius_m:
+                kk = radius_m / (4.0 * max(d, 0.5 * radius_m))
+                ge = 1.0 / (1.0 - kk * kk)
+            t_eff = max(thrust[i, j] * ge, 0.0) / mass
+            vx = drag * vx - dt * t_eff * sin_t[i, p]
+            vz = drag * vz + dt * (g - t_eff * cos_t[i, p])
+            x += vx * dt
+            z += vz * dt
+            if x * n0 + z * n1 <= 0.0 and h > 0.0:           # crossing the plane from above
+                t_c[j], th_c[j], q_c[j] = (i + 1) * dt, th[i, p], qs[i, p]
                 break
-    x_c[:, live], v_c[:, live] = x[:, live], v[:, live]
-    return x_c.T, v_c.T, t_c, th_c, np.abs(q_c)
+        x_c[j, 0], x_c[j, 1], v_c[j, 0], v_c[j, 1] = x, z, vx, vz
+    return x_c, v_c, t_c, th_c, q_c
 
 
 def plan_flare(pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, pitch_rad: float, pitch_cmd_rad: float,
@@ -262,6 +305,7 @@ def plan_flare(pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, pitch_rad: float,
     laws = thrust_laws(np.array([r[0] for r in nominal]).T, a, m)      # (steps, n_targets, n_laws)
     n_laws = laws.shape[2]
     thrust = laws.reshape(steps, -1)                                    # (steps, k): target-major
+    path_of = np.arange(thrust.shape[1]) // n_laws                      # each candidate's pitch path
     # Each law is flown under the nominal response and under each scenario of the vehicle
     # responding later (``m.response_margins_s``: the servo delay, CG offset and lags the world
     # draws, docs/control.md): its cost is the worst, and it is feasible only if feasible in all.
@@ -271,9 +315,10 @@ def plan_flare(pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, pitch_rad: float,
         resp = nominal if not extra else [
             pitch_response(pitch_rad, pitch_rate_rad_s, pitch_cmd_rad, tgt, mm, steps, cmd_history_rad=cmd_history_rad)
             for tgt in targets]
-        th = np.repeat(np.array([r[0] for r in resp]).T, n_laws, axis=1)
-        qs = np.repeat(np.array([r[1] for r in resp]).T, n_laws, axis=1)
-        out = _judge(*_fly(rel, vel_ned_m_s, th, qs, thrust, n, a, skid_depth_m, mm, thrust_history_n), n, t_up, a, m)
+        th = np.array([r[0] for r in resp]).T                          # (steps, n_targets)
+        qs = np.array([r[1] for r in resp]).T
+        out = _judge(*_fly(rel, vel_ned_m_s, th, qs, thrust, n, a, skid_depth_m, mm, thrust_history_n, path_of),
+                     n, t_up, a, m)
         if worst is None:
             worst, nominal_out = (out[0], out[1]), out
         else:
@@ -283,6 +328,15 @@ def plan_flare(pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, pitch_rad: float,
     t_c, s_c, vn, vt, err = (nominal_out[2][q][j] for q in range(5))
     return FlarePlan(bool(ok[j]), float(thrust[0, j]), float(t_c), float(s_c), float(vn), float(vt), float(err),
                      float(targets[j // n_laws]))
+
+
+def warm_up(m: FlareModel) -> None:
+    """Compile (or load from numba's disk cache) the planner's kernels now: the first call
+    costs 0.1 to 2 s, which must not fall on a control tick in the approach. The ground station
+    calls it before it connects (gcs.app.runner.Runner)."""
+    plan_flare(np.array([-1.0, 0.0, -1.0]), np.array([0.5, 0.0, 0.0]), 0.0, 0.0, np.zeros(3), math.radians(45.0),
+               0.1, replace(m, horizon_s=0.3))          # any pose and skid depth: only the types matter
+    _brake_final_speed(0.5, 0.0, 0.0, 0.1, 0.0, replace(m, dt_s=0.5))
 
 
 def _judge(x_c, v_c, t_c, th_c, q_c, n, t_up, a, m: FlareModel):
@@ -304,10 +358,10 @@ def _brake_final_speed(u0: float, th0: float, q0: float, brake: float, hold_s: f
     g = GRAVITY_M_S2
     th, q, u, t = th0, q0, u0, 0.0
     tt, wt = th0, q0                 # the vehicle's shaped target starts on the body
-    aq = 1.0 - math.exp(-m.dt_s / m.rate_lag_s)
+    args = _response_args(m)
     while t < hold_s + 1.5:
         cmd = brake if t < hold_s else 0.0
-        th, q, tt, wt = _pitch_step(th, q, tt, wt, cmd, m, aq)
+        th, q, tt, wt = _pitch_step(th, q, tt, wt, cmd, *args)
         u -= g * math.tan(max(-1.2, min(1.2, th))) * m.dt_s
         t += m.dt_s
         if t >= hold_s and abs(th) < math.radians(1.0) and abs(q) < 0.2:

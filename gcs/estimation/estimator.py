@@ -17,7 +17,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from contract.frames import euler_from_rotation, rotation_from_q_wxyz
+from contract.frames import (dcm_from_q_wxyz, euler_from_rotation, q_mul_wxyz, q_wxyz_from_rotation, q_wxyz_from_rotvec,
+                            rotation_from_q_wxyz, rotvec_between_q)
 
 
 @dataclass(frozen=True, slots=True)
@@ -79,17 +80,22 @@ def estimate_step(est: Estimate | None, s: PoseSample, cfg: EstimatorConfig = Es
         return est if est is None else replace(est, rejected=est.rejected + 1)
     q = np.asarray(s.q_wxyz, dtype=float)
     pos = np.asarray(s.pos_ned_m, dtype=float)
-    rot = rotation_from_q_wxyz(q)
-    q = q / float(np.linalg.norm(q))
+    q = q / math.sqrt(float(q @ q))
     if est is None:
-        return Estimate(s.t_s, s.t_rx_s, pos, np.zeros(3), rot, np.zeros(3), history=((s.t_s, pos, q),))
+        return Estimate(s.t_s, s.t_rx_s, pos, np.zeros(3), rotation_from_q_wxyz(q), np.zeros(3),
+                        history=((s.t_s, pos, q),))
     dt = s.t_s - est.t_s
     if dt <= 1e-6:
         return replace(est, rejected=est.rejected + 1)
     vel_raw = (pos - est.pos_ned_m) / dt
-    omega_raw = (est.rot.inv() * rot).as_rotvec() / dt
-    if dt < 0.5 and (np.linalg.norm(vel_raw) > cfg.max_speed_m_s or np.linalg.norm(omega_raw) > cfg.max_rate_rad_s):
+    # the last accepted sample's quaternion is the estimate's attitude (quaternion arithmetic:
+    # two SciPy rotations per sample cost more than the rest of the estimator)
+    q_prev = est.history[-1][2] if est.history else q_wxyz_from_rotation(est.rot)
+    omega_raw = rotvec_between_q(q_prev, q) / dt
+    if dt < 0.5 and (math.sqrt(float(vel_raw @ vel_raw)) > cfg.max_speed_m_s
+                     or math.sqrt(float(omega_raw @ omega_raw)) > cfg.max_rate_rad_s):
         return replace(est, rejected=est.rejected + 1)
+    rot = rotation_from_q_wxyz(q)
     if dt >= 0.5:   # after a long gap the old state says nothing about rates
         vel_raw, omega_raw = np.zeros(3), np.zeros(3)
         a = 1.0
@@ -104,9 +110,11 @@ def estimate_step(est: Estimate | None, s: PoseSample, cfg: EstimatorConfig = Es
 
 @dataclass(frozen=True, slots=True)
 class PadEstimate:
-    """Running mean of the pad's measured pose (the pad does not move)."""
+    """Running mean of the pad's measured pose (the pad does not move). Its attitude is a unit
+    (w, x, y, z) quaternion, R_ned_from_frd of a vehicle sitting on the pad heading along it;
+    the per-tick views (``dcm``, ``normal_ned``, ``pitch_rad``) are float arithmetic on it."""
     center_ned_m: np.ndarray
-    rot: Rotation
+    q_wxyz: np.ndarray
     n: int
     t_rx_s: float
     rejected: int = 0        # samples refused: not finite, not a unit quaternion, or an outlier
@@ -114,13 +122,25 @@ class PadEstimate:
     moves: int = 0           # times a consistent new pose replaced the mean (the pad was moved)
 
     @property
+    def rot(self) -> Rotation:
+        return rotation_from_q_wxyz(self.q_wxyz)
+
+    @property
+    def dcm(self) -> np.ndarray:
+        """R_ned_from_frd, 3x3 (equals ``rot.as_matrix()``)."""
+        return dcm_from_q_wxyz(self.q_wxyz)
+
+    @property
     def pitch_rad(self) -> float:
-        return euler_from_rotation(self.rot)[1]
+        """ZYX pitch: asin(-R[2, 0])."""
+        w, x, y, z = (float(v) for v in self.q_wxyz)
+        return math.asin(max(-1.0, min(1.0, -2.0 * (x * z - w * y))))
 
     @property
     def normal_ned(self) -> np.ndarray:
         """Outward surface normal: minus the body z axis of a vehicle sitting on it."""
-        return -self.rot.apply([0.0, 0.0, 1.0])
+        w, x, y, z = (float(v) for v in self.q_wxyz)
+        return np.array((-2.0 * (x * z + w * y), -2.0 * (y * z - w * x), -(1.0 - 2.0 * (x * x + y * y))))
 
 
 @dataclass(frozen=True, slots=True)
@@ -147,17 +167,21 @@ def pad_step(pad: PadEstimate | None, s: PoseSample, cfg: PadConfig = PadConfig(
     if not _valid(s):
         return pad if pad is None else replace(pad, rejected=pad.rejected + 1)
     pos = np.asarray(s.pos_ned_m, dtype=float)
-    rot = rotation_from_q_wxyz(s.q_wxyz)
+    q = np.asarray(s.q_wxyz, dtype=float)
+    q = q / math.sqrt(float(q @ q))
     if pad is None:
-        return PadEstimate(pos, rot, 1, s.t_rx_s)
-    off_m = float(np.linalg.norm(pos - pad.center_ned_m))
-    off_rad = float(np.linalg.norm((pad.rot.inv() * rot).as_rotvec()))
+        return PadEstimate(pos, q, 1, s.t_rx_s)
+    d = pos - pad.center_ned_m
+    off_m = math.sqrt(float(d @ d))
+    q_mean = pad.q_wxyz
+    turn = rotvec_between_q(q_mean, q)          # the sample's attitude from the mean's
+    off_rad = math.sqrt(float(turn @ turn))
     if pad.n >= cfg.settle_n and (off_m > cfg.outlier_m or off_rad > cfg.outlier_rad):
         if pad.outliers_in_a_row + 1 >= cfg.moved_after:
-            return PadEstimate(pos, rot, 1, s.t_rx_s, pad.rejected, 0, pad.moves + 1)
+            return PadEstimate(pos, q, 1, s.t_rx_s, pad.rejected, 0, pad.moves + 1)
         return replace(pad, rejected=pad.rejected + 1, outliers_in_a_row=pad.outliers_in_a_row + 1)
     n = min(pad.n + 1, cfg.window)
     w = 1.0 / n
-    center = pad.center_ned_m + w * (pos - pad.center_ned_m)
-    rot_mean = pad.rot * Rotation.from_rotvec(w * (pad.rot.inv() * rot).as_rotvec())
-    return PadEstimate(center, rot_mean, n, s.t_rx_s, pad.rejected, 0, pad.moves)
+    center = pad.center_ned_m + w * d
+    q_new = q_mul_wxyz(q_mean, q_wxyz_from_rotvec(w * turn))
+    return PadEstimate(center, q_new / math.sqrt(float(q_new @ q_new)), n, s.t_rx_s, pad.rejected, 0, pad.moves)

@@ -206,7 +206,7 @@ def impact_step(state: ImpactState, est: Estimate | None, pad: PadEstimate | Non
     strike_pad = -1
     on_pad, closing_pad, pad_dist = False, 0.0, math.inf
     if pad is not None:
-        rp_t = pad.rot.as_matrix().T
+        rp_t = pad.dcm.T
         half = 0.5 * cfg.pad_size_m
         local = rp_t @ (pts - pad.center_ned_m[:, None])
         in_plate = ((np.abs(local[:2]) <= half).all(axis=0) & (local[2] > cfg.strike_depth_m)
