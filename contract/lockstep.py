@@ -35,7 +35,11 @@ _CRC = struct.Struct("<I")
 SIZE = _BODY.size + _CRC.size            # 28 bytes
 COUNT_MOD = 1 << 32
 
-STRAGGLER_WAIT_S = 0.05   # wall time a receiver waits for counted datagrams before writing them off
+# Wall time a receiver waits for counted datagrams before writing them off as lost. On loopback a
+# datagram that was sent is in the receiver's buffer within microseconds to milliseconds (it can
+# overtake another from a different CPU); one still missing after a second was dropped, not
+# delayed. Long, so that no load on the machine decides a lockstep flight's course.
+STRAGGLER_WAIT_S = 1.0
 FRAME_RESEND_S = 0.5      # wall time the SITL waits for an ANSWER before sending its FRAME again
 
 

@@ -4,13 +4,16 @@ Each flight asserts on the physical outcome and checks that the SITL's own verdi
 from __future__ import annotations
 
 import math
+import os
+import signal
+import time
 
 import pytest
 import yaml
 
 from gcs.app.config import build_config
 from gcs.mission.missionfile import load_mission
-from procs import IDEAL, MISSIONS, ROOT, run_gcs
+from procs import IDEAL, MISSIONS, ROOT, children, run_gcs
 
 pytestmark = pytest.mark.integration
 
@@ -99,13 +102,32 @@ def test_displaced_pad_is_still_hit_at_60_degrees(gcs, tmp_path, offset):
     assert math.hypot(pos[0], pos[1]) < 0.15      # near the real pad's centre, not the nominal one
 
 
+def _stall_both(proc) -> None:
+    """Mid-flight, stop the ground station for 11 s of wall time, then its SITL for 1.5 s: longer
+    than any wait the lockstep handshake once had (10 s, 0.5 s, 50 ms), as a loaded machine might."""
+    deadline = time.monotonic() + 60.0
+    while not children(proc.pid) and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    time.sleep(2.5)                                  # into the flight
+    for pid, seconds in ((proc.pid, 11.0), *((c, 1.5) for c in children(proc.pid))):
+        try:
+            os.kill(pid, signal.SIGSTOP)
+            time.sleep(seconds)
+        finally:
+            os.kill(pid, signal.SIGCONT)
+
+
 def test_lockstep_is_repeatable_for_a_seed(gcs, tmp_path):
-    """A seed fixes the whole flight, the randomised lab world's draw included, whatever its outcome."""
+    """A seed fixes the whole flight, the randomised lab world's draw included, whatever its
+    outcome, and whatever the machine does meanwhile: the second flight has its ground station
+    stopped for 11 s and its SITL for 1.5 s in mid-flight, and flies the same flight."""
     runs = []
-    for _ in range(2):
-        code, s, log = gcs(MISSIONS / "slope45.yaml", "--lockstep", "--seed", "7", "--world", str(ROOT / "worlds" / "lab.yaml"))
+    for during in (None, _stall_both):
+        code, s, log = gcs(MISSIONS / "slope45.yaml", "--lockstep", "--seed", "7", "--world",
+                           str(ROOT / "worlds" / "lab.yaml"), during=during)
         assert s is not None, log
         runs.append((code, s))
+    assert runs[1][1]["wall_time_s"] > 12.5           # the stalls did happen
     (ca, a), (cb, b) = runs
     assert ca == cb and a["outcome"] == b["outcome"]
     assert a["phases"] == b["phases"]

@@ -12,8 +12,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from contract.lockstep import (SIZE, Answer, Decoder, Frame, Stragglers, decode, encode, outstanding,
-                               t_us_from_s)
+from contract.lockstep import (SIZE, STRAGGLER_WAIT_S, Answer, Decoder, Frame, Stragglers, decode, encode,
+                               outstanding, t_us_from_s)
 from gcs.app.pacer import FreeRunning, Lockstep, Tick
 from gcs.io.lockstep import LockstepPort
 from sitl.io.lockstep import LockstepClient
@@ -249,13 +249,13 @@ def test_stragglers_are_waited_for_then_written_off(lock):
     port.inbox = [Frame(10_000, 3, 2)]                        # 3 MAVLink, 2 mocap sent before it
     assert pacer.poll() is None                               # none arrived yet
     fds, timeout = pacer.waits_on()
-    assert fds == [5, 4] and 0 < timeout <= 0.05              # now waiting on mocap and link
+    assert fds == [5, 4] and 0 < timeout <= STRAGGLER_WAIT_S  # now waiting on mocap and link
     received["mocap"], link.rx_from_vehicle = 2, 3
     assert pacer.poll() == Tick(0.01, 0.01) and pacer.straggler_timeouts == 0
     pacer.ticked(Tick(0.01, 0.01))
     port.inbox = [Frame(20_000, 5, 4)]
     assert pacer.poll() is None
-    clock.w += 0.06                                           # past the straggler wait
+    clock.w += STRAGGLER_WAIT_S + 0.01                        # past the straggler wait
     assert pacer.poll() == Tick(0.02, pytest.approx(0.01), pytest.approx(0.01)) and pacer.straggler_timeouts == 1
     pacer.ticked(Tick(0.02, 0.01))
     port.inbox = [Frame(30_000, 6, 5)]                        # the lost ones are not waited for again
@@ -367,15 +367,43 @@ def test_sitl_hands_over_the_answered_messages_at_the_frame_time(sitl_end):
     assert lock.straggler_timeouts == 0 and lock.answered_t_us == 10_000
 
 
-def test_sitl_writes_off_a_lost_message_after_the_straggler_wait(sitl_end):
+def test_sitl_writes_off_a_lost_message_after_the_straggler_wait(sitl_end, monkeypatch):
     import threading
+    import sitl.app.lockstep as sl
+    monkeypatch.setattr(sl, "STRAGGLER_WAIT_S", 0.2)
     lock, port, link, ap, logs = sitl_end
     th = threading.Thread(target=_answer_when_framed, args=(port, Answer(10_000, 255, 1)))
     th.start()
     t0 = time.monotonic()
     assert lock.end_frame(0.01)
     th.join()
-    assert lock.straggler_timeouts == 1 and time.monotonic() - t0 < 1.0
+    assert lock.straggler_timeouts == 1 and 0.2 <= time.monotonic() - t0 < 1.5
+
+
+def test_embedded_sitl_waits_for_a_live_ground_station_past_the_standalone_limit(sitl_end, monkeypatch):
+    """A SITL started by its ground station waits for its answer as long as that process lives,
+    however long the machine stalls it (the standalone limit, here 0.2 s, does not apply); it
+    runs free only once the ground station is gone."""
+    import threading
+    import sitl.app.lockstep as sl
+    monkeypatch.setattr(sl, "LOCKSTEP_WAIT_S", 0.2)
+    lock, port, link, ap, logs = sitl_end
+    alive = [True]
+    lock.peer_alive = lambda: alive[0]
+
+    def late():
+        _wait(port.poll)
+        time.sleep(1.2)                        # past the standalone limit and two FRAME resends
+        port.answer(Answer(10_000, 255, 0))
+    th = threading.Thread(target=late)
+    th.start()
+    assert lock.end_frame(0.01)
+    th.join()
+    assert lock.frames_resent >= 2 and not logs
+    alive[0] = False                           # the ground station has died
+    t0 = time.monotonic()
+    assert not lock.end_frame(0.02)
+    assert time.monotonic() - t0 < 1.0 and "gone" in logs[-1]
 
 
 def test_sitl_link_loss_counts_messages_but_does_not_act_on_them(sitl_end):

@@ -20,10 +20,14 @@ class Schedule:
         return self._anchors.get(f.anchor) if f.anchor else 0.0
 
     def active(self, kind: str, t_s: float) -> bool:
+        if not self.faults:            # the common case, asked several times a step
+            return False
         return any(f.kind == kind and f.active(t_s, self._anchor_t(f)) for f in self.faults)
 
     def fire_once(self, kind: str, t_s: float) -> bool:
         """True exactly once, at the first step at or after a one-shot fault's start."""
+        if not self.faults:
+            return False
         for i, f in enumerate(self.faults):
             a = self._anchor_t(f)
             if f.kind == kind and a is not None and t_s >= f.start_s + a and i not in self._fired:

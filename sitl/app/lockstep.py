@@ -12,7 +12,7 @@ from sitl.autopilot.emulator import Autopilot
 from sitl.io.link import MocapPublisher, VehicleLink
 from sitl.io.lockstep import LockstepClient
 
-LOCKSTEP_WAIT_S = 10.0     # wall time the vehicle waits for an answer before running on
+LOCKSTEP_WAIT_S = 10.0     # wall time a standalone vehicle waits for an answer before running on
 START_WAIT_S = 60.0        # wall time the vehicle waits at t = 0 for a ground station
 
 
@@ -30,7 +30,13 @@ def handle_all(link: VehicleLink, ap: Autopilot, msgs, t: float) -> None:
 
 
 class Lockstep:
-    def __init__(self, client: LockstepClient, link: VehicleLink, ap: Autopilot, mocap_pub: MocapPublisher, log):
+    def __init__(self, client: LockstepClient, link: VehicleLink, ap: Autopilot, mocap_pub: MocapPublisher, log,
+                 peer_alive=None):
+        """``peer_alive``: for a SITL started by its ground station (``--exit-with-parent``), says
+        whether that process still exists; then the SITL waits for its answers as long as it
+        does, however long the machine stalls it, and runs free only once it is gone. None
+        (a standalone SITL): it runs free after ``LOCKSTEP_WAIT_S`` without an answer."""
+        self.peer_alive = peer_alive
         self.client = client
         self.link = link
         self.ap = ap
@@ -67,15 +73,22 @@ class Lockstep:
         frame = self._frame(t_s)
         self.client.send(frame)
         start = time.monotonic()
-        while time.monotonic() - start < LOCKSTEP_WAIT_S:
-            answer = self._await_answer(frame.t_us, min(start + LOCKSTEP_WAIT_S, time.monotonic() + FRAME_RESEND_S))
+        while self._waiting(start):
+            answer = self._await_answer(frame.t_us, time.monotonic() + FRAME_RESEND_S)
             if answer is not None:
                 self._collect(answer, t_s)
                 return True
             self.frames_resent += 1
             self.client.send(frame)
-        self.log("lockstep: no answer from the ground station for 10 s, running free in real time")
+        self.log("lockstep: the ground station is gone, running free in real time" if self.peer_alive is not None
+                 else "lockstep: no answer from the ground station for 10 s, running free in real time")
         return False
+
+    def _waiting(self, since_wall_s: float) -> bool:
+        """Wait on for the answer? While the ground station lives (embedded), else ``LOCKSTEP_WAIT_S``."""
+        if self.peer_alive is not None:
+            return self.peer_alive()
+        return time.monotonic() - since_wall_s < LOCKSTEP_WAIT_S
 
     def frame_free(self, t_s: float) -> bool:
         """Running free: the FRAME still goes out (the ground station ticks on it), nothing is

@@ -76,7 +76,9 @@ def run(args) -> int:
     lock = None
     if args.lockstep:
         lhost, _, lport = args.lockstep.rpartition(":")
-        lock = Lockstep(LockstepClient(lhost or "127.0.0.1", int(lport)), link, ap, mocap_pub, log)
+        parent_pid = os.getppid()
+        lock = Lockstep(LockstepClient(lhost or "127.0.0.1", int(lport)), link, ap, mocap_pub, log,
+                        peer_alive=(lambda: os.getppid() == parent_pid) if args.exit_with_parent else None)
 
     def stop(*_):
         raise _Stop()
