@@ -31,6 +31,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+if "--root" in sys.argv:             # measure another checkout (an older commit): its code, this script
+    ROOT = Path(sys.argv[sys.argv.index("--root") + 1]).resolve()
 sys.path.insert(0, str(ROOT))
 
 from sitl.app.worldfile import build_world, load_world  # noqa: E402
@@ -133,7 +135,7 @@ def fly(mission: str, out_dir: Path) -> dict:
            "--lockstep", "--no-dashboard", "--quiet", "--summary-json", str(summary),
            "--log-dir", str(out_dir / Path(mission).stem)]
     t0 = time.perf_counter()
-    subprocess.run(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, check=False)
+    subprocess.run(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, check=False, env=_env())
     wall = time.perf_counter() - t0
     s = json.loads(summary.read_text())
     s["command_wall_s"] = wall
@@ -145,8 +147,13 @@ def campaign(runs: int, out_dir: Path) -> dict:
     cmd = [sys.executable, "-m", "gcs", "campaign", "--mission", "missions/slope60.yaml", "--world", str(WORLD),
            "--runs", str(runs), "--seed", str(SEED), "--workers", "2", "--max-sim-time", "60",
            "--out", str(out), "--no-progress"]
-    subprocess.run(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, check=False)
+    subprocess.run(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, check=False, env=_env())
     return json.loads((out / "report.json").read_text())
+
+
+def _env() -> dict:
+    """The flights import the measured checkout's code."""
+    return dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
 
 
 # ------------------------------------------------------------------ the table
@@ -155,6 +162,7 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="fewer repetitions, a 4-run campaign")
     ap.add_argument("--campaign-runs", type=int, help="campaign landings to fly (default 20; --quick 4)")
     ap.add_argument("--json", help="write the figures here too")
+    ap.add_argument("--root", help="measure the checkout at this path (e.g. an older commit) instead of this one")
     args = ap.parse_args(argv)
     n = 5_000 if args.quick else 20_000
     runs = args.campaign_runs or (4 if args.quick else 20)
@@ -194,7 +202,8 @@ def main(argv=None) -> int:
             rtf = s["sim_time_s"] / s["command_wall_s"]
             fig[m] = {"outcome": s["outcome"], "sitl_verdict": truth.get("verdict"), "sim_s": s["sim_time_s"],
                       "command_wall_s": s["command_wall_s"], "real_time_factor": rtf,
-                      "sitl_perf": perf, "tick_ms": {k: s["realtime"][k] for k in ("tick_p50_ms", "tick_p99_ms", "tick_max_ms")}}
+                      "sitl_perf": perf, "tick_ms": {k: s["realtime"].get(k) for k in ("tick_p50_ms", "tick_p99_ms",
+                                                                                        "tick_max_ms")}}
             rows.append((f"lockstep {m}, whole mission ({s['sim_time_s']:.0f} s simulated, "
                          f"{truth.get('verdict')})", f"{rtf:.1f}x real time", f"{rtf / floor_rtf:.2f} of floor"))
             if perf:
@@ -204,15 +213,16 @@ def main(argv=None) -> int:
                              f"{1e6 * busy / steps:.0f} us", f"{busy / steps / fdm_s:.1f}x"))
         rt = flights["slope60"]["realtime"]
         ph = rt["phases"]
-        flare_max = max(ph.get(p, {}).get("tick_max_ms") or 0.0 for p in ("APPROACH", "FLARE"))
+        flare_max = max(ph.get(p, {}).get("tick_max_ms") or math.nan for p in ("APPROACH", "FLARE"))
         flare_p99 = max(ph.get(p, {}).get("tick_p99_ms") or 0.0 for p in ("APPROACH", "FLARE"))
         hov = ph.get("HOVER", {})
+        tmax = flights["slope60"]["tick_wall_ms"]["max"]
         rows.append(("ground-station tick, slope60, all ticks: p50 / p99 / max",
-                     f"{rt['tick_p50_ms']:.2f} / {rt['tick_p99_ms']:.2f} / {rt['tick_max_ms']:.2f} ms", ""))
+                     f"{rt['tick_p50_ms']:.2f} / {rt['tick_p99_ms']:.2f} / {tmax:.2f} ms", ""))
         rows.append(("  ... APPROACH and FLARE (flare planner): p99 / max", f"{flare_p99:.2f} / {flare_max:.2f} ms", ""))
         rows.append(("  ... HOVER (no planner): p50 / p99 / max",
                      f"{hov.get('tick_p50_ms', math.nan):.2f} / {hov.get('tick_p99_ms', math.nan):.2f} / "
-                     f"{hov.get('tick_max_ms', math.nan):.2f} ms", ""))
+                     f"{hov.get('tick_max_ms') or math.nan:.2f} ms", ""))
         rep = campaign(runs, tmpd)
         fig["campaign"] = {"runs": runs, "runs_per_min": rep["runs_per_min"], "wall_s": rep["wall_time_s"]}
         per_min = rep["runs_per_min"]

@@ -112,6 +112,16 @@ def dcm_from_q_wxyz(q_wxyz) -> np.ndarray:
     ])
 
 
+def euler_from_q_wxyz(q_wxyz) -> tuple[float, float, float]:
+    """(roll, pitch, yaw), ZYX, of a unit (w, x, y, z) quaternion; equals
+    euler_from_rotation(rotation_from_q_wxyz(q)) away from pitch +-90 deg (gimbal lock)."""
+    w, x, y, z = (float(v) for v in q_wxyz)
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
 def q_wxyz_from_rotvec(rotvec) -> np.ndarray:
     """(w, x, y, z) of the rotation ``rotvec`` (axis * angle, rad), w >= 0 for angles up to pi;
     equals q_wxyz_from_rotation(Rotation.from_rotvec(rotvec))."""

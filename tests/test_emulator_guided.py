@@ -109,3 +109,17 @@ def test_a_command_ack_is_addressed_to_the_commands_sender():
     sim.step([command(ARM, 1, src=42)])
     acks = [m for m in sim.out if m.get_type() == "COMMAND_ACK"]
     assert (acks[-1].target_system, acks[-1].target_component) == (42, 190)
+
+
+def test_the_control_loop_runs_at_400_hz():
+    """ArduCopter's main loop (SCHED_LOOP_RATE 400): stepped every 1 ms, the emulator computes new
+    servo demands on a 2.5 ms grid (2 or 3 steps apart, 400 a second) and holds them in between,
+    so a setpoint handed over between loops acts at the next loop."""
+    ap, sim = flying()
+    q = q_wxyz_from_rotation(Rotation.from_euler("ZYX", [0.0, 0.3, 0.0]))
+    t0 = sim.t
+    cs = sim.run_until(t0 + 1.0, lambda t: [setpoint(0.8, t, q=q)] if round(t * 1000) % 20 == 0 else [])
+    runs = [t for (t, c), (_, prev) in zip(cs[1:], cs) if c is not prev]     # a loop made new demands
+    runs_all = [cs[0][0]] + runs
+    gaps = {round(b - a, 6) for a, b in zip(runs_all, runs_all[1:])}
+    assert gaps <= {0.002, 0.003} and len(runs) == pytest.approx(400, abs=2)

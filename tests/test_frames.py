@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from contract.frames import (attitude_error_frd, dcm_from_euler, dcm_from_q_wxyz, euler_from_rotation, heading_from_ned,
+from contract.frames import (attitude_error_frd, dcm_from_euler, dcm_from_q_wxyz, euler_from_q_wxyz, euler_from_rotation, heading_from_ned,
                         q_mul_wxyz, q_wxyz_from_euler, q_wxyz_from_rotation, q_wxyz_from_rotvec,
                         rotation_from_euler, rotvec_between_q, rotation_from_q_wxyz, so3_log, so3_log_matrix, wrap_pi)
 
@@ -151,6 +151,14 @@ def test_rotvec_between_q_small_angles(ang):
 @given(rotations())
 def test_dcm_from_q_wxyz_equals_scipy(r):
     np.testing.assert_allclose(dcm_from_q_wxyz(q_wxyz_from_rotation(r)), r.as_matrix(), atol=1e-12)
+
+
+@settings(max_examples=300)
+@given(angle, st.floats(-1.5, 1.5), angle)
+def test_euler_from_q_wxyz_equals_scipy(roll, pitch, yaw):
+    r = rotation_from_euler(roll, pitch, yaw)
+    got, want = np.array(euler_from_q_wxyz(q_wxyz_from_rotation(r))), np.array(euler_from_rotation(r))
+    np.testing.assert_allclose(np.angle(np.exp(1j * (got - want))), 0.0, atol=1e-9)   # +-pi are one angle
 
 
 def assert_same_rotation(q1, q2, atol=1e-12):

@@ -17,7 +17,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from contract.frames import (dcm_from_q_wxyz, euler_from_rotation, q_mul_wxyz, q_wxyz_from_rotation, q_wxyz_from_rotvec,
+from contract.frames import (dcm_from_q_wxyz, euler_from_q_wxyz, euler_from_rotation, q_mul_wxyz, q_wxyz_from_rotation, q_wxyz_from_rotvec,
                             rotation_from_q_wxyz, rotvec_between_q)
 
 
@@ -44,10 +44,13 @@ class Estimate:
     # the accepted samples of the last EstimatorConfig.history_s, oldest first: ((t_s, pos_ned_m,
     # q_wxyz), ...), in the capture clock; restarted after a gap (gcs.estimation.motion fits them)
     history: tuple = ()
+    # (roll, pitch, yaw) of ``rot`` when computed with it (estimate_step: from the quaternion, in
+    # floats); None: taken from ``rot`` when asked. Whoever replaces ``rot`` must reset it.
+    euler_rad: tuple[float, float, float] | None = None
 
     @property
     def euler(self) -> tuple[float, float, float]:
-        return euler_from_rotation(self.rot)
+        return self.euler_rad if self.euler_rad is not None else euler_from_rotation(self.rot)
 
     def age_s(self, now_s: float) -> float:
         return now_s - self.t_rx_s
@@ -64,7 +67,7 @@ def coasted(est: Estimate | None, now_s: float, after_s: float) -> Estimate | No
     if not age > after_s:
         return est
     return replace(est, pos_ned_m=est.pos_ned_m + est.vel_ned_m_s * age,
-                   rot=est.rot * Rotation.from_rotvec(est.omega_frd_rad_s * age))
+                   rot=est.rot * Rotation.from_rotvec(est.omega_frd_rad_s * age), euler_rad=None)
 
 
 @dataclass(frozen=True, slots=True)
@@ -83,7 +86,7 @@ def estimate_step(est: Estimate | None, s: PoseSample, cfg: EstimatorConfig = Es
     q = q / math.sqrt(float(q @ q))
     if est is None:
         return Estimate(s.t_s, s.t_rx_s, pos, np.zeros(3), rotation_from_q_wxyz(q), np.zeros(3),
-                        history=((s.t_s, pos, q),))
+                        history=((s.t_s, pos, q),), euler_rad=euler_from_q_wxyz(q))
     dt = s.t_s - est.t_s
     if dt <= 1e-6:
         return replace(est, rejected=est.rejected + 1)
@@ -105,7 +108,8 @@ def estimate_step(est: Estimate | None, s: PoseSample, cfg: EstimatorConfig = Es
         history = tuple(h for h in est.history if s.t_s - h[0] <= cfg.history_s) + ((s.t_s, pos, q),)
     vel = est.vel_ned_m_s + a * (vel_raw - est.vel_ned_m_s)
     omega = est.omega_frd_rad_s + a * (omega_raw - est.omega_frd_rad_s)
-    return Estimate(s.t_s, s.t_rx_s, pos, vel, rot, omega, est.n_samples + 1, est.rejected, history)
+    return Estimate(s.t_s, s.t_rx_s, pos, vel, rot, omega, est.n_samples + 1, est.rejected, history,
+                    euler_from_q_wxyz(q))
 
 
 @dataclass(frozen=True, slots=True)
@@ -153,10 +157,15 @@ class PadConfig:
 
 
 def _valid(s: PoseSample) -> bool:
-    q = np.asarray(s.q_wxyz, dtype=float)
-    pos = np.asarray(s.pos_ned_m, dtype=float)
-    return (q.shape == (4,) and pos.shape == (3,) and bool(np.all(np.isfinite(q)) and np.all(np.isfinite(pos)))
-            and abs(float(np.linalg.norm(q)) - 1.0) <= 0.01)
+    """Three finite position coordinates and four finite quaternion components of norm 1 +- 0.01."""
+    try:
+        qw, qx, qy, qz = (float(v) for v in s.q_wxyz)
+        px, py, pz = (float(v) for v in s.pos_ned_m)
+    except (TypeError, ValueError):
+        return False
+    finite = math.isfinite
+    return (finite(px) and finite(py) and finite(pz) and finite(qw) and finite(qx) and finite(qy) and finite(qz)
+            and abs(math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz) - 1.0) <= 0.01)
 
 
 def pad_step(pad: PadEstimate | None, s: PoseSample, cfg: PadConfig = PadConfig()) -> PadEstimate | None:

@@ -59,7 +59,12 @@ class RateWindow:
             self._t.popleft()
 
     def rate_hz(self, now_s: float) -> float:
-        return sum(1 for t in self._t if now_s - t <= self.window_s) / self.window_s
+        """Arrivals in the window ending at ``now_s`` (asked with a clock that never goes back:
+        what has left the window is forgotten)."""
+        t = self._t
+        while t and now_s - t[0] > self.window_s:
+            t.popleft()
+        return len(t) / self.window_s
 
 
 class StreamMonitor:

@@ -23,7 +23,7 @@ from types import MappingProxyType
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from contract.frames import dcm_from_euler, q_wxyz_from_rotation, rotation_from_q_wxyz
+from contract.frames import dcm_from_euler, dcm_from_q_wxyz, q_wxyz_from_rotation
 from contract.ids import (ATTITUDE_IGNORE_BIT as _ATTITUDE_IGNORE, FORCE_DISARM_MAGIC, GUIDED_NOGPS, LAND,
                           MODE_NAMES, MOTOR_INTERLOCK_AUX, RATE_IGNORE_BITS as _RATE_BITS, STABILIZE,
                           THRUST_IGNORE_BIT as _THRUST_IGNORE)
@@ -392,7 +392,7 @@ class Autopilot:
         if self._timed_out:
             self._log("guided: setpoints resumed")
             self._timed_out = False
-        self.setpoint = Setpoint(t_s, rotation_from_q_wxyz(q).as_matrix(), float(msg.thrust), q,
+        self.setpoint = Setpoint(t_s, dcm_from_q_wxyz(q / math.sqrt(float(q @ q))), float(msg.thrust), q,
                                  self.thrust_is_collective)
 
     # ------------------------------------------------------------------ control

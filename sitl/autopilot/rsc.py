@@ -21,7 +21,7 @@ set_rotor_runup_complete`` only writes a dataflash log event).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from enum import IntEnum
 
 
@@ -100,11 +100,11 @@ def rsc_step(st: RscState, ramp_time_s: float, runup_time_s: float, critical_pct
     complete = st.runup_complete or (ramp >= 1.0 and runup >= 1.0)
     if complete and runup < critical_pct / 100.0:                # rotor_speed_above_critical()
         complete = False
-    return replace(st, ramp=ramp, runup=runup, runup_complete=complete)
+    return RscState(st.spool, ramp, runup, complete)
 
 
 def motors_step(st: RscState, armed: bool, interlock: bool, desired: DesiredSpool, ramp_time_s: float,
                 runup_time_s: float, critical_pct: float, dt_s: float) -> RscState:
     """One motors update (``AP_MotorsHeli::output``): spool logic on last step's flags, then the RSC."""
     spool = output_logic(st.spool, armed, interlock, desired, st.runup_complete, st.spooldown_complete)
-    return rsc_step(replace(st, spool=spool), ramp_time_s, runup_time_s, critical_pct, dt_s)
+    return rsc_step(RscState(spool, st.ramp, st.runup, st.runup_complete), ramp_time_s, runup_time_s, critical_pct, dt_s)
