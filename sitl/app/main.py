@@ -1,6 +1,6 @@
 """``sitl run``: the vehicle process. Owns the SITL's scheduling loop and its one clock.
 
-Per 1 ms physics step: onboard attitude loop -> rotor model -> JSBSim -> contact models;
+Per 1 ms physics step: onboard attitude loop (its own 400 Hz) -> rotor model -> JSBSim -> contact models;
 mocap frames are captured at the mocap rate and delivered after their latency; telemetry
 goes out at its rates. In lockstep the loop stops at the end of every 10 ms frame (the
 mocap period), sends a FRAME on the lockstep channel and waits for the ground station's

@@ -20,7 +20,7 @@ law). Its inner law is the paper's proportional law on the error to the *shaped*
 that feedforward through the rate controller's FF gain (ArduPilot heli's ``ATC_RAT_x_FF``,
 cyclic per rad/s, ``AC_AttitudeControl_Heli`` rate PIDs): see :func:`track`.
 
-Everything here is pure and allocation-light: the emulator runs it every 1 ms step. Plain
+Everything here is pure and allocation-light: the emulator runs it every 400 Hz loop. Plain
 floats and 3x3 NumPy matrices; no SciPy on the normal path.
 """
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The heli rotor speed controller and spool logic, as ArduPilot's, as a pure step function.
 
-Two ArduPilot pieces, run once per 1 ms step in the order the firmware runs them:
+Two ArduPilot pieces, run once per 400 Hz loop in the order the firmware runs them:
 
 * ``AP_MotorsHeli::output_logic`` (libraries/AP_Motors/AP_MotorsHeli.cpp): the spool state
   machine SHUT_DOWN -> GROUND_IDLE -> SPOOLING_UP -> THROTTLE_UNLIMITED -> SPOOLING_DOWN. Armed
