@@ -84,9 +84,6 @@ def cmd_run(args) -> int:
     from gcs.io.link import VehicleLink
     from gcs.io.lockstep import LockstepPort
     from gcs.io.mocap import open_mocap
-    from gcs.app.config import build_config
-    from gcs.app.report import realtime_line
-    from gcs.app.runner import EXIT_SAFE as SAFE_OUTCOMES, Runner, write_json
 
     try:
         mission = load_mission(args.mission)
@@ -133,6 +130,10 @@ def cmd_run(args) -> int:
         child = _start_sitl(args, mission, link.local_port, mocap.port,
                             None if lockstep is None else lockstep.port, truth_json,
                             os.path.join(tmpdir, "sitl_events.jsonl"))
+    # the heavier imports (the planner's numba kernels among them) once the SITL is starting
+    from gcs.app.config import build_config
+    from gcs.app.report import realtime_line
+    from gcs.app.runner import EXIT_SAFE as SAFE_OUTCOMES, Runner, write_json
     from gcs.io.recorder import Recorder
     from gcs.view.terminal import Keyboard, LiveDashboard, interactive
     display = keyboard = None
