@@ -233,51 +233,61 @@ def _fly(rel, vel_ned_m_s, th, qs, thrust, n, a, skid_depth_m, m: FlareModel, th
     path_of = np.arange(k) if path_of is None else np.asarray(path_of, dtype=np.int64)
     dt = m.dt_s
     nd = max(0, int(round(m.thrust_delay_s / dt)))
-    if nd:
-        hist = [] if thrust_history_n is None else list(thrust_history_n)[-nd:]
-        thrust = np.concatenate([np.repeat(thrust[:1], nd - len(hist), axis=0),
-                                 np.repeat(np.asarray(hist, float)[:, None], k, axis=1).reshape(len(hist), k),
-                                 thrust[:steps - nd]], axis=0)
+    hist = [] if thrust_history_n is None or not nd else list(thrust_history_n)[-nd:]
+    # the thrusts acting in the first nd steps: the candidate's own first value, then those sent
+    pre = np.concatenate([np.repeat(thrust[:1], nd - len(hist), axis=0),
+                          np.repeat(np.asarray(hist, float)[:, None], k, axis=1).reshape(len(hist), k)], axis=0)
     sin_t, cos_t = np.sin(th), np.cos(th)
     axis_cos = np.maximum(np.cos(th - a), 0.1)          # rotor axis against the pad normal
     x_c, v_c, t_c, th_c, q_c = _fly_kernel(
         float(rel[0]), float(rel[1]), float(vel_ned_m_s[0]), float(vel_ned_m_s[2]), np.ascontiguousarray(th),
-        np.ascontiguousarray(qs), path_of, np.ascontiguousarray(thrust[:steps], dtype=float), sin_t, cos_t, axis_cos,
-        float(n[0]), float(n[1]), float(skid_depth_m), float(m.hub_height_m), float(m.rotor_radius_m), dt,
+        np.ascontiguousarray(qs), path_of, np.ascontiguousarray(thrust, dtype=float), pre, nd, sin_t, cos_t,
+        axis_cos, float(n[0]), float(n[1]), float(skid_depth_m), float(m.hub_height_m), float(m.rotor_radius_m), dt,
         GRAVITY_M_S2, float(m.mass_kg), 1.0 - m.drag_per_s * dt)
     return x_c, v_c, t_c, th_c, np.abs(q_c)
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _fly_kernel(x0, z0, vx0, vz0, th, qs, path_of, thrust, sin_t, cos_t, axis_cos, n0, n1, skid_depth_m,
+def _fly_kernel(x0, z0, vx0, vz0, th, qs, path_of, thrust, pre, nd, sin_t, cos_t, axis_cos, n0, n1, skid_depth_m,
                 hub_height_m, radius_m, dt, g, mass, drag):   # pragma: no cover - compiled (its Python is the same code)
-    """One candidate at a time, each until its contact: the same arithmetic, in the same order,
-    as a step of all candidates at once (tests/test_flare.py checks it against that vectorised
-    form): h, the ground effect (:func:`ground_effect_ratio`), the thrust, velocity then
-    position, and the crossing from above."""
-    steps, k = thrust.shape          # thrust, th, qs, sin_t, cos_t, axis_cos: ``steps`` rows each (no bounds checks)
-    x_c, v_c = np.zeros((k, 2)), np.zeros((k, 2))
+    """A step of every live candidate at a time, as the vectorised form does, and in the same
+    arithmetic (tests/test_flare_shaping.py checks it against a step loop): h, the ground effect
+    (:func:`ground_effect_ratio`), the thrust (``pre[i]`` for the first ``nd`` steps, then
+    ``thrust[i - nd]``: the delay), velocity then position, and the crossing from above. The
+    candidates are the inner loop, so each step reads one contiguous row of ``thrust``; rows:
+    ``th``, ``qs``, ``sin_t``, ``cos_t``, ``axis_cos`` ``steps`` each, ``thrust`` at least
+    ``steps - nd`` and ``pre`` at least ``min(nd, steps)`` (no bounds checks)."""
+    steps, k = th.shape[0], thrust.shape[1]
+    x, z, vx, vz = np.full(k, x0), np.full(k, z0), np.full(k, vx0), np.full(k, vz0)
+    live = np.ones(k, np.bool_)
+    n_live = k
     t_c, th_c, q_c = np.full(k, np.inf), np.zeros(k), np.zeros(k)
-    for j in range(k):
-        p = path_of[j]
-        x, z, vx, vz = x0, z0, vx0, vz0
-        for i in range(steps):
-            h = x * n0 + z * n1                              # CG above the touchdown plane
+    for i in range(steps):
+        for j in range(k):
+            if not live[j]:
+                continue
+            p = path_of[j]
+            h = x[j] * n0 + z[j] * n1                        # CG above the touchdown plane
             ac = axis_cos[i, p]
             d = (h + skid_depth_m + hub_height_m * ac) / ac
             ge = 1.0
             if radius_m > 0.0 and d < 8.0 * radius_m:
                 kk = radius_m / (4.0 * max(d, 0.5 * radius_m))
                 ge = 1.0 / (1.0 - kk * kk)
-            t_eff = max(thrust[i, j] * ge, 0.0) / mass
-            vx = drag * vx - dt * t_eff * sin_t[i, p]
-            vz = drag * vz + dt * (g - t_eff * cos_t[i, p])
-            x += vx * dt
-            z += vz * dt
-            if x * n0 + z * n1 <= 0.0 and h > 0.0:           # crossing the plane from above
+            thrust_n = pre[i, j] if i < nd else thrust[i - nd, j]
+            t_eff = max(thrust_n * ge, 0.0) / mass
+            vx[j] = drag * vx[j] - dt * t_eff * sin_t[i, p]
+            vz[j] = drag * vz[j] + dt * (g - t_eff * cos_t[i, p])
+            x[j] += vx[j] * dt
+            z[j] += vz[j] * dt
+            if x[j] * n0 + z[j] * n1 <= 0.0 and h > 0.0:     # crossing the plane from above
                 t_c[j], th_c[j], q_c[j] = (i + 1) * dt, th[i, p], qs[i, p]
-                break
-        x_c[j, 0], x_c[j, 1], v_c[j, 0], v_c[j, 1] = x, z, vx, vz
+                live[j] = False
+                n_live -= 1
+        if n_live == 0:
+            break
+    x_c, v_c = np.empty((k, 2)), np.empty((k, 2))
+    x_c[:, 0], x_c[:, 1], v_c[:, 0], v_c[:, 1] = x, z, vx, vz
     return x_c, v_c, t_c, th_c, q_c
 
 
