@@ -96,7 +96,7 @@ class World:
         self._touch: Touch | None = None
         self.swash = Swashplate(params, dt_s, params.collective_for_thrust(0.0))
         self.tail_servo = TailServo(params, dt_s)
-        self._hub_frd = params.hub_frd_m
+        self._hub_frd_t = tuple(params.hub_frd_m.tolist())     # the rotor hub from the CG, FRD
         # the pad as float triples (centre, normal, upslope) and half its size, for the per-step tests
         self._pad_frame = None if pad is None else (tuple(pad.center_ned_m.tolist()), tuple(pad.normal_ned.tolist()),
                                                     tuple(pad.upslope_ned.tolist()), 0.5 * pad.size_m)
@@ -120,9 +120,12 @@ class World:
         """T_IGE / T_OGE: the hub's distance along the rotor axis (body +z) to the floor and, if
         the axis meets the plate inside its square, to the pad; the nearer gives more effect.
         Plain floats: it runs every physics step."""
-        dcm = tr.dcm_ned_from_frd
-        (_, _, zx), (_, _, zy), (_, _, zz) = dcm.tolist()      # the body z axis, NED
-        hx, hy, hz = (tr.pos_ned_m + dcm @ self._hub_frd).tolist()
+        (r00, r01, zx), (r10, r11, zy), (r20, r21, zz) = tr.dcm_ned_from_frd.tolist()   # column 3: body z, NED
+        px, py, pz = tr.pos_ned_m.tolist()
+        bx, by, bz = self._hub_frd_t
+        hx = px + (r00 * bx + r01 * by + zx * bz)               # the hub, NED
+        hy = py + (r10 * bx + r11 * by + zy * bz)
+        hz = pz + (r20 * bx + r21 * by + zz * bz)
         dist = math.inf
         if zz > 0.1:                                          # the floor, NED z = 0
             dist = -hz / zz
