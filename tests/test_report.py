@@ -107,7 +107,7 @@ def test_touchdown_is_the_first_tick_at_the_plane_with_the_previous_speed(slope)
 
 def test_tick_row_fills_known_columns_only(slope):
     cfg, _, pad = slope
-    tgt = AttitudeTarget(Rotation.identity(), 0.56, 0.01, -0.02, 0.0)
+    tgt = AttitudeTarget(0.56, 0.01, -0.02, 0.0)
     row = report.tick_row(12.5, Phase.APPROACH, ("approach", "x"), est_at([1.0, 0.0, -1.5]), tgt,
                           ControlState(0.1, 0.2, 0.3), pad, cfg)
     assert set(row) <= set(TICK_COLUMNS)
@@ -121,7 +121,7 @@ def test_snapshot_is_plain_values_and_renders(slope):
     cfg, gains, pad = slope
     vehicle = fold(VehicleStatus(), StatusText(6, "Arming motors"), 3.0)
     st = replace(SeqState(), phase=Phase.HOVER, t_phase_s=10.0, phases=(("PREFLIGHT", 0.0), ("HOVER", 10.0)))
-    tgt = AttitudeTarget(Rotation.identity(), 1.0, gains.tilt_max_rad, 0.0, 0.0)
+    tgt = AttitudeTarget(1.0, gains.tilt_max_rad, 0.0, 0.0)
     snap = report.snapshot(now_s=12.0, mission="slope60", st=st, est=est_at(cfg.hover_pos_ned_m, t=11.99), target=tgt,
                            cs=ControlState(), pad=pad, vehicle=vehicle, cfg=cfg, tilt_max_rad=gains.tilt_max_rad,
                            governed_rpm=2600.0, rates_hz=(50.0, 100.0, 100.0), link_rtt_s=None, link_bad=0,

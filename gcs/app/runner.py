@@ -19,7 +19,6 @@ import json
 import os
 from collections import deque
 
-from contract.frames import q_wxyz_from_rotation
 from contract.ids import GUIDED_NOGPS, LAND
 from gcs.app import report
 from gcs.app.config import StationConfig
@@ -216,7 +215,7 @@ class Runner:
         self.target, self.cs = guide(out.guidance, self.est, self.cs, self.model, self.gains, dt)
         self.link.service(now)
         if self.target is not None:
-            self.link.attitude_target(int(round(now * 1000)), q_wxyz_from_rotation(self.target.rot_cmd),
+            self.link.attitude_target(int(round(now * 1000)), self.target.q_wxyz,
                                       self.target.collective)
         self.rec = report.record(self.rec, self.seq, self.est, self.pad, now, self.cfg)
         if self.recorder is not None:

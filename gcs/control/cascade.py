@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from contract.frames import GRAVITY_M_S2, heading_from_ned, rotation_from_euler
+from contract.frames import GRAVITY_M_S2, heading_from_ned, q_wxyz_from_euler, rotation_from_euler
 
 
 def sat(x: float) -> float:
@@ -133,12 +133,21 @@ def vertical_velocity_law(vz_m_s: float, vz_cmd_m_s: float, roll_rad: float, pit
 
 @dataclass(frozen=True, slots=True)
 class AttitudeTarget:
-    """What goes into SET_ATTITUDE_TARGET: attitude (NED from FRD) and collective in [0, 1]."""
-    rot_cmd: Rotation
+    """What goes into SET_ATTITUDE_TARGET: attitude (NED from FRD, ZYX Euler angles) and
+    collective in [0, 1]."""
     collective: float
     roll_rad: float
     pitch_rad: float
     yaw_rad: float
+
+    @property
+    def rot_cmd(self) -> Rotation:
+        return rotation_from_euler(self.roll_rad, self.pitch_rad, self.yaw_rad)
+
+    @property
+    def q_wxyz(self) -> np.ndarray:
+        """The attitude as the message carries it (float arithmetic, no SciPy: once a tick)."""
+        return q_wxyz_from_euler(self.roll_rad, self.pitch_rad, self.yaw_rad)
 
 
 def hover_cascade(pos_ned_m, vel_ned_m_s, roll_rad, pitch_rad, yaw_rad, pos_cmd_ned_m, yaw_cmd_rad,
@@ -157,8 +166,7 @@ def hover_cascade(pos_ned_m, vel_ned_m_s, roll_rad, pitch_rad, yaw_rad, pos_cmd_
     uv = heading_from_ned(vel_ned_m_s[:2], yaw_rad)
     theta, phi, st = planar_velocity_law(uv, uv_cmd, st, m, g, dt_s)
     coll, st = vertical_velocity_law(float(vel_ned_m_s[2]), float(v_cmd[2]), roll_rad, pitch_rad, st, m, g, dt_s)
-    rot = rotation_from_euler(phi, theta, yaw_cmd_rad)
-    return AttitudeTarget(rot, coll, phi, theta, yaw_cmd_rad), st, v_cmd
+    return AttitudeTarget(coll, phi, theta, yaw_cmd_rad), st, v_cmd
 
 
 def first_order(y: float, target: float, tau_s: float, dt_s: float) -> float:

@@ -9,7 +9,7 @@ import numpy as np
 from gcs.control.cascade import (AttitudeTarget, ControlState, Gains, VehicleModel, hover_cascade,
                          planar_velocity_law, position_law, vertical_velocity_law)
 from gcs.estimation.estimator import Estimate
-from contract.frames import heading_from_ned, rotation_from_euler
+from contract.frames import heading_from_ned
 
 
 @dataclass(frozen=True, slots=True)
@@ -79,12 +79,11 @@ def guide(g: Guidance, est: Estimate | None, cs: ControlState, m: VehicleModel, 
           dt_s: float) -> tuple[AttitudeTarget | None, ControlState]:
     """One control tick. Returns ``(None, state)`` for Silent guidance (send nothing)."""
     if isinstance(g, OpenLoopAttitude):
-        rot = rotation_from_euler(g.roll_rad, g.pitch_rad, g.yaw_rad)
-        return AttitudeTarget(rot, g.collective, g.roll_rad, g.pitch_rad, g.yaw_rad), ControlState()
+        return AttitudeTarget(g.collective, g.roll_rad, g.pitch_rad, g.yaw_rad), ControlState()
     if isinstance(g, Idle) or est is None:
         yaw = est.euler[2] if est is not None else 0.0
         coll = g.collective if isinstance(g, Idle) else m.collective_zero_thrust
-        return AttitudeTarget(rotation_from_euler(0.0, 0.0, yaw), coll, 0.0, 0.0, yaw), ControlState()
+        return AttitudeTarget(coll, 0.0, 0.0, yaw), ControlState()
     roll, pitch, yaw = est.euler
     pos, vel = est.pos_ned_m, est.vel_ned_m_s
     if isinstance(g, Hover):
@@ -118,6 +117,5 @@ def guide(g: Guidance, est: Estimate | None, cs: ControlState, m: VehicleModel, 
             coll = min(1.0, max(0.0, m.collective_from_thrust(g.thrust_n)))
         else:                        # open loop (paper): the vertical loop holds z
             coll, cs = vertical_velocity_law(float(vel[2]), float(v_cmd[2]), phi, g.pitch_cmd_rad, cs, m, gains, dt_s)
-        rot = rotation_from_euler(phi, g.pitch_cmd_rad, g.yaw_rad)
-        return AttitudeTarget(rot, coll, phi, g.pitch_cmd_rad, g.yaw_rad), cs
+        return AttitudeTarget(coll, phi, g.pitch_cmd_rad, g.yaw_rad), cs
     return None, cs
