@@ -159,6 +159,21 @@ def rotvec_between_q(a, b) -> np.ndarray:
     return np.array((k * x, k * y, k * z))
 
 
+def rotvecs_between_q(a, qs) -> np.ndarray:
+    """:func:`rotvec_between_q` for many: ``a`` (4,), ``qs`` (N, 4) unit (w, x, y, z) -> (N, 3),
+    each the rotation vector of conj(a) q_i, the short way round (vectorised; for one pair the
+    float form above is some twenty times faster)."""
+    qs = np.asarray(qs, dtype=float)
+    w0, v0 = float(a[0]), -np.asarray(a[1:], dtype=float)
+    w, v = qs[:, 0], qs[:, 1:]
+    q = np.column_stack([w0 * w - v @ v0, w0 * v + w[:, None] * v0 + np.cross(np.broadcast_to(v0, v.shape), v)])
+    q = np.where(q[:, :1] < 0.0, -q, q)
+    s = np.linalg.norm(q[:, 1:], axis=1)
+    angle = 2.0 * np.arctan2(s, q[:, 0])
+    scale = np.where(s > 1e-12, angle / np.maximum(s, 1e-12), 2.0)
+    return q[:, 1:] * scale[:, None]
+
+
 def so3_log_matrix(r: np.ndarray) -> np.ndarray:
     """vee(log R) for a 3x3 rotation matrix; equals Rotation.from_matrix(r).as_rotvec()."""
     cos_angle = max(-1.0, min(1.0, 0.5 * (r[0, 0] + r[1, 1] + r[2, 2] - 1.0)))

@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 
 from contract.frames import (attitude_error_frd, dcm_from_euler, dcm_from_q_wxyz, euler_from_q_wxyz, euler_from_rotation, heading_from_ned,
                         q_mul_wxyz, q_wxyz_from_euler, q_wxyz_from_rotation, q_wxyz_from_rotvec,
-                        rotation_from_euler, rotvec_between_q, rotation_from_q_wxyz, so3_log, so3_log_matrix, wrap_pi)
+                        rotation_from_euler, rotvec_between_q, rotvecs_between_q, rotation_from_q_wxyz, so3_log, so3_log_matrix, wrap_pi)
 
 angle = st.floats(-math.pi, math.pi, allow_nan=False)
 # pitch strictly inside (-90, 90) deg so that ZYX Euler angles are unique
@@ -137,6 +137,17 @@ def test_rotvec_between_q_equals_scipy(a, b):
     want = (a.inv() * b).as_rotvec()
     if math.pi - np.linalg.norm(want) > 1e-6:       # at pi, v and -v are one rotation
         np.testing.assert_allclose(rotvec_between_q(q_wxyz_from_rotation(a), q_wxyz_from_rotation(b)), want, atol=1e-9)
+
+
+@settings(max_examples=100)
+@given(rotations(), st.lists(rotations(), min_size=1, max_size=5))
+def test_rotvecs_between_q_is_the_batch_of_the_float_form(a, bs):
+    qa = q_wxyz_from_rotation(a)
+    qs = np.array([q_wxyz_from_rotation(b) for b in bs])
+    want = np.array([rotvec_between_q(qa, q) for q in qs])
+    for got, w in zip(rotvecs_between_q(qa, qs), want):
+        if math.pi - np.linalg.norm(w) > 1e-6:          # at pi, v and -v are one rotation
+            np.testing.assert_allclose(got, w, atol=1e-9)
 
 
 @pytest.mark.parametrize("ang", [0.0, 1e-12, 1e-8, 5e-4, 2e-3, 0.3])

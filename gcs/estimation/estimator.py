@@ -136,15 +136,12 @@ class PadEstimate:
 
     @property
     def pitch_rad(self) -> float:
-        """ZYX pitch: asin(-R[2, 0])."""
-        w, x, y, z = (float(v) for v in self.q_wxyz)
-        return math.asin(max(-1.0, min(1.0, -2.0 * (x * z - w * y))))
+        return euler_from_q_wxyz(self.q_wxyz)[1]
 
     @property
     def normal_ned(self) -> np.ndarray:
         """Outward surface normal: minus the body z axis of a vehicle sitting on it."""
-        w, x, y, z = (float(v) for v in self.q_wxyz)
-        return np.array((-2.0 * (x * z + w * y), -2.0 * (y * z - w * x), -(1.0 - 2.0 * (x * x + y * y))))
+        return -self.dcm[:, 2]
 
 
 @dataclass(frozen=True, slots=True)

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from contract.frames import rotvecs_between_q
 from gcs.estimation.estimator import Estimate
 
 FIT_WINDOW_S = 0.3          # the window the fit spans (the bond test's 0.3 s)
@@ -53,24 +54,6 @@ class Motion:
         return float(np.linalg.norm(self.omega_frd_rad_s))
 
 
-def _quat_conj_mul(q0: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """conj(q0) * q for a (4,) q0 and (N, 4) q, (w, x, y, z): the rotation from q0's body frame."""
-    w0, v0 = q0[0], -q0[1:]
-    w, v = q[:, 0], q[:, 1:]
-    out_w = w0 * w - v @ v0
-    out_v = w0 * v + w[:, None] * v0 + np.cross(np.broadcast_to(v0, v.shape), v)
-    return np.column_stack([out_w, out_v])
-
-
-def _rotvec(q: np.ndarray) -> np.ndarray:
-    """(N, 4) unit quaternions (w, x, y, z) -> (N, 3) rotation vectors, the short way round."""
-    q = np.where(q[:, :1] < 0.0, -q, q)
-    s = np.linalg.norm(q[:, 1:], axis=1)
-    angle = 2.0 * np.arctan2(s, q[:, 0])
-    scale = np.where(s > 1e-12, angle / np.maximum(s, 1e-12), 2.0)
-    return q[:, 1:] * scale[:, None]
-
-
 def fit_motion(est: Estimate, window_s: float = FIT_WINDOW_S, min_samples: int = FIT_MIN_SAMPLES,
                min_span_s: float = FIT_MIN_SPAN_S) -> Motion | None:
     """The least-squares slope of position (NED) and attitude (body frame of the newest sample)
@@ -87,7 +70,7 @@ def fit_motion(est: Estimate, window_s: float = FIT_WINDOW_S, min_samples: int =
     stt = float(tc @ tc)
     pos = np.array([x[1] for x in h])
     q = np.array([x[2] for x in h])
-    phi = _rotvec(_quat_conj_mul(q[-1], q))       # R_i = R_newest exp(phi_i): phi_i ~ omega (t_i - t_newest)
+    phi = rotvecs_between_q(q[-1], q)             # R_i = R_newest exp(phi_i): phi_i ~ omega (t_i - t_newest)
     vel = tc @ (pos - pos.mean(axis=0)) / stt
     omega = tc @ (phi - phi.mean(axis=0)) / stt
     return Motion(vel, omega, len(h), span)

@@ -109,7 +109,7 @@ def run(args) -> int:
     clock = time.perf_counter
     log(f"sitl start: lockstep={args.lockstep} speedup={args.speedup} seed={args.seed} "
         f"pad={'none' if world.pad is None else f'{math.degrees(world.pad.pitch_rad):.0f} deg'}")
-    loop_wall0 = time.monotonic()
+    loop_wall0 = clock()
     try:
         if lock is not None:
             # Do not start the clock before someone is listening: at t = 0, announce ourselves
@@ -224,7 +224,7 @@ def run(args) -> int:
             "final_pos_ned_m": [float(v) for v in world.truth.pos_ned_m],
             # Where the SITL's wall time went (bench/run.py): the 1 ms physics steps, the onboard
             # autopilot, the lockstep handshake (waiting for the ground station), the rest of the loop.
-            "perf": {"steps": step, "loop_wall_s": round(time.monotonic() - loop_wall0, 4),
+            "perf": {"steps": step, "loop_wall_s": round(clock() - loop_wall0, 4),
                      **{k: round(v, 4) for k, v in perf.items()}},
             "battery_v": world.battery.voltage_v,
         }
@@ -251,8 +251,7 @@ def _capture_frame(mocap: MocapEmulator, world: World, faults: Schedule, t: floa
         return
     frozen = faults.active("mocap_freeze", t)
     if world.pad is not None and not faults.active("pad_hidden", t):
-        mocap.capture(t, BODY_PAD, world.pad.center_ned_m, q_wxyz_from_euler(0.0, world.pad.pitch_rad, 0.0),
-                      frozen=frozen)
+        mocap.capture(t, BODY_PAD, world.pad.center_ned_m, world.pad.q_wxyz, frozen=frozen)
     pos = world.truth.pos_ned_m
     if faults.fire_once("mocap_jump", t):
         pos = pos + MOCAP_JUMP_NED_M

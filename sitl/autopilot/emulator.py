@@ -671,9 +671,7 @@ class Autopilot:
             status = mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
             out.append(self.mav.heartbeat_encode(mavlink.MAV_TYPE_HELICOPTER, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
                                                  base, self.mode, status))
-        nxt = self._next_due
-        due = [name for name, period in self.intervals_s.items()
-               if t_s + 1e-9 >= nxt.get(name, 0.0) and self._due(name, t_s, period)]
+        due = [name for name, period in self.intervals_s.items() if self._due(name, t_s, period)]
         if self._one_shot:
             due += [n for n in dict.fromkeys(self._one_shot) if n not in due]
             self._one_shot = []

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from contract.frames import rotation_from_euler
+from contract.frames import q_wxyz_from_euler, rotation_from_euler
 
 
 PAD_DEPTH_M = 0.1     # a body point this far behind the plate's surface still touches it (its thickness budget)
@@ -45,6 +45,11 @@ class PadGeometry:
     def rotation(self) -> Rotation:
         """Attitude of a vehicle sitting on the pad with heading north: R_ned_from_frd."""
         return rotation_from_euler(0.0, self.pitch_rad, 0.0)
+
+    @property
+    def q_wxyz(self) -> np.ndarray:
+        """The same attitude as a (w, x, y, z) quaternion, in float arithmetic (the mocap's pad pose)."""
+        return q_wxyz_from_euler(0.0, self.pitch_rad, 0.0)
 
     def to_pad(self, p_ned: np.ndarray) -> np.ndarray:
         """(upslope, lateral, height above surface) of a point, metres."""

@@ -137,8 +137,8 @@ class World:
                 dx, dy, dz = hx - cx, hy - cy, hz - cz
                 s = (dx * nx + dy * ny + dz * nz) / closing
                 if 0.0 < s < dist:
-                    px, py, pz = dx + s * zx, dy + s * zy, dz + s * zz
-                    if abs(px * ux + py * uy + pz * uz) <= half and abs(py) <= half:
+                    ax, ay, az = dx + s * zx, dy + s * zy, dz + s * zz       # where the axis meets the plane
+                    if abs(ax * ux + ay * uy + az * uz) <= half and abs(ay) <= half:
                         dist = s
         if not dist > 0.0:
             return 1.0
