@@ -10,13 +10,15 @@ import dataclasses
 import io
 import math
 import os
+import re
 from pathlib import Path
 
 import pytest
 from hypothesis import given, settings, strategies as st
 from rich.console import Console
 
-from gcs.view.dashboard import BLOCKS, Snapshot, plain_line, render, render_text, sparkline
+from gcs.view.dashboard import (BLOCKS, TREND_MIN_SPAN, Snapshot, layout_name, plain_line, render,
+                                render_text, sparkline)
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
 D = math.radians
@@ -35,15 +37,17 @@ def snap(**changes) -> Snapshot:
         pos_cmd_ned_m=(0.0, 0.0, -1.5), vel_cmd_ned_m_s=(0.0, 0.0, 0.0),
         pad_pos_ned_m=(3.0, 0.0, -0.9), pad_pitch_rad=D(60.0), pad_distance_m=3.07, pad_alignment_rad=D(58.9),
         corridor_margin_m=1.2,
-        link_rx_hz=52.0, link_tx_hz=50.0, link_rtt_s=0.0042, link_lost=0, heartbeat_age_s=0.31,
-        mocap_rate_hz=100.0, mocap_age_s=0.006, mocap_dropouts=0, mocap_rejected=0,
+        link_rx_hz=52.0, link_tx_hz=50.0, link_rtt_s=0.0042, link_bad_packets=0, heartbeat_age_s=0.31,
+        mocap_rate_hz=100.0, mocap_age_s=0.006, mocap_bad_packets=0, mocap_rejected=0,
         statustext=("ArduPilot Heli SITL", "EKF3 IMU0 is using external nav data", "Arming motors"),
         events=("phase PREFLIGHT -> ARM", "phase ARM -> SPOOL_UP", "phase SPOOL_UP -> TAKEOFF",
                 "phase TAKEOFF -> HOVER"),
         trend_alt_m=tuple(1.5 * min(1.0, i / 40) + 0.01 * math.sin(i) for i in range(120)),
         trend_speed_m_s=tuple(0.05 * math.sin(i / 7) for i in range(120)),
         trend_pitch_rad=tuple(D(-1.0 + 0.5 * math.sin(i / 5)) for i in range(120)),
-        abort_reason="none", outcome=None,
+        abort_reason="none", outcome=None, mocap_gaps=0,
+        trend_collective=tuple(0.6 + 0.004 * math.sin(i / 3) for i in range(120)),
+        trend_margin_m=tuple(1.2 + 0.01 * math.sin(i / 9) for i in range(120)),
     )
     return dataclasses.replace(base, **changes)
 
@@ -56,7 +60,7 @@ SNAPSHOTS = {
     "before_mocap": lambda: snap(
         **_none_fields(snap()), t_s=0.8, phase="PREFLIGHT", phase_t_s=0.8, phases=(("PREFLIGHT", 0.0),),
         armed=False, mode="STABILIZE", spool_pct=0.0, landed_state="ON_GROUND", integrators_m_s=(0.0, 0.0, 0.0),
-        link_rx_hz=12.0, link_tx_hz=2.0, link_lost=0, mocap_rate_hz=0.0, mocap_dropouts=0, mocap_rejected=0,
+        link_rx_hz=12.0, link_tx_hz=2.0, link_bad_packets=0, mocap_rate_hz=0.0, mocap_bad_packets=0, mocap_rejected=0,
         statustext=("ArduPilot Heli SITL",), events=(), trend_alt_m=(), trend_speed_m_s=(), trend_pitch_rad=(),
         abort_reason="none"),
     "hovering": snap,
@@ -87,23 +91,93 @@ SNAPSHOTS = {
         outcome="BONDED: touchdown 0.42 m/s, attitude error 0.7 deg"),
     "stale_link": lambda: snap(
         t_s=27.3, phase="FAILSAFE_LAND", phase_t_s=1.1, phases=snap().phases + (("FAILSAFE_LAND", 26.2),),
-        mode="LAND", link_rx_hz=0.0, link_tx_hz=50.0, link_rtt_s=None, link_lost=17, heartbeat_age_s=4.2,
-        mocap_rate_hz=3.5, mocap_age_s=0.35, mocap_dropouts=4, mocap_rejected=2, abort_reason="mocap_lost",
+        mode="LAND", link_rx_hz=0.0, link_tx_hz=50.0, link_rtt_s=None, link_bad_packets=17, heartbeat_age_s=4.2,
+        mocap_rate_hz=3.5, mocap_age_s=0.35, mocap_bad_packets=4, mocap_rejected=2, abort_reason="mocap_lost",
         events=snap().events + ("mocap stale 0.35 s > 0.20 s", "abort: mocap_lost",
                                 "phase HOVER -> FAILSAFE_LAND")),
 }
 
 
+SIZES = ((80, 24), (120, 40), (200, 50))     # the default terminal, the standard and the large layout
+
+
+@pytest.mark.parametrize("size", SIZES, ids=lambda wh: f"{wh[0]}x{wh[1]}")
 @pytest.mark.parametrize("name", sorted(SNAPSHOTS))
-def test_golden_render(name):
-    text = render_text(SNAPSHOTS[name]())
+def test_golden_render(name, size):
+    width, height = size
+    text = render_text(SNAPSHOTS[name](), width, height)
     lines = text.splitlines()
-    assert len(lines) == 40 and all(len(line) <= 120 for line in lines)
-    path = GOLDEN / f"dashboard_{name}.txt"
+    assert len(lines) == height and all(len(line) <= width for line in lines)
+    path = GOLDEN / f"dashboard_{name}_{width}x{height}.txt"
     if os.environ.get("UPDATE_GOLDEN") == "1":
         path.parent.mkdir(exist_ok=True)
         path.write_text(text, encoding="utf-8")
     assert text == path.read_text(encoding="utf-8"), f"render differs from {path}; UPDATE_GOLDEN=1 to accept"
+
+
+@pytest.mark.parametrize("size, name", [((80, 24), "compact"), ((119, 60), "compact"), ((200, 33), "compact"),
+                                        ((120, 34), "standard"), ((179, 60), "standard"), ((200, 47), "standard"),
+                                        ((180, 48), "large"), ((300, 100), "large")])
+def test_the_layout_follows_the_terminal_size(size, name):
+    assert layout_name(*size) == name
+
+
+CUT = re.compile(r"\S…")      # rich's overflow ellipsis right after a character: a cut label or number
+
+
+@pytest.mark.parametrize("size", [(80, 24), (100, 30), (119, 33), (120, 34), (150, 45), (180, 48), (200, 50),
+                                  (240, 70)], ids=lambda wh: f"{wh[0]}x{wh[1]}")
+@pytest.mark.parametrize("name", sorted(SNAPSHOTS))
+def test_no_label_or_number_is_cut(name, size):
+    """From the default terminal up, every label and number is whole (the first round cut most
+    labels to "…" at 80x24); the phase timeline drops its oldest entries instead."""
+    text = render_text(SNAPSHOTS[name](), *size)
+    cut = [line for line in text.splitlines() if CUT.search(line)]
+    assert not cut, "\n".join(cut)
+
+
+@pytest.mark.parametrize("size", [(80, 24), (120, 40), (200, 50)], ids=lambda wh: f"{wh[0]}x{wh[1]}")
+@pytest.mark.parametrize("name", sorted(SNAPSHOTS))
+def test_every_layout_shows_what_an_operator_must_see(name, size):
+    """Phase, time, armed state and mode, the key help, link and mocap health, the last event
+    and the abort reason, at every size."""
+    s = SNAPSHOTS[name]()
+    text = render_text(s, *size)
+    assert f"{s.phase} " in text and f"t {s.t_s:.2f} s" in text
+    assert ("ARMED" if s.armed else "disarmed") in text and f"mode {s.mode}" in text
+    assert "a: abort now" in text and "q: abort, then quit once safe" in text
+    assert re.search(r"link +(ok|STALE)", text) and re.search(r"mocap +(ok|STALE)", text)
+    assert f"abort: {s.abort_reason}" in text
+    if s.events:
+        assert s.events[-1] in text
+    if s.outcome:
+        assert f"outcome: {s.outcome}" in text
+
+
+def test_the_large_layout_adds_every_phase_and_more_trends():
+    s = SNAPSHOTS["bonded"]()
+    large, standard = render_text(s, 200, 50), render_text(s, 120, 40)
+    assert "phases (start, duration)" in large and "phases (start, duration)" not in standard
+    for name, t in s.phases:
+        assert re.search(rf"{name} +{t:.2f} s", large), name
+    assert "collective" in large.split("trends")[1] and "margin m" in large
+    assert "margin m" not in standard
+
+
+def test_a_command_axis_without_a_reference_is_a_dash():
+    s = snap(pos_cmd_ned_m=(math.nan, 0.0, -1.2))
+    for size in SIZES:
+        line = next(ln for ln in render_text(s, *size).splitlines() if "│ pos NED m" in ln)
+        assert re.search(r"— +\+0\.00 +-1\.20", line), line
+
+
+def test_counters_are_named_for_what_they_count():
+    s = snap(link_bad_packets=3, mocap_bad_packets=5, mocap_rejected=7, mocap_gaps=2)
+    for size in SIZES:
+        text = render_text(s, *size)
+        assert "bad packets 3" in text and "bad packets 5" in text
+        assert "rejected 7" in text and "gaps 2" in text
+        assert "dropouts" not in text and "lost" not in text
 
 
 def test_render_is_deterministic():
@@ -181,9 +255,10 @@ snapshots = st.builds(
     collective_saturated=st.booleans(), tilt_saturated=st.booleans(), integrators_m_s=vec3,
     pos_cmd_ned_m=opt(vec3), vel_cmd_ned_m_s=opt(vec3), pad_pos_ned_m=opt(vec3), pad_pitch_rad=opt(floats),
     pad_distance_m=opt(floats), pad_alignment_rad=opt(floats), corridor_margin_m=opt(floats),
-    link_rx_hz=floats, link_tx_hz=floats, link_rtt_s=opt(floats), link_lost=st.integers(0, 10**12),
+    link_rx_hz=floats, link_tx_hz=floats, link_rtt_s=opt(floats), link_bad_packets=st.integers(0, 10**12),
     heartbeat_age_s=opt(floats), mocap_rate_hz=floats, mocap_age_s=opt(floats),
-    mocap_dropouts=st.integers(0, 10**12), mocap_rejected=st.integers(0, 10**12),
+    mocap_bad_packets=st.integers(0, 10**12), mocap_rejected=st.integers(0, 10**12),
+    mocap_gaps=st.integers(0, 10**12), trend_collective=small, trend_margin_m=small,
     statustext=st.lists(text, max_size=12).map(tuple), events=st.lists(text, max_size=12).map(tuple),
     trend_alt_m=small, trend_speed_m_s=small, trend_pitch_rad=small,
     abort_reason=text, outcome=opt(text), keys_hint=text,
@@ -214,3 +289,14 @@ def test_sparkline_cases():
     assert sparkline(range(8), 8) == BLOCKS
     assert sparkline(range(800), 8) == BLOCKS      # bucket means keep the whole window
     assert sparkline([1.0], 0) == ""
+
+
+def test_a_trend_spans_at_least_its_minimum():
+    """A flat altitude with millimetre noise stays one flat row, not a full-height sparkline; a
+    real climb still fills it."""
+    noisy = [1.5 + 0.003 * math.sin(i) for i in range(60)]
+    flat = sparkline(noisy, 60, TREND_MIN_SPAN["alt"])
+    assert set(flat) <= set(BLOCKS[3:5])
+    assert set(sparkline(noisy, 60)) >= {BLOCKS[0], BLOCKS[-1]}       # without the floor: noise fills it
+    climb = sparkline([i / 40 for i in range(60)], 60, TREND_MIN_SPAN["alt"])
+    assert climb[0] == BLOCKS[0] and climb[-1] == BLOCKS[-1]

@@ -63,6 +63,8 @@ def test_fault_during_slope60_ends_safe(tmp_path, fault, outcome, reason, verdic
         assert s["corridor"]["violated"] is False
     if fault.startswith("mocap_jump"):
         assert s["mocap"]["rejected"] >= 1
+    # a 1 s loss is one gap in the helicopter's poses; a flight without one has none
+    assert s["mocap"]["gaps"] == (1 if fault.startswith("mocap_dropout") else 0)
     if fault.startswith("battery_low@liftoff+6.6"):
         assert "APPROACH" not in [p["name"] for p in s["phases"]]
 

@@ -125,12 +125,15 @@ def test_snapshot_is_plain_values_and_renders(slope):
     snap = report.snapshot(now_s=12.0, mission="slope60", st=st, est=est_at(cfg.hover_pos_ned_m, t=11.99), target=tgt,
                            cs=ControlState(), pad=pad, vehicle=vehicle, cfg=cfg, tilt_max_rad=gains.tilt_max_rad,
                            governed_rpm=2600.0, rates_hz=(50.0, 100.0, 100.0), link_rtt_s=None, link_bad=0,
-                           mocap_rate_hz=100.0, mocap_bad=0, trend=((1.5, 0.0, 0.0),), events=("12.00 hover",))
+                           mocap_rate_hz=100.0, mocap_bad=2, mocap_gaps=1, trend=((1.5, 0.0, 0.0, 0.61, 1.2),),
+                           events=("12.00 hover",))
     assert isinstance(snap, Snapshot)
     assert snap.phase == "HOVER" and snap.phase_t_s == 2.0 and snap.collective_saturated and snap.tilt_saturated
     assert snap.statustext == ("Arming motors",) and snap.heartbeat_age_s is None and snap.landed_state == "?"
     assert snap.mocap_age_s == pytest.approx(0.01) and snap.pad_distance_m is not None
     assert all(isinstance(v, float) for v in snap.pos_ned_m)
+    assert snap.mocap_bad_packets == 2 and snap.mocap_gaps == 1
+    assert snap.trend_collective == (0.61,) and snap.trend_margin_m == (1.2,)
     assert "HOVER" in render_text(snap) and "HOVER" in plain_line(snap)
 
 

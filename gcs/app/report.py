@@ -160,7 +160,7 @@ def summary(*, mission: str, st: SeqState, rec: FlightRecord, sim_time_s: float,
             pad_nominal_pitch_rad: float | None, link_rx: int, link_tx: int, link_bad: int, link_foreign: int,
             straggler_timeouts: int, mocap_received: int | None, mocap_bad: int | None,
             mocap_rejected: int | None, tick_wall_s: Sequence[float], sitl_truth: dict | None,
-            pad_rejected: int | None = None,
+            pad_rejected: int | None = None, mocap_gaps: int = 0,
             lockstep: dict | None = None, commands: dict | None = None, realtime: dict | None = None) -> dict:
     """The flight summary (``summary.json``); ``log_dir`` is added by the command line."""
     margin = st.corridor_min_margin_m
@@ -184,7 +184,7 @@ def summary(*, mission: str, st: SeqState, rec: FlightRecord, sim_time_s: float,
         "link": {"rx": link_rx, "tx": link_tx, "bad_packets": link_bad, "foreign": link_foreign,
                  "lockstep_straggler_timeouts": straggler_timeouts},
         "mocap": {"received": mocap_received, "bad": mocap_bad, "rejected": mocap_rejected,
-                  "pad_rejected": pad_rejected},
+                  "pad_rejected": pad_rejected, "gaps": mocap_gaps},
         "commands": commands,
         "preflight_failure": st.preflight_failure,
         "tick_wall_ms": None if not tick_wall_s else {
@@ -204,10 +204,10 @@ def _tup(v) -> tuple | None:
 def snapshot(*, now_s: float, mission: str, st: SeqState, est: Estimate | None, target: AttitudeTarget | None,
              cs: ControlState, pad: PadEstimate | None, vehicle: VehicleStatus, cfg: SequencerConfig,
              tilt_max_rad: float, governed_rpm: float, rates_hz: tuple[float, float, float],
-             link_rtt_s: float | None, link_bad: int, mocap_rate_hz: float, mocap_bad: int,
-             trend: Sequence[tuple[float, float, float]], events: Sequence[str]) -> Snapshot:
+             link_rtt_s: float | None, link_bad: int, mocap_rate_hz: float, mocap_bad: int, mocap_gaps: int,
+             trend: Sequence[tuple[float, float, float, float, float]], events: Sequence[str]) -> Snapshot:
     """The dashboard's plain values (gcs/view/dashboard.py). ``rates_hz``: link rx, link tx, mocap;
-    ``trend``: (altitude, north speed, pitch) samples, oldest first."""
+    ``trend``: (altitude, north speed, pitch, collective, corridor margin) samples, oldest first."""
     pad_d = pad_a = None
     if est is not None and pad is not None:
         p_td, n = touchdown_point(pad.center_ned_m, pad.pitch_rad, cfg)
@@ -230,10 +230,12 @@ def snapshot(*, now_s: float, mission: str, st: SeqState, est: Estimate | None, 
         pad_pitch_rad=None if pad is None else pad.pitch_rad, pad_distance_m=pad_d, pad_alignment_rad=pad_a,
         corridor_margin_m=None if est is None else cfg.corridor.margin_m(est.pos_ned_m),
         link_rx_hz=rates_hz[0], link_tx_hz=rates_hz[1], link_rtt_s=link_rtt_s,
-        link_lost=link_bad, heartbeat_age_s=None if vehicle.heartbeat_t_s is None else now_s - vehicle.heartbeat_t_s,
+        link_bad_packets=link_bad,
+        heartbeat_age_s=None if vehicle.heartbeat_t_s is None else now_s - vehicle.heartbeat_t_s,
         mocap_rate_hz=mocap_rate_hz, mocap_age_s=None if est is None else est.age_s(now_s),
-        mocap_dropouts=mocap_bad, mocap_rejected=0 if est is None else est.rejected,
+        mocap_bad_packets=mocap_bad, mocap_rejected=0 if est is None else est.rejected, mocap_gaps=mocap_gaps,
         statustext=texts[-8:], events=tuple(events),
-        trend_alt_m=tuple(a for a, _, _ in trend), trend_speed_m_s=tuple(v for _, v, _ in trend),
-        trend_pitch_rad=tuple(p for _, _, p in trend),
+        trend_alt_m=tuple(x[0] for x in trend), trend_speed_m_s=tuple(x[1] for x in trend),
+        trend_pitch_rad=tuple(x[2] for x in trend), trend_collective=tuple(x[3] for x in trend),
+        trend_margin_m=tuple(x[4] for x in trend),
         abort_reason=st.abort_reason.value, outcome=st.outcome)

@@ -16,6 +16,7 @@ ordinary tick at the current time, on the newest pose (``gcs.app.pacer.FreeRunni
 from __future__ import annotations
 
 import json
+import math
 import os
 from collections import deque
 
@@ -37,6 +38,7 @@ from gcs.mission.sequencer import IMPACT_WATCHED, Inputs, Phase, Request, SeqSta
 from gcs.view.dashboard import plain_line
 
 
+MOCAP_GAP_S = 0.1      # no helicopter pose for longer than this: one mocap gap (the dashboard's count)
 MISS_BURST_S = 1.0     # deadline misses closer together than this are one burst, logged once
 
 
@@ -80,8 +82,10 @@ class Runner:
         self._heli_rate = RateWindow(1.0)           # helicopter poses, for the preflight mocap-rate check
         self._announced = False
         self._last_progress_s = -1e9
-        self._events: deque = deque(maxlen=12)
-        self._trend: deque = deque(maxlen=300)  # (alt, vx, pitch) at 10 Hz: 30 s
+        self._events: deque = deque(maxlen=40)      # the large dashboard shows up to ~40
+        self._trend: deque = deque(maxlen=300)  # (alt, vx, pitch, collective, margin) at 10 Hz: 30 s
+        self._last_heli_rx_s: float | None = None
+        self.mocap_gaps = 0                     # helicopter poses stopped for longer than MOCAP_GAP_S
         self._last_snapshot_s = -1e9
         self._rate_marks = (0.0, 0, 0, 0)       # t, rx, tx, mocap count at the last rate update
         self._rates = (0.0, 0.0, 0.0)
@@ -105,6 +109,9 @@ class Runner:
             if s.body == "heli":
                 self.est = estimate_step(self.est, s, self.est_cfg)
                 self._heli_rate.received(s.t_rx_s)
+                if self._last_heli_rx_s is not None and s.t_rx_s - self._last_heli_rx_s > MOCAP_GAP_S:
+                    self.mocap_gaps += 1
+                self._last_heli_rx_s = s.t_rx_s
                 heli_new = True
             elif s.body == "pad":
                 self.pad = pad_step(self.pad, s)
@@ -295,13 +302,16 @@ class Runner:
             self._rates = ((self.link.rx_count - rx0) / span, (self.link.tx_count - tx0) / span, (mc - mc0) / span)
             self._rate_marks = (now, self.link.rx_count, self.link.tx_count, mc)
         if self.est is not None:
-            self._trend.append((float(-self.est.pos_ned_m[2]), float(self.est.vel_ned_m_s[0]), self.est.euler[1]))
+            self._trend.append((float(-self.est.pos_ned_m[2]), float(self.est.vel_ned_m_s[0]), self.est.euler[1],
+                                math.nan if self.target is None else self.target.collective,
+                                self.cfg.corridor.margin_m(self.est.pos_ned_m)))
         return report.snapshot(
             now_s=now, mission=self.config.mission_name, st=self.seq, est=self.est, target=self.target, cs=self.cs,
             pad=self.pad, vehicle=self.vehicle, cfg=self.cfg, tilt_max_rad=self.gains.tilt_max_rad,
             governed_rpm=self.config.governed_rpm, rates_hz=self._rates, link_rtt_s=self.link.rtt_s,
             link_bad=self.link.bad_packets, mocap_rate_hz=self._heli_rate.rate_hz(now),
-            mocap_bad=getattr(self.mocap, "bad", 0) or 0, trend=tuple(self._trend), events=tuple(self._events))
+            mocap_bad=getattr(self.mocap, "bad", 0) or 0, mocap_gaps=self.mocap_gaps, trend=tuple(self._trend),
+            events=tuple(self._events))
 
     # --------------------------------------------------------------- summary
     def summary(self, sitl_truth: dict | None) -> dict:
@@ -313,7 +323,7 @@ class Runner:
             link_foreign=self.link.foreign, straggler_timeouts=0 if lock is None else lock["straggler_timeouts"],
             mocap_received=getattr(self.mocap, "received", None), mocap_bad=getattr(self.mocap, "bad", None),
             mocap_rejected=None if self.est is None else self.est.rejected, tick_wall_s=self.tick_wall_s,
-            pad_rejected=None if self.pad is None else self.pad.rejected,
+            pad_rejected=None if self.pad is None else self.pad.rejected, mocap_gaps=self.mocap_gaps,
             sitl_truth=sitl_truth, lockstep=lock, commands=self.link.commands.summary(),
             realtime=report.realtime(self.timing, getattr(self.pacer, "DEADLINE_S", None), self.miss_bursts))
         if self.sim_limit_reached:

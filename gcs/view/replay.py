@@ -46,9 +46,11 @@ def snapshots(log_dir: str | Path, rate_hz: float = 10.0):
         pos = _vec(d, ("x_m", "y_m", "z_m"), i)
         vel = _vec(d, ("vx_m_s", "vy_m_s", "vz_m_s"), i)
         eul = _vec(d, ("roll_rad", "pitch_rad", "yaw_rad"), i)
-        if pos and vel and eul:
-            trend.append((-pos[2], vel[0], eul[1]))
         coll = _f(d["collective"][i])
+        margin = _f(d["corridor_margin_m"][i])
+        if pos and vel and eul:
+            trend.append((-pos[2], vel[0], eul[1], math.nan if coll is None else coll,
+                          math.nan if margin is None else margin))
         last = i == n - 1
         yield t, Snapshot(
             mission=f"{mission} (replay)", t_s=t, phase=ph, phase_t_s=t - phases[-1][1], phases=tuple(phases),
@@ -60,11 +62,12 @@ def snapshots(log_dir: str | Path, rate_hz: float = 10.0):
             integrators_m_s=(_f(d["i_u_m_s"][i]) or 0.0, _f(d["i_v_m_s"][i]) or 0.0, _f(d["i_vz_m_s"][i]) or 0.0),
             pos_cmd_ned_m=None, vel_cmd_ned_m_s=None, pad_pos_ned_m=_vec(d, ("pad_x_m", "pad_y_m", "pad_z_m"), i),
             pad_pitch_rad=_f(d["pad_pitch_rad"][i]), pad_distance_m=None, pad_alignment_rad=None,
-            corridor_margin_m=_f(d["corridor_margin_m"][i]), link_rx_hz=0.0, link_tx_hz=0.0, link_rtt_s=None,
-            link_lost=0, heartbeat_age_s=None, mocap_rate_hz=0.0, mocap_age_s=_f(d["mocap_age_s"][i]),
-            mocap_dropouts=0, mocap_rejected=0, statustext=(), events=tuple(events),
-            trend_alt_m=tuple(a for a, _, _ in trend), trend_speed_m_s=tuple(v for _, v, _ in trend),
-            trend_pitch_rad=tuple(p for _, _, p in trend),
+            corridor_margin_m=margin, link_rx_hz=0.0, link_tx_hz=0.0, link_rtt_s=None,
+            link_bad_packets=0, heartbeat_age_s=None, mocap_rate_hz=0.0, mocap_age_s=_f(d["mocap_age_s"][i]),
+            mocap_bad_packets=0, mocap_rejected=0, statustext=(), events=tuple(events),
+            trend_alt_m=tuple(x[0] for x in trend), trend_speed_m_s=tuple(x[1] for x in trend),
+            trend_pitch_rad=tuple(x[2] for x in trend), trend_collective=tuple(x[3] for x in trend),
+            trend_margin_m=tuple(x[4] for x in trend),
             abort_reason=summary.get("abort_reason", "") if last else "",
             outcome=summary.get("outcome") if last else None, keys_hint="replay: Ctrl-C stops")
 
