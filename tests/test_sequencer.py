@@ -309,6 +309,16 @@ def test_approach_operator_abort():
     assert s.phase is Phase.ABORT and s.abort_reason is AbortReason.OPERATOR
 
 
+@pytest.mark.parametrize("reason, text", [(AbortReason.OPERATOR, "abort (operator): braked, recovering"),
+                                          (AbortReason.LOW_BATTERY, "abort (low_battery): braked, recovering"),
+                                          (AbortReason.LANDING_SEQUENCE, "missed: recovering")])
+def test_an_abort_braked_in_the_air_is_named_for_what_it_was(reason, text):
+    """An operator abort is not reported as a missed landing (the first round said "missed")."""
+    s, out = step(state(Phase.ABORT, 0.0, abort_reason=reason), inp(CFG.abort_brake_s, glide(1.0, 0.0)), CFG)
+    assert s.phase is Phase.RECOVER and s.abort_reason is reason
+    assert out.events == (text,)
+
+
 def test_approach_low_battery_aborts():
     s, out = step(state(Phase.APPROACH, 0.0), inp(0.5, glide(1.5), battery_low=True), CFG)
     assert s.phase is Phase.ABORT and s.abort_reason is AbortReason.LOW_BATTERY

@@ -713,6 +713,14 @@ def _flare(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
     return st, Output(g)
 
 
+def _braked_text(reason: AbortReason) -> str:
+    """The event when the abort's brake ends in the air: a flare that never reached the pad is a
+    miss; any other abort (the operator's, a failsafe's) is named for what it was."""
+    if reason in (AbortReason.LANDING_SEQUENCE, AbortReason.MISSED):
+        return "missed: recovering"
+    return f"abort ({reason.value}): braked, recovering"
+
+
 def _abort(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
     """The pull-off test (the paper's abort after every flare). On the pad (CG on the touchdown
     plane, aligned) the vehicle is pulled away along the pad normal with a modest thrust
@@ -727,7 +735,7 @@ def _abort(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
     at_pad = _on_pad(cfg, sit)
     if st.pull_since_s is None:
         if t - st.t_phase_s >= cfg.abort_brake_s:      # (on the pad only now: RECOVER watches for that too)
-            return _to_recover(st, t), Output(_stop_here(est, cfg), (), ("missed: recovering",))
+            return _to_recover(st, t), Output(_stop_here(est, cfg), (), (_braked_text(st.abort_reason),))
         if not at_pad:
             return st, Output(_stop_here(est, cfg))
         st = replace(st, pull_since_s=t)
