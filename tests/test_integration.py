@@ -58,6 +58,9 @@ def _bonds_on_first_contact(code, s, log, pitch):
     assert truth["verdict"] == "bonded"                       # the SITL agrees
     assert truth["bounces"] == 0                              # bonded on the first touch
     assert "sitl truth: bonded, first contact" in log and ", 0 bounces" in log    # told to the operator
+    # the exit report (what stays on screen when the dashboard closes)
+    assert f"first contact (ground station): t {s['touchdown']['t_s']:.2f} s" in log
+    assert "corridor: never left" in log and "failsafes: none" in log and f"logs: {s['log_dir']}" in log
     first = truth["first_contact"]
     assert first["normal_speed_m_s"] == truth["touchdown"]["normal_speed_m_s"]   # one touch, the bond's
     assert first["alignment_deg"] < 30.0                      # BondLimits.alignment_rad

@@ -138,9 +138,55 @@ def test_snapshot_is_plain_values_and_renders(slope):
 
 
 def test_truth_line_names_the_first_contact_and_the_bounces():
-    from gcs.app.cli import truth_line
+    from gcs.app.report import truth_line
     truth = {"verdict": "crashed", "bounces": 1,
              "first_contact": {"normal_speed_m_s": 0.62, "tangential_speed_m_s": 1.04, "alignment_deg": 7.1}}
     assert truth_line(truth) == ("sitl truth: crashed, first contact 0.62 m/s normal, 1.04 m/s tangential, "
                                  "7.1 deg, 1 bounce")
     assert truth_line({"verdict": "landed", "first_contact": None, "bounces": 0}) == "sitl truth: landed, 0 bounces"
+
+
+def _summary(**changes) -> dict:
+    """A flight summary with the keys ``exit_report`` reads (the shape ``report.summary`` writes)."""
+    base = {"mission": "slope60", "outcome": "bonded", "abort_reason": "landing_sequence", "sim_time_s": 16.21,
+            "wall_time_s": 6.04, "real_time_factor": 2.684, "pad_pitch_deg": 60.0,
+            "touchdown": {"t_s": 14.32, "pos_err_m": 0.051, "normal_speed_m_s": 0.412, "tangential_speed_m_s": 0.118,
+                          "att_err_deg": 1.23},
+            "corridor": {"max_excursion_m": 0.0, "min_margin_m": 0.42, "violated": False},
+            "phases": [{"name": n, "t_start_s": t} for n, t in (("PREFLIGHT", 0.0), ("HOVER", 9.0), ("APPROACH", 12.0),
+                                                              ("FLARE", 13.9), ("ABORT", 14.5), ("BONDED", 14.9),
+                                                              ("DISARM", 15.9), ("DONE", 16.2))],
+            "commands": {"failures": []}, "preflight_failure": None, "realtime": None, "sitl_truth": None,
+            "log_dir": "logs/20261219-slope60"}
+    base.update(changes)
+    return base
+
+
+def test_the_exit_report_of_a_bond():
+    lines = report.exit_report(_summary(), events=[f"{t:7.2f} e{t}" for t in range(10)])
+    assert lines[0] == "outcome: bonded (reason landing_sequence), sim 16.2 s, wall 6.0 s (2.7x real time)"
+    assert lines[1] == ("first contact (ground station): t 14.32 s, 0.41 m/s normal, 0.12 m/s along the plate, "
+                        "0.05 m from the touchdown point; misalignment 1.2 deg when bonded")
+    assert "corridor: never left, closest 0.42 m inside" in lines and "failsafes: none" in lines
+    assert lines[lines.index("last events:") + 1:-1] == [f"  {t:7.2f} e{t}" for t in range(4, 10)]   # the newest six
+    assert lines[-1] == ("logs: logs/20261219-slope60 (figures: gcs plot logs/20261219-slope60; "
+                         "playback: gcs replay logs/20261219-slope60)")
+
+
+def test_the_exit_report_of_a_failsafe_names_its_cause():
+    s = _summary(outcome="failsafe", abort_reason="mocap_lost", touchdown=None,
+                 corridor={"max_excursion_m": 0.31, "min_margin_m": -0.31, "violated": True},
+                 phases=[{"name": "HOVER", "t_start_s": 9.0}, {"name": "FAILSAFE_LAND", "t_start_s": 11.25}],
+                 commands={"failures": [{"command": "DISARM", "result": "FAILED", "tries": 1, "t_sent_s": 33.32}]},
+                 sitl_truth={"verdict": "crashed", "first_contact": None, "bounces": 0})
+    lines = report.exit_report(s, events=["  11.25 mocap stale 0.35 s > 0.20 s"])
+    assert "first contact (ground station): none, the pad was not touched" in lines
+    assert "corridor: LEFT, by up to 0.31 m" in lines
+    assert "failsafes: abort mocap_lost, FAILSAFE_LAND at 11.25 s" in lines
+    assert "commands refused or unanswered: 1 (DISARM FAILED at 33.32 s)" in lines
+    assert "sitl truth: crashed, 0 bounces" in lines and "    11.25 mocap stale 0.35 s > 0.20 s" in lines
+
+
+def test_the_exit_report_of_an_operator_abort_is_no_failsafe():
+    lines = report.exit_report(_summary(outcome="aborted", abort_reason="operator", touchdown=None))
+    assert lines[0].startswith("outcome: aborted (reason operator)") and "failsafes: none" in lines

@@ -132,7 +132,7 @@ def cmd_run(args) -> int:
                             os.path.join(tmpdir, "sitl_events.jsonl"))
     # the heavier imports (the planner's numba kernels among them) once the SITL is starting
     from gcs.app.config import build_config
-    from gcs.app.report import realtime_line
+    from gcs.app.report import exit_report
     from gcs.app.runner import EXIT_SAFE as SAFE_OUTCOMES, Runner, write_json
     from gcs.io.recorder import Recorder
     from gcs.view.terminal import Keyboard, LiveDashboard, interactive
@@ -187,12 +187,8 @@ def cmd_run(args) -> int:
     shutil.rmtree(tmpdir, ignore_errors=True)
     if args.summary_json:
         write_json(args.summary_json, summary)
-    out(f"outcome: {summary['outcome']} (reason {summary['abort_reason']}), sim {summary['sim_time_s']:.1f} s, "
-        f"wall {summary['wall_time_s']:.1f} s" + ("" if summary["real_time_factor"] is None
-                                                  else f" ({summary['real_time_factor']:.1f}x real time)"))
-    out(realtime_line(summary["realtime"]))
-    if truth is not None:
-        out(truth_line(truth))
+    for line in exit_report(summary, runner.events):
+        out(line)
     if summary["abort_reason"] == "preflight":
         # the vehicle or the lab is not fit to fly as set up (a parameter that cannot be set, a
         # stream that never comes, no pad in mocap): refused, nothing was armed
@@ -284,20 +280,6 @@ def cmd_replay(args) -> int:
         if display is not None:
             display.close()
     return 0 if n else EXIT_BAD_INPUT
-
-
-def truth_line(truth: dict) -> str:
-    """The embedded SITL's own verdict, after the flight, for the operator's comparison: its
-    first pad contact and the bounces (the ground station never decides from these)."""
-    line = f"sitl truth: {truth['verdict']}"
-    first = truth.get("first_contact")
-    if first:
-        line += (f", first contact {first['normal_speed_m_s']:.2f} m/s normal, "
-                 f"{first['tangential_speed_m_s']:.2f} m/s tangential, {first['alignment_deg']:.1f} deg")
-    bounces = truth.get("bounces")
-    if bounces is not None:
-        line += f", {bounces} bounce{'' if bounces == 1 else 's'}"
-    return line
 
 
 def main(argv=None) -> int:

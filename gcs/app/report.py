@@ -239,3 +239,75 @@ def snapshot(*, now_s: float, mission: str, st: SeqState, est: Estimate | None, 
         trend_pitch_rad=tuple(x[2] for x in trend), trend_collective=tuple(x[3] for x in trend),
         trend_margin_m=tuple(x[4] for x in trend),
         abort_reason=st.abort_reason.value, outcome=st.outcome)
+
+
+# ground-station aborts that are failsafes (a fault took the decision), as opposed to the landing
+# sequence, the operator's abort or a mission check
+FAILSAFE_REASONS = frozenset({"corridor", "mocap_lost", "link_lost", "low_battery", "takeoff_timeout", "crash"})
+
+
+def truth_line(truth: dict) -> str:
+    """The embedded SITL's own verdict, after the flight, for the operator's comparison: its
+    first pad contact and the bounces (the ground station never decides from these)."""
+    line = f"sitl truth: {truth['verdict']}"
+    first = truth.get("first_contact")
+    if first:
+        line += (f", first contact {first['normal_speed_m_s']:.2f} m/s normal, "
+                 f"{first['tangential_speed_m_s']:.2f} m/s tangential, {first['alignment_deg']:.1f} deg")
+    bounces = truth.get("bounces")
+    if bounces is not None:
+        line += f", {bounces} bounce{'' if bounces == 1 else 's'}"
+    return line
+
+
+def exit_report(summary: dict, events: Sequence[str] = (), n_events: int = 6) -> list[str]:
+    """What stays on the operator's screen when the flight ends (the dashboard is gone by then):
+    the outcome and its reason, the first contact as the ground station measured it, the corridor
+    margin, the failsafes that fired, refused commands, real time, the SITL's verdict when there
+    is one, the last sequencer events (the cause of an abort or a crash) and where the logs are.
+    ``summary``: ``summary()``'s dict with ``log_dir``; ``events``: the runner's event lines."""
+    rtf = summary.get("real_time_factor")
+    lines = [f"outcome: {summary['outcome']} (reason {summary['abort_reason']}), sim {summary['sim_time_s']:.1f} s, "
+             f"wall {summary['wall_time_s']:.1f} s" + ("" if rtf is None else f" ({rtf:.1f}x real time)")]
+    td = summary.get("touchdown")
+    if td is not None:
+        when = "when bonded" if summary["outcome"] == "bonded" else "at contact"
+        lines.append(f"first contact (ground station): t {td['t_s']:.2f} s, {td['normal_speed_m_s']:.2f} m/s normal, "
+                     f"{td['tangential_speed_m_s']:.2f} m/s along the plate, {td['pos_err_m']:.2f} m from the "
+                     f"touchdown point; misalignment {td['att_err_deg']:.1f} deg {when}")
+    elif summary.get("pad_pitch_deg") is not None:
+        lines.append("first contact (ground station): none, the pad was not touched")
+    corridor = summary["corridor"]
+    if corridor["min_margin_m"] is None:
+        lines.append("corridor: never measured (no pose in a watched phase)")
+    elif corridor["violated"]:
+        lines.append(f"corridor: LEFT, by up to {corridor['max_excursion_m']:.2f} m")
+    else:
+        lines.append(f"corridor: never left, closest {corridor['min_margin_m']:.2f} m inside")
+    fired = [f"{p['name']} at {p['t_start_s']:.2f} s" for p in summary["phases"]
+             if p["name"] in ("FAILSAFE_LAND", "LINK_LOST")]
+    if summary["abort_reason"] in FAILSAFE_REASONS:
+        fired.insert(0, f"abort {summary['abort_reason']}")
+    if summary.get("outcome") == "timeout":
+        fired.append(f"simulated-time limit {summary.get('max_sim_time_s')} s")
+    lines.append("failsafes: " + (", ".join(fired) if fired else "none"))
+    commands = summary.get("commands") or {}
+    failures = commands.get("failures") or []
+    if failures:
+        lines.append(f"commands refused or unanswered: {len(failures)} ("
+                     + ", ".join(f"{f['command']} {f['result']} at {f['t_sent_s']:.2f} s" for f in failures[:4])
+                     + (", ..." if len(failures) > 4 else "") + ")")
+    if summary.get("preflight_failure"):
+        lines.append(f"preflight: {summary['preflight_failure']}")
+    if summary.get("realtime"):
+        lines.append(realtime_line(summary["realtime"]))
+    if summary.get("sitl_truth") is not None:
+        lines.append(truth_line(summary["sitl_truth"]))
+    tail = list(events)[-n_events:]
+    if tail:
+        lines.append("last events:")
+        lines.extend(f"  {e}" for e in tail)
+    log_dir = summary.get("log_dir")
+    if log_dir:
+        lines.append(f"logs: {log_dir} (figures: gcs plot {log_dir}; playback: gcs replay {log_dir})")
+    return lines

@@ -314,6 +314,11 @@ class Runner:
             events=tuple(self._events))
 
     # --------------------------------------------------------------- summary
+    @property
+    def events(self) -> tuple[str, ...]:
+        """The newest sequencer and command-failure lines, each prefixed with its time."""
+        return tuple(self._events)
+
     def summary(self, sitl_truth: dict | None) -> dict:
         lock = self.pacer.stats()
         out = report.summary(
