@@ -14,7 +14,7 @@ from contract.frames import q_wxyz_from_rotation
 from conftest import config_for
 from gcs.app import report
 from gcs.control.cascade import ControlState
-from gcs.control.guidance import AttitudeTarget
+from gcs.control.guidance import Approach, AttitudeTarget, Hover, guide
 from gcs.estimation.estimator import Estimate, PadEstimate
 from gcs.io.recorder import TICK_COLUMNS
 from gcs.io.vehicle_events import StatusText, VehicleStatus, fold
@@ -25,6 +25,9 @@ from gcs.view.dashboard import Snapshot, plain_line, render_text
 SUMMARY_KEYS = {"mission", "outcome", "abort_reason", "sim_time_s", "wall_time_s", "real_time_factor", "hover_error_m", "touchdown",
                 "pad_pitch_deg", "corridor", "phases", "flare", "link", "mocap", "preflight_failure", "sitl_truth",
                 "tick_wall_ms", "realtime", "lockstep", "commands"}     # docs/architecture.md "Summary JSON"
+
+
+MODEL = config_for("slope60")[1]
 
 
 def est_at(pos, vel=(0.0, 0.0, 0.0), rot=None, t=10.0) -> Estimate:
@@ -161,7 +164,27 @@ def test_snapshot_is_plain_values_and_renders(slope):
     assert all(isinstance(v, float) for v in snap.pos_ned_m)
     assert snap.mocap_bad_packets == 2 and snap.mocap_gaps == 1
     assert snap.trend_collective == (0.61,) and snap.trend_margin_m == (1.2,)
+    assert snap.pos_cmd_ned_m is None and snap.vel_cmd_ned_m_s is None       # no reference given: dashes
     assert "HOVER" in render_text(snap) and "HOVER" in plain_line(snap)
+
+
+def test_the_snapshot_carries_the_command_the_loops_tracked(slope):
+    """The dashboard's command column (the first round dropped it before the snapshot)."""
+    cfg, gains, pad = slope
+    e = est_at(cfg.hover_pos_ned_m + np.array([0.0, 0.0, 0.2]), t=11.99)
+    st = replace(SeqState(), phase=Phase.HOVER, t_phase_s=10.0, phases=(("HOVER", 10.0),))
+    tgt, cs, ref = guide(Hover(cfg.hover_pos_ned_m, 0.0), e, ControlState(), MODEL, gains, 0.01)
+    kw = dict(now_s=12.0, mission="slope60", est=e, target=tgt, cs=cs, pad=pad, vehicle=VehicleStatus(), cfg=cfg,
+              tilt_max_rad=gains.tilt_max_rad, governed_rpm=2600.0, rates_hz=(50.0, 100.0, 100.0), link_rtt_s=None,
+              link_bad=0, mocap_rate_hz=100.0, mocap_bad=0, mocap_gaps=0, trend=(), events=())
+    snap = report.snapshot(st=st, ref=ref, **kw)
+    assert snap.pos_cmd_ned_m == pytest.approx(tuple(cfg.hover_pos_ned_m))
+    assert snap.vel_cmd_ned_m_s[2] < 0.0                                    # 0.2 m low: climb (NED up)
+    approach = Approach(0.0, float(cfg.hover_pos_ned_m[2]), 0.8, 0.0, 0.0)
+    _, _, ref = guide(approach, e, ControlState(), MODEL, gains, 0.01)
+    snap = report.snapshot(st=replace(st, phase=Phase.APPROACH), ref=ref, **kw)
+    assert math.isnan(snap.pos_cmd_ned_m[0]) and snap.vel_cmd_ned_m_s[0] == pytest.approx(0.8)   # flown on speed
+    assert "+0.80" in render_text(snap, 80, 24)
 
 
 def test_truth_line_names_the_first_contact_and_the_bounces():

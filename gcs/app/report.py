@@ -222,13 +222,21 @@ def _tup(v) -> tuple | None:
     return None if v is None else tuple(float(x) for x in v)
 
 
+def _ref(ref: Reference | None, field: str) -> tuple | None:
+    """A reference vector as plain floats, None when no axis has a command."""
+    v = None if ref is None else getattr(ref, field)
+    return None if v is None or not np.isfinite(v).any() else tuple(float(x) for x in v)
+
+
 def snapshot(*, now_s: float, mission: str, st: SeqState, est: Estimate | None, target: AttitudeTarget | None,
              cs: ControlState, pad: PadEstimate | None, vehicle: VehicleStatus, cfg: SequencerConfig,
              tilt_max_rad: float, governed_rpm: float, rates_hz: tuple[float, float, float],
              link_rtt_s: float | None, link_bad: int, mocap_rate_hz: float, mocap_bad: int, mocap_gaps: int,
-             trend: Sequence[tuple[float, float, float, float, float]], events: Sequence[str]) -> Snapshot:
+             trend: Sequence[tuple[float, float, float, float, float]], events: Sequence[str],
+             ref: Reference | None = None) -> Snapshot:
     """The dashboard's plain values (gcs/view/dashboard.py). ``rates_hz``: link rx, link tx, mocap;
-    ``trend``: (altitude, north speed, pitch, collective, corridor margin) samples, oldest first."""
+    ``trend``: (altitude, north speed, pitch, collective, corridor margin) samples, oldest first;
+    ``ref``: what the loops tracked this tick (an axis without a command stays NaN: a dash)."""
     pad_d = pad_a = None
     if est is not None and pad is not None:
         pad_d = pad_distance_m(est, pad, cfg)
@@ -245,7 +253,7 @@ def snapshot(*, now_s: float, mission: str, st: SeqState, est: Estimate | None, 
         euler_rad=None if est is None else tuple(est.euler), omega_frd_rad_s=_tup(None if est is None else est.omega_frd_rad_s),
         cmd_euler_rad=None if target is None else (target.roll_rad, target.pitch_rad, target.yaw_rad), collective=coll,
         collective_saturated=coll is not None and collective_saturated(coll), tilt_saturated=tilt_sat,
-        integrators_m_s=(cs.i_u, cs.i_v, cs.i_vz), pos_cmd_ned_m=None, vel_cmd_ned_m_s=None,
+        integrators_m_s=(cs.i_u, cs.i_v, cs.i_vz), pos_cmd_ned_m=_ref(ref, "pos_ned_m"), vel_cmd_ned_m_s=_ref(ref, "vel_ned_m_s"),
         pad_pos_ned_m=_tup(None if pad is None else pad.center_ned_m),
         pad_pitch_rad=None if pad is None else pad.pitch_rad, pad_distance_m=pad_d, pad_alignment_rad=pad_a,
         corridor_margin_m=None if est is None else cfg.corridor.margin_m(est.pos_ned_m),

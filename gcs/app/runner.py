@@ -312,7 +312,7 @@ class Runner:
             governed_rpm=self.config.governed_rpm, rates_hz=self._rates, link_rtt_s=self.link.rtt_s,
             link_bad=self.link.bad_packets, mocap_rate_hz=self._heli_rate.rate_hz(now),
             mocap_bad=getattr(self.mocap, "bad", 0) or 0, mocap_gaps=self.mocap_gaps, trend=tuple(self._trend),
-            events=tuple(self._events))
+            events=tuple(self._events), ref=self.ref)
 
     # --------------------------------------------------------------- summary
     @property

@@ -21,6 +21,15 @@ def _vec(d, keys, i):
     return None if any(v is None for v in vals) else tuple(vals)
 
 
+def _ref(d, keys, i):
+    """A logged reference (NaN on an axis without a command); None when none is logged (an
+    older log has no such columns, or no axis had a command)."""
+    if keys[0] not in d:
+        return None
+    vals = tuple(float(d[k][i]) for k in keys)
+    return None if all(math.isnan(v) for v in vals) else vals
+
+
 def snapshots(log_dir: str | Path, rate_hz: float = 10.0):
     """Yield (t_s, Snapshot) at ``rate_hz`` of flight time."""
     d = load_ticks(log_dir)
@@ -60,7 +69,8 @@ def snapshots(log_dir: str | Path, rate_hz: float = 10.0):
             cmd_euler_rad=_vec(d, ("roll_cmd_rad", "pitch_cmd_rad", "yaw_cmd_rad"), i), collective=coll,
             collective_saturated=coll is not None and (coll >= 0.999 or coll <= 0.001), tilt_saturated=False,
             integrators_m_s=(_f(d["i_u_m_s"][i]) or 0.0, _f(d["i_v_m_s"][i]) or 0.0, _f(d["i_vz_m_s"][i]) or 0.0),
-            pos_cmd_ned_m=None, vel_cmd_ned_m_s=None, pad_pos_ned_m=_vec(d, ("pad_x_m", "pad_y_m", "pad_z_m"), i),
+            pos_cmd_ned_m=_ref(d, ("x_cmd_m", "y_cmd_m", "z_cmd_m"), i),
+            vel_cmd_ned_m_s=_ref(d, ("vx_cmd_m_s", "vy_cmd_m_s", "vz_cmd_m_s"), i), pad_pos_ned_m=_vec(d, ("pad_x_m", "pad_y_m", "pad_z_m"), i),
             pad_pitch_rad=_f(d["pad_pitch_rad"][i]), pad_distance_m=None, pad_alignment_rad=None,
             corridor_margin_m=margin, link_rx_hz=0.0, link_tx_hz=0.0, link_rtt_s=None,
             link_bad_packets=0, heartbeat_age_s=None, mocap_rate_hz=0.0, mocap_age_s=_f(d["mocap_age_s"][i]),
