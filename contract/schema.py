@@ -221,6 +221,70 @@ def freeze(d: dict) -> MappingProxyType:
     return MappingProxyType({k: freeze(v) if isinstance(v, dict) else v for k, v in d.items()})
 
 
+class DuplicateKeyError(yaml.YAMLError):
+    """A mapping that repeats a key: its dotted path, the line of the repeat and of the first."""
+
+    def __init__(self, key: str, line: int, first_line: int):
+        self.key, self.line, self.first_line = key, line, first_line
+        super().__init__(f"{key}: duplicate key at line {line} (first at line {first_line})")
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, refusing a mapping that repeats a key (YAML 1.2 forbids it; PyYAML
+    keeps the last value, so a doubled ``hold_s`` would silently replace the first). Merge keys
+    (``<<: *anchor``) still work: only a mapping's own keys are compared, so a key written beside
+    a merge overrides the merged one, as YAML says it does."""
+
+    def construct_document(self, node):
+        self._paths: dict[int, str] = {}
+        self._walk(node, "")
+        return super().construct_document(node)
+
+    def _walk(self, node, path: str) -> None:
+        """The dotted key path of every node (``hover.hold_s``, ``faults[0]``), for the error."""
+        if id(node) in self._paths:          # an alias: named where it was first written
+            return
+        self._paths[id(node)] = path
+        if isinstance(node, yaml.MappingNode):
+            for k, v in node.value:
+                name = k.value if isinstance(k, yaml.ScalarNode) else "?"
+                self._walk(v, f"{path}.{name}" if path else name)
+        elif isinstance(node, yaml.SequenceNode):
+            for i, v in enumerate(node.value):
+                self._walk(v, f"{path}[{i}]")
+
+    def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            first: dict[Any, int] = {}
+            for k, _ in node.value:
+                if k.tag == "tag:yaml.org,2002:merge":
+                    continue
+                key = self.construct_object(k, deep=deep)
+                try:
+                    hash(key)
+                except TypeError:
+                    continue                     # the base class refuses an unhashable key itself
+                line = k.start_mark.line + 1
+                if key in first:
+                    prefix = self._paths.get(id(node), "")
+                    raise DuplicateKeyError(f"{prefix}.{key}" if prefix else str(key), line, first[key])
+                first[key] = line
+        return super().construct_mapping(node, deep)
+
+
+def parse_yaml(text: str, file: str) -> Any:
+    """The YAML document in ``text`` (read from ``file``), with PyYAML's safe types; a syntax
+    error or a repeated key (at any depth) is a FileError naming its line."""
+    try:
+        return yaml.load(text, Loader=_UniqueKeyLoader)
+    except DuplicateKeyError as e:
+        raise FileError(file, e.key, f"duplicate key at line {e.line} (first at line {e.first_line})") from None
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "<yaml>"
+        raise FileError(file, where, f"YAML syntax error: {getattr(e, 'problem', e)}") from None
+
+
 def load_yaml(path: str | Path, what: str) -> tuple[str, dict]:
     """(text, mapping) of a YAML file; ``what`` names the kind of file in errors."""
     file = str(path)
@@ -228,12 +292,7 @@ def load_yaml(path: str | Path, what: str) -> tuple[str, dict]:
         text = Path(path).read_text()
     except OSError as e:
         raise FileError(file, "<file>", f"cannot read: {e.strerror or e}") from None
-    try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "<yaml>"
-        raise FileError(file, where, f"YAML syntax error: {getattr(e, 'problem', e)}") from None
+    raw = parse_yaml(text, file)
     if not isinstance(raw, dict):
         raise FileError(file, "<top>", f"a {what} must be a YAML mapping")
     return text, raw

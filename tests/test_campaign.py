@@ -223,6 +223,16 @@ def test_bad_input_flies_nothing(tmp_path, capsys):
     assert not (out / "runs").exists()
 
 
+
+def test_a_world_with_a_repeated_key_is_bad_input(tmp_path, capsys):
+    """The campaign reads the world itself (to add the survey): a doubled key is refused there too."""
+    w = tmp_path / "dup.yaml"
+    w.write_text("name: dup\nname: again\n")
+    out = tmp_path / "out"
+    assert main(["campaign", "--mission", str(SLOPE10), "--world", str(w), "--runs", "1", "--out", str(out)]) == 2
+    assert f"gcs campaign: {w}: name: duplicate key at line 2 (first at line 1)" in capsys.readouterr().err
+    assert not (out / "runs").exists()
+
 def test_an_unreachable_scheduler_is_bad_input(tmp_path):
     spec = campaign.RunSpec(0, 0, str(SLOPE10), str(lab_world(tmp_path)), str(tmp_path / "r"), None, 60.0)
     with pytest.raises(campaign.CampaignError, match="cannot reach the dask scheduler"):

@@ -212,3 +212,35 @@ def test_pad_lower_edge_exactly_on_the_ground_is_allowed():
     with pytest.raises(MissionError) as info:
         _load_text(text.replace(repr(z), repr(z + 0.01)))
     assert info.value.key == "pad.center_ned_m" and "below the ground" in info.value.reason
+
+
+# ---------------------------------------------------------------- duplicate keys (issue 14)
+@pytest.mark.parametrize("text,key,line,first", [
+    (MINIMAL + "name: again\n", "name", 5, 1),                                        # top level
+    (MINIMAL + "  hold_s: 3\n  yaw_deg: 0\n  hold_s: 30\n", "hover.hold_s", 7, 5),    # nested
+    (MINIMAL + "gains:\n  lambda_p: 1\n  lambda_p: 2\n", "gains.lambda_p", 7, 6),      # another section
+])
+def test_a_repeated_key_is_refused_naming_its_line(text, key, line, first):
+    """Regression: PyYAML kept the last of two equal keys, so a doubled key silently replaced the first."""
+    with pytest.raises(MissionError) as info:
+        _load_text(text)
+    assert info.value.key == key
+    assert info.value.reason == f"duplicate key at line {line} (first at line {first})"
+
+
+def test_a_repeated_key_is_refused_before_the_schema_sees_it():
+    """Even a key the schema would refuse anyway is first refused as a duplicate, wherever it is."""
+    from contract.schema import FileError, parse_yaml
+    with pytest.raises(FileError) as info:
+        parse_yaml("a:\n  - {b: 1}\n  - {c: 1, c: 2}\n", "f.yaml")
+    assert (info.value.key, info.value.reason) == ("a[1].c", "duplicate key at line 3 (first at line 3)")
+
+
+def test_equal_keys_in_different_mappings_and_merge_keys_still_load():
+    from contract.schema import parse_yaml
+    assert parse_yaml("a: {x: 1}\nb: {x: 2}\n", "f.yaml") == {"a": {"x": 1}, "b": {"x": 2}}
+    # a key beside a merge overrides the merged one (YAML's merge rule), it is not a duplicate
+    text = "base: &b {x: 1, y: 2}\nc:\n  <<: *b\n  y: 3\nd:\n  <<: [*b, {z: 4}]\n"
+    assert parse_yaml(text, "f.yaml") == {"base": {"x": 1, "y": 2}, "c": {"x": 1, "y": 3},
+                                          "d": {"x": 1, "y": 2, "z": 4}}
+    assert _load_text(MINIMAL + "  hold_s: 3\n").get("hover", "hold_s") == 3.0

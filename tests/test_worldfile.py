@@ -62,6 +62,16 @@ def test_mocap_realism_keys_are_checked(tmp_path):
         assert info.value.key == key
 
 
+
+def test_a_repeated_key_in_a_world_is_refused_naming_its_line(tmp_path):
+    """Regression (issue 14): a doubled key kept its last value; now it is refused like a mission's."""
+    p = tmp_path / "w.yaml"
+    p.write_text("name: w\nmocap:\n  latency_s: 0.01\n  latency_s: 0.5\n")
+    with pytest.raises(WorldError) as info:
+        load_world(p)
+    assert (info.value.file, info.value.key) == (str(p), "mocap.latency_s")
+    assert info.value.reason == "duplicate key at line 4 (first at line 3)"
+
 def test_default_world_is_the_nominal_airframe_without_a_pad():
     w = load_world(None)
     assert w.airframe == HeliParams() and w.pad is None and w.faults == ()

@@ -29,6 +29,7 @@ from pathlib import Path
 
 import yaml
 
+from contract.schema import FileError, parse_yaml
 from gcs.app import judge
 from gcs.app.config import build_config
 from gcs.io.clock import WallClock
@@ -172,9 +173,11 @@ def derived_world(world: Mapping | None, mission: Mission) -> dict:
 
 def _read_yaml(path: str | Path, what: str) -> dict:
     try:
-        data = yaml.safe_load(Path(path).read_text())
-    except (OSError, yaml.YAMLError) as e:
+        data = parse_yaml(Path(path).read_text(), str(path))     # a repeated key refused, as in load_yaml
+    except OSError as e:
         raise CampaignError(f"{path}: cannot read the {what}: {e}") from e
+    except FileError as e:
+        raise CampaignError(str(e)) from None
     if data is not None and not isinstance(data, dict):
         raise CampaignError(f"{path}: the {what} is not a mapping")
     return data or {}
