@@ -9,12 +9,17 @@ import subprocess
 import sys
 import shutil
 import tempfile
+import textwrap
 from pathlib import Path
 
+from contract.faults import ANCHORS, KINDS
 from gcs.mission.missionfile import MissionError, load_mission
 
 EXIT_SAFE, EXIT_UNSAFE, EXIT_BAD_INPUT = 0, 1, 2
 EXIT_TIMEOUT = 3      # the simulated-time limit (--max-sim-time) ended a flight that had not finished
+# --connect without --mocap: where the ground station listens for ATT_POS_MOCAP (where a separate
+# `sitl run` sends by default, its --mocap-out); the embedded SITL is told a free port instead
+CONNECT_MOCAP = "mavlink-udp://127.0.0.1:14570"
 
 
 def _world_args(args, mission) -> list[str]:
@@ -117,8 +122,8 @@ def cmd_run(args) -> int:
         return EXIT_BAD_INPUT
     try:
         link = VehicleLink(args.connect or "udpin:127.0.0.1:0", signing_key=key)
-        mocap = open_mocap(args.mocap or ("mavlink-udp://127.0.0.1:0" if embedded else "mavlink-udp://127.0.0.1:14570"),
-                           clock, signing_key=key)
+        mocap = open_mocap(args.mocap or ("mavlink-udp://127.0.0.1:0" if embedded else CONNECT_MOCAP), clock,
+                           signing_key=key)
         lockstep = LockstepPort("127.0.0.1", 0) if args.lockstep else None   # the SITL is told its port
     except (OSError, ValueError) as e:
         print(f"gcs: cannot open link/mocap: {e}", file=sys.stderr)
@@ -204,18 +209,20 @@ def cmd_run(args) -> int:
 
 
 def _fan_out_args(p) -> None:
-    p.add_argument("--mission", required=True, help="mission YAML file")
-    p.add_argument("--world", metavar="FILE", help="world file to draw from (default worlds/lab.yaml, the realistic "
-                                                   "lab set); the mission's pad and start where it has none")
-    p.add_argument("--seed", type=int, default=0, help="run k flies seed SEED+k")
+    p.add_argument("--mission", required=True, metavar="FILE", help="mission YAML file")
+    p.add_argument("--world", metavar="FILE", help="world file to draw from; the mission's pad and start where it has "
+                                                   "none (default: worlds/lab.yaml, the realistic lab set)")
+    p.add_argument("--seed", type=int, default=0, metavar="SEED", help="run k flies seed SEED+k")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                   help="local flights at a time (default: the CPU count); ignored with --scheduler")
-    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on this dask.distributed scheduler's workers")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, metavar="N",
+                   help="local flights at a time; ignored with --scheduler (default: the CPU count, here %(default)s)")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                   help="run on this dask.distributed scheduler's workers (default: local processes, --workers)")
     p.add_argument("--max-sim-time", type=float, default=None, metavar="S",
-                   help="each run's simulated-time limit (gcs run --max-sim-time; default 180 s)")
+                   help="each run's simulated-time limit in s, as gcs run --max-sim-time (default: 180 s)")
     p.add_argument("--run-wall-limit", type=float, default=None, metavar="S",
-                   help="a run still going after this many wall seconds is killed and counted as a hang (default 600)")
+                   help="a run still going after this many wall seconds is killed and counted as a hang "
+                        "(default: 600 s)")
     p.add_argument("--no-progress", action="store_true", help="one plain line per run instead of the progress bar")
 
 
@@ -300,55 +307,148 @@ def truth_line(truth: dict) -> str:
     return line
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="gcs", description="Ground-station autopilot for helicopter landings on inclined pads")
-    sub = ap.add_subparsers(dest="cmd", required=True)
-    r = sub.add_parser("run", help="fly a mission")
-    r.add_argument("--mission", required=True, help="mission YAML file")
+class _Help(argparse.RawDescriptionHelpFormatter):
+    """Every option's help ends with its default, as argparse.ArgumentDefaultsHelpFormatter does,
+    except where the help already says it (``default: ...``, written out where the bare value
+    would read "None") and for flags and required options, which have none to show. The
+    description and the epilog keep their line breaks (exit statuses, keys)."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if ("default:" in text or "(default " in text or action.required or action.nargs == 0
+                or not action.option_strings or action.default is None or action.default is argparse.SUPPRESS):
+            return text
+        return f"{text} (default: %(default)s)"
+
+
+# from the parser's own lists (contract/faults.py), so a new kind shows up here by itself
+FAULT_KINDS = textwrap.fill(f"--inject KIND@START[:DURATION]: KIND is one of {', '.join(KINDS)}; START is a "
+                            f"simulated time in s, or {'/'.join(a + '+T' for a in ANCHORS)} (T s after the first "
+                            f"lift-off); DURATION in s, each kind has a default (docs/reliability.md)",
+                            width=92, subsequent_indent="  ")
+
+RUN_EPILOG = f"""\
+exit status:
+  0  the vehicle ended safe: outcome landed, bonded or aborted (landed after an abort)
+  1  it did not: outcome crashed or failsafe; also a flight stopped unfinished (Ctrl-C,
+     --max-wall-time, q before arming), which the summary reports as failsafe, and an
+     unexpected error (a traceback)
+  2  bad input, nothing armed: a usage error, a mission or vehicle file refused, a bad
+     --inject or signing key, conflicting options, a link or mocap port that cannot be opened,
+     a world the SITL refused, or a refused preflight (a parameter that cannot be set, a
+     stream that never comes, no pad in mocap)
+  3  outcome timeout: --max-sim-time ended the flight
+
+keys (the live dashboard: an interactive terminal, without --no-dashboard or --quiet):
+  a  abort now: in the hover, land; on the approach or in the flare, abort and recover
+     (pressed earlier, it acts once the hover is reached)
+  q  abort as a, then quit once safe (before arming: quit at once)
+
+mocap:
+  embedded SITL (no --connect): the SITL sends ATT_POS_MOCAP to a free local port it is
+    told; with --mocap mavlink-udp://HOST:PORT the ground station listens on HOST:PORT and
+    the SITL is told 127.0.0.1:PORT
+  --connect without --mocap: listens for ATT_POS_MOCAP at {CONNECT_MOCAP}, where a
+    separate `sitl run` sends by default (loopback only: a mocap bridge on another machine
+    needs --mocap mavlink-udp://0.0.0.0:PORT)
+  --connect with --mocap: that source: mavlink-udp://HOST:PORT listens on HOST:PORT,
+    vicon://HOST, optitrack://HOST, qualisys://HOST, vrpn://HOST read a real system
+    (the motioncapture library, gcs[lab]; rigid bodies heli and pad)
+
+{FAULT_KINDS}
+"""
+
+FAN_OUT_EPILOG = """\
+exit status:
+  0  the flights were flown and judged, whatever their outcomes (runs that left no summary
+     are counted as errors and named on stderr)
+  2  bad input, nothing flown: a usage error, a mission or world that cannot be used, a
+     bad count or limit, a dask scheduler that cannot be reached
+"""
+
+REPLAY_EPILOG = """\
+exit status:
+  0  the flight was played back
+  2  a usage error, --speed not positive, a log that cannot be read or holds nothing to
+     play, or Ctrl-C
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="gcs",
+                                 description="Ground-station autopilot for helicopter landings on inclined pads",
+                                 epilog="Exit status 2 is bad input for every command (nothing armed, nothing "
+                                        "flown); each command's --help lists the others.")
+    sub = ap.add_subparsers(dest="cmd", required=True, metavar="CMD", title="commands",
+                            help="gcs CMD --help: the command's options, their defaults, its exit statuses")
+    r = sub.add_parser("run", help="fly a mission", description="Fly a mission: with the embedded SITL (the default) "
+                       "or a vehicle at --connect.", epilog=RUN_EPILOG, formatter_class=_Help)
+    r.add_argument("--mission", required=True, metavar="FILE", help="mission YAML file")
     r.add_argument("--world", metavar="FILE",
                    help="world file for the embedded SITL (worlds/*.yaml): the truth the ground station does not "
                         "know; it is handed to the SITL unread (default: pad and start as the mission says, "
                         "nominal airframe)")
-    r.add_argument("--connect", help="vehicle MAVLink URI (udpin:, udpout:, serial device); default: start the SITL")
-    r.add_argument("--mocap", help="mocap URI (mavlink-udp://HOST:PORT, vicon://HOST, ...)")
-    r.add_argument("--lockstep", action="store_true", help="embedded SITL in lockstep (fast, repeatable)")
-    r.add_argument("--speedup", type=float, default=1.0, help="embedded SITL real-time factor")
-    r.add_argument("--seed", type=int, default=0, help="seed for every noise source")
-    r.add_argument("--no-dashboard", action="store_true", help="plain line output")
-    r.add_argument("--summary-json", help="write the outcome summary here")
-    r.add_argument("--log-dir", help="flight log directory (default logs/<timestamp>-<mission>/)")
+    r.add_argument("--connect", metavar="URI",
+                   help="vehicle MAVLink URI (udpin:HOST:PORT, udpout:HOST:PORT, a serial device) "
+                        "(default: start the embedded SITL)")
+    r.add_argument("--mocap", metavar="URI",
+                   help="mocap source (mavlink-udp://HOST:PORT, vicon://HOST, ...; see 'mocap' below) (default: the "
+                        f"embedded SITL's own stream; with --connect, {CONNECT_MOCAP})")
+    r.add_argument("--lockstep", action="store_true",
+                   help="embedded SITL in lockstep: simulated time, as fast as the ground station thinks, repeatable")
+    r.add_argument("--speedup", type=float, default=1.0, metavar="FACTOR",
+                   help="free-running embedded SITL: simulated seconds per wall second")
+    r.add_argument("--seed", type=int, default=0, metavar="N", help="seed for every noise source")
+    r.add_argument("--no-dashboard", action="store_true", help="plain progress lines instead of the live dashboard")
+    r.add_argument("--summary-json", metavar="FILE",
+                   help="write the outcome summary here too (default: only LOG_DIR/summary.json)")
+    r.add_argument("--log-dir", metavar="DIR", help="flight log directory (default: logs/<timestamp>-<mission name>/)")
     r.add_argument("--signing-key", metavar="FILE",
-                   help="MAVLink 2 signing key (64 hex digits or a passphrase; docs/security.md)")
+                   help="MAVLink 2 signing key file: 64 hex digits or a passphrase (docs/security.md) "
+                        "(default: unsigned)")
     r.add_argument("--sitl-signing-key", metavar="FILE", help=argparse.SUPPRESS)  # tests: a different key
     r.add_argument("--inject", action="append", metavar="KIND@T[:D]",
-                   help="embedded SITL: inject a fault, e.g. mocap_dropout@12.5s:0.5s or gust@liftoff+7.3s:1s (docs/reliability.md)")
+                   help="embedded SITL: inject a fault, e.g. mocap_dropout@12.5s:0.5s or gust@liftoff+7.3s:1s; "
+                        "repeatable; kinds listed below (default: none, only the world's faults list)")
     r.add_argument("--nice", type=int, default=RT_NICE, metavar="N",
-                   help=f"free-running: the niceness asked for the ground station and its embedded SITL "
-                        f"(default {RT_NICE}; needs CAP_SYS_NICE, else it flies at normal priority)")
+                   help="free-running: the niceness asked for the ground station and its embedded SITL; needs "
+                        "CAP_SYS_NICE, else it flies at normal priority")
     r.add_argument("--normal-priority", dest="nice", action="store_const", const=None,
                    help="free-running: leave the processes' priority as it is")
-    r.add_argument("--quiet", action="store_true", help="no progress output")
-    r.add_argument("--max-wall-time", type=float, default=900.0, help="give up after this many wall seconds")
+    r.add_argument("--quiet", action="store_true", help="no progress output and no dashboard")
+    r.add_argument("--max-wall-time", type=float, default=900.0, metavar="S",
+                   help="give up after this many wall seconds (the flight ends unfinished: exit 1)")
     r.add_argument("--max-sim-time", type=float, default=None, metavar="S",
                    help="embedded SITL: end a flight not finished after S s of simulated time as outcome timeout "
                         "(exit 3; default: no limit)")
-    c = sub.add_parser("campaign", help="fly many seeded lockstep landings and judge them against the SITL's truth")
+    c = sub.add_parser("campaign", help="fly many seeded lockstep landings and judge them against the SITL's truth",
+                       description="Fly many seeded lockstep landings in a (randomised) world and judge each by\n"
+                                   "the SITL's truth (docs/campaign.md).", epilog=FAN_OUT_EPILOG, formatter_class=_Help)
     _fan_out_args(c)
-    c.add_argument("--runs", type=int, default=10, help="number of runs (default 10)")
-    sw = sub.add_parser("sweep", help="a small campaign per value of one world key; success rate against it")
+    c.add_argument("--runs", type=int, default=10, metavar="N", help="number of runs")
+    sw = sub.add_parser("sweep", help="a small campaign per value of one world key; success rate against it",
+                        description="A small campaign per value of one world key, and the success rate against\n"
+                                    "it (docs/campaign.md).", epilog=FAN_OUT_EPILOG, formatter_class=_Help)
     _fan_out_args(sw)
     sw.add_argument("--param", required=True, metavar="KEY",
                     help="world key path, e.g. airframe.servo_delay_s, mocap.att_sigma_deg; pad.pitch_deg moves the "
                          "mission's survey too")
-    sw.add_argument("--values", required=True, metavar="A:B:STEP|v1,v2,...", help="the values")
+    sw.add_argument("--values", required=True, metavar="A:B:STEP|v1,v2,...",
+                    help="the values, in the key's unit: A to B in steps of STEP, or a list")
     sw.add_argument("--runs-per-value", type=int, default=5, help="runs at each value (default 5)")
     pl = sub.add_parser("plot", help="write the paper's figures for a recorded flight")
     pl.add_argument("log_dir")
     pl.add_argument("--out", help="output directory (default: the log directory)")
     rp = sub.add_parser("replay", help="play a recorded flight back through the dashboard")
-    rp.add_argument("log_dir")
-    rp.add_argument("--speed", type=float, default=1.0, help="playback speed factor (1 = real time)")
-    rp.add_argument("--no-dashboard", action="store_true", help="plain lines")
+    rp.formatter_class, rp.epilog = _Help, REPLAY_EPILOG     # set here: the line above is left as the plot's neighbour
+    rp.add_argument("log_dir", help="a flight's log directory (logs/<timestamp>-<mission name>/)")
+    rp.add_argument("--speed", type=float, default=1.0, metavar="FACTOR", help="playback speed (1 = real time)")
+    rp.add_argument("--no-dashboard", action="store_true", help="plain lines instead of the dashboard")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     argv = sys.argv[1:] if argv is None else list(argv)
     args = ap.parse_args(argv)
     if args.cmd == "run":

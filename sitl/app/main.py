@@ -16,6 +16,7 @@ import math
 import os
 import signal
 import sys
+import textwrap
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -25,9 +26,9 @@ import numpy as np
 from contract.frames import q_wxyz_from_euler
 from contract.signing import SigningKeyError, load_key
 from sitl.autopilot.emulator import Autopilot
-from contract.faults import parse_fault
+from contract.faults import ANCHORS, KINDS, parse_fault
 from sitl.app.faults import Schedule
-from sitl.app.lockstep import Lockstep, handle_all
+from sitl.app.lockstep import START_WAIT_S, Lockstep, handle_all
 from sitl.app.worldfile import WorldError, build_world, load_world, with_overrides
 from sitl.io.link import MocapPublisher, VehicleLink
 from sitl.io.lockstep import LockstepClient
@@ -119,7 +120,7 @@ def run(args) -> int:
                 for m in ap.telemetry(0.0, world.truth, 0.0, world.battery, False):
                     link.send(m)
             if not lock.start(announce):
-                log("lockstep: no answer from a ground station within 60 s, exiting")
+                log(f"lockstep: no answer from a ground station within {START_WAIT_S:g} s, exiting")
                 return 1
         while True:
             t = world.truth.t_s
@@ -280,39 +281,89 @@ def _start_arg(text: str) -> tuple[float, float, float, float]:
     return v[0], v[1], v[2], math.radians(v[3] if len(v) == 4 else 0.0)
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="sitl", description="JSBSim helicopter SITL speaking MAVLink")
-    sub = ap.add_subparsers(dest="cmd", required=True)
-    r = sub.add_parser("run", help="run the vehicle")
-    r.add_argument("--mavlink", default="udpout:127.0.0.1:14550", help="MAVLink URI (pymavlink syntax)")
-    r.add_argument("--mocap-out", default="127.0.0.1:14570", help="host:port to send ATT_POS_MOCAP to")
+class _Help(argparse.RawDescriptionHelpFormatter):
+    """Every option's help ends with its default (argparse.ArgumentDefaultsHelpFormatter's rule),
+    except where the help says it already (``default: ...``, written out where the bare value would
+    read "None") and for flags, which have none to show; the epilog keeps its line breaks. The
+    ground station's command line has its twin (gcs/app/cli.py): the two sides share no code."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if ("default:" in text or "(default " in text or action.required or action.nargs == 0
+                or not action.option_strings or action.default is None or action.default is argparse.SUPPRESS):
+            return text
+        return f"{text} (default: %(default)s)"
+
+
+# the fault kinds from the parser's own lists (contract/faults.py), so a new kind shows up here by itself
+RUN_EPILOG = f"""\
+exit status:
+  0  the run ended (SIGTERM or Ctrl-C, --max-sim-time, or, with --exit-with-parent, the
+     ground station gone and the vehicle disarmed, or 120 s after) and the vehicle did not
+     crash
+  1  the vehicle crashed; or, in lockstep, no ground station answered within {START_WAIT_S:g} s; or an
+     unexpected error (a traceback)
+  2  bad input, nothing simulated: a usage error (a bad --pad, --start, --lockstep,
+     --inject, a --speedup not positive), a world file refused, an unreadable signing key
+
+""" + textwrap.fill(f"--inject KIND@START[:DURATION]: KIND is one of {', '.join(KINDS)}; START is a simulated time "
+                    f"in s, or {'/'.join(a + '+T' for a in ANCHORS)} (T s after the first lift-off); DURATION in s, "
+                    f"each kind has a default (docs/reliability.md)", width=92, subsequent_indent="  ") + "\n"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="sitl", description="JSBSim helicopter SITL speaking MAVLink",
+                                 epilog="Exit status 2 is bad input; sitl run --help lists the others.")
+    sub = ap.add_subparsers(dest="cmd", required=True, metavar="CMD", title="commands",
+                            help="sitl CMD --help: the command's options, their defaults, its exit statuses")
+    r = sub.add_parser("run", help="run the vehicle", description="Run the simulated vehicle: MAVLink in, mocap and "
+                       "telemetry out, until stopped.", epilog=RUN_EPILOG, formatter_class=_Help)
+    r.add_argument("--mavlink", default="udpout:127.0.0.1:14550", metavar="URI",
+                   help="MAVLink URI (pymavlink syntax: udpout:HOST:PORT, udpin:HOST:PORT, ...)")
+    r.add_argument("--mocap-out", default="127.0.0.1:14570", metavar="HOST:PORT",
+                   help="where to send ATT_POS_MOCAP (gcs run --connect listens on 127.0.0.1:14570 by default)")
     r.add_argument("--world", metavar="FILE",
                    help="world file (worlds/*.yaml): true airframe, pad, start, mocap noise, faults "
                         "(default: the nominal airframe, no pad, start at the origin)")
     r.add_argument("--pad", type=_pad_arg, metavar="N,E,D,PITCH_DEG[,SIZE_M]",
-                   help="put the pad here instead of where the world file says (NED m, pitch deg)")
+                   help="put the pad here instead of where the world file says (NED m, pitch deg, size m) "
+                        "(default: the world's pad)")
     r.add_argument("--start", type=_start_arg, metavar="N,E,D[,YAW_DEG]",
-                   help="start the helicopter here instead of where the world file says")
+                   help="start the helicopter here instead of where the world file says (NED m, yaw deg, 0 if "
+                        "left out) (default: the world's start)")
     r.add_argument("--pad-default", type=_pad_arg, metavar="N,E,D,PITCH_DEG[,SIZE_M]",
                    help="the pad if the world file has none (gcs run --world: the mission's survey); "
-                        "the world's pad errors are added to it")
+                        "the world's pad errors are added to it (default: none)")
     r.add_argument("--start-default", type=_start_arg, metavar="N,E,D[,YAW_DEG]",
-                   help="the start if the world file gives none (gcs run --world: the mission's start)")
+                   help="the start if the world file gives none (gcs run --world: the mission's start) "
+                        "(default: none)")
     r.add_argument("--lockstep", metavar="HOST:PORT",
                    help="lockstep with the ground station whose lockstep channel is at HOST:PORT: "
-                        "advance only when it answers (docs/architecture.md, 'Lockstep protocol')")
-    r.add_argument("--speedup", type=float, default=1.0, help="real-time factor when not in lockstep")
-    r.add_argument("--seed", type=int, default=0, help="seed for every noise source")
-    r.add_argument("--max-sim-time", type=float, default=0.0, help="stop after this many simulated seconds")
-    r.add_argument("--event-log", help="append JSON-lines events here")
-    r.add_argument("--truth-json", help="write the SITL's verdict here on exit")
+                        "advance only when it answers (docs/architecture.md, 'Lockstep protocol') "
+                        "(default: free-running, paced by --speedup)")
+    r.add_argument("--speedup", type=float, default=1.0, metavar="FACTOR",
+                   help="when not in lockstep: simulated seconds per wall second")
+    r.add_argument("--seed", type=int, default=0, metavar="N", help="seed for every noise source")
+    r.add_argument("--max-sim-time", type=float, default=0.0, metavar="S",
+                   help="stop after this many simulated seconds (default: 0, no limit)")
+    r.add_argument("--event-log", metavar="FILE", help="append JSON-lines events here (default: none)")
+    r.add_argument("--truth-json", metavar="FILE", help="write the SITL's verdict here on exit (default: none)")
     r.add_argument("--inject", action="append", metavar="KIND@T[:D]",
-                   help="inject a fault, e.g. mocap_dropout@12.5s:0.5s or gust@liftoff+7.3s:1s (repeatable; docs/reliability.md)")
+                   help="inject a fault, e.g. mocap_dropout@12.5s:0.5s or gust@liftoff+7.3s:1s; repeatable; kinds "
+                        "listed below (default: none, only the world's faults list)")
     r.add_argument("--exit-with-parent", action="store_true",
                    help="when the parent process dies, fly the failsafe and exit once disarmed")
     r.add_argument("--signing-key", metavar="FILE",
-                   help="MAVLink 2 signing: sign everything, ignore unsigned/wrongly signed/replayed input")
-    r.add_argument("-v", "--verbose", action="store_true")
+                   help="MAVLink 2 signing: sign everything, ignore unsigned/wrongly signed/replayed input "
+                        "(default: no signing)")
+    r.add_argument("-v", "--verbose", action="store_true",
+                   help="print every event (log lines, status texts, faults, contacts, the verdict) on stdout, "
+                        "stamped with the simulated time")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     args = ap.parse_args(argv)
     if args.speedup <= 0:
         ap.error("--speedup must be positive")
