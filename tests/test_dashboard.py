@@ -29,7 +29,7 @@ def snap(**changes) -> Snapshot:
     base = Snapshot(
         mission="slope60", t_s=24.5, phase="HOVER", phase_t_s=6.25,
         phases=(("PREFLIGHT", 0.0), ("ARM", 1.2), ("SPOOL_UP", 1.9), ("TAKEOFF", 9.4), ("HOVER", 18.25)),
-        armed=True, mode="GUIDED", spool_pct=100.0, landed_state="IN_AIR",
+        armed=True, mode="GUIDED", runup_pct=100.0, landed_state="IN_AIR",
         pos_ned_m=(0.03, -0.02, -1.51), vel_ned_m_s=(0.01, 0.0, -0.02),
         euler_rad=(D(0.4), D(-1.1), D(90.2)), omega_frd_rad_s=(D(0.5), D(-0.3), D(0.1)),
         cmd_euler_rad=(D(0.3), D(-1.0), D(90.0)), collective=0.612,
@@ -59,7 +59,7 @@ def _none_fields(s: Snapshot) -> dict:
 SNAPSHOTS = {
     "before_mocap": lambda: snap(
         **_none_fields(snap()), t_s=0.8, phase="PREFLIGHT", phase_t_s=0.8, phases=(("PREFLIGHT", 0.0),),
-        armed=False, mode="STABILIZE", spool_pct=0.0, landed_state="ON_GROUND", integrators_m_s=(0.0, 0.0, 0.0),
+        armed=False, mode="STABILIZE", landed_state="ON_GROUND", integrators_m_s=(0.0, 0.0, 0.0),
         link_rx_hz=12.0, link_tx_hz=2.0, link_bad_packets=0, mocap_rate_hz=0.0, mocap_bad_packets=0, mocap_rejected=0,
         statustext=("ArduPilot Heli SITL",), events=(), trend_alt_m=(), trend_speed_m_s=(), trend_pitch_rad=(),
         abort_reason="none"),
@@ -81,7 +81,7 @@ SNAPSHOTS = {
         t_s=40.06, phase="DONE", phase_t_s=0.0,
         phases=snap().phases + (("APPROACH", 26.0), ("FLARE", 31.4), ("ABORT", 32.0), ("BONDED", 32.1),
                                 ("DISARM", 38.0), ("DONE", 40.06)),
-        armed=False, spool_pct=0.0, landed_state="ON_GROUND", mode="GUIDED",
+        armed=False, runup_pct=0.0, landed_state="ON_GROUND", mode="GUIDED",
         pos_ned_m=(2.99, 0.0, -0.91), vel_ned_m_s=(0.0, 0.0, 0.0), euler_rad=(D(0.1), D(59.6), D(90.1)),
         omega_frd_rad_s=(0.0, 0.0, 0.0), collective=0.0, corridor_margin_m=0.62, pad_distance_m=0.02,
         pad_alignment_rad=D(0.7), abort_reason="landing_sequence",
@@ -250,7 +250,7 @@ snapshots = st.builds(
     Snapshot,
     mission=text, t_s=floats, phase=text | st.sampled_from(["FLARE", "ABORT", "BONDED"]), phase_t_s=floats,
     phases=st.lists(st.tuples(text, floats), max_size=20).map(tuple), armed=st.booleans(), mode=text,
-    spool_pct=floats, landed_state=text, pos_ned_m=opt(vec3), vel_ned_m_s=opt(vec3), euler_rad=opt(vec3),
+    runup_pct=opt(floats), rpm=opt(floats), landed_state=text, pos_ned_m=opt(vec3), vel_ned_m_s=opt(vec3), euler_rad=opt(vec3),
     omega_frd_rad_s=opt(vec3), cmd_euler_rad=opt(vec3), collective=opt(floats),
     collective_saturated=st.booleans(), tilt_saturated=st.booleans(), integrators_m_s=vec3,
     pos_cmd_ned_m=opt(vec3), vel_cmd_ned_m_s=opt(vec3), pad_pos_ned_m=opt(vec3), pad_pitch_rad=opt(floats),

@@ -154,7 +154,7 @@ def test_snapshot_is_plain_values_and_renders(slope):
     tgt = AttitudeTarget(1.0, gains.tilt_max_rad, 0.0, 0.0)
     snap = report.snapshot(now_s=12.0, mission="slope60", st=st, est=est_at(cfg.hover_pos_ned_m, t=11.99), target=tgt,
                            cs=ControlState(), pad=pad, vehicle=vehicle, cfg=cfg, tilt_max_rad=gains.tilt_max_rad,
-                           governed_rpm=2600.0, rates_hz=(50.0, 100.0, 100.0), link_rtt_s=None, link_bad=0,
+                           runup_s=10.0, rpm=None, rates_hz=(50.0, 100.0, 100.0), link_rtt_s=None, link_bad=0,
                            mocap_rate_hz=100.0, mocap_bad=2, mocap_gaps=1, trend=((1.5, 0.0, 0.0, 0.61, 1.2),),
                            events=("12.00 hover",))
     assert isinstance(snap, Snapshot)
@@ -175,7 +175,7 @@ def test_the_snapshot_carries_the_command_the_loops_tracked(slope):
     st = replace(SeqState(), phase=Phase.HOVER, t_phase_s=10.0, phases=(("HOVER", 10.0),))
     tgt, cs, ref = guide(Hover(cfg.hover_pos_ned_m, 0.0), e, ControlState(), MODEL, gains, 0.01)
     kw = dict(now_s=12.0, mission="slope60", est=e, target=tgt, cs=cs, pad=pad, vehicle=VehicleStatus(), cfg=cfg,
-              tilt_max_rad=gains.tilt_max_rad, governed_rpm=2600.0, rates_hz=(50.0, 100.0, 100.0), link_rtt_s=None,
+              tilt_max_rad=gains.tilt_max_rad, runup_s=10.0, rpm=None, rates_hz=(50.0, 100.0, 100.0), link_rtt_s=None,
               link_bad=0, mocap_rate_hz=100.0, mocap_bad=0, mocap_gaps=0, trend=(), events=())
     snap = report.snapshot(st=st, ref=ref, **kw)
     assert snap.pos_cmd_ned_m == pytest.approx(tuple(cfg.hover_pos_ned_m))
@@ -240,3 +240,26 @@ def test_the_exit_report_of_a_failsafe_names_its_cause():
 def test_the_exit_report_of_an_operator_abort_is_no_failsafe():
     lines = report.exit_report(_summary(outcome="aborted", abort_reason="operator", touchdown=None))
     assert lines[0].startswith("outcome: aborted (reason operator)") and "failsafes: none" in lines
+
+
+def test_the_run_up_follows_the_sequencers_estimate(slope):
+    """No RPM sensor (ArduPilot's default): the dashboard shows the run-up the sequencer waits
+    out, from the vehicle's run-up time, never a hard-coded governed speed."""
+    cfg, _, _ = slope
+    spool = replace(SeqState(), phase=Phase.SPOOL_UP, t_phase_s=20.0)
+    wait = cfg.arming_delay_s + 10.0 + cfg.spool_margin_s
+    assert report.runup_pct(spool, 20.0, True, 10.0, cfg) == 0.0
+    assert report.runup_pct(spool, 20.0 + wait / 2, True, 10.0, cfg) == pytest.approx(50.0)
+    assert report.runup_pct(spool, 20.0 + 2 * wait, True, 10.0, cfg) == 100.0
+    assert report.runup_pct(spool, 21.0, True, None, cfg) is None                 # run-up time not read yet
+    assert report.runup_pct(replace(spool, phase=Phase.HOVER), 40.0, True, 10.0, cfg) == 100.0
+    assert report.runup_pct(replace(spool, phase=Phase.DONE), 40.0, False, 10.0, cfg) == 0.0
+
+
+def test_the_exit_report_wraps_to_the_terminal_at_words():
+    lines = report.exit_report(_summary(), events=["  25.50 " + "word " * 30], width=80)
+    assert all(len(line) <= 79 for line in lines)
+    k = next(i for i, line in enumerate(lines) if line.startswith("first contact (ground station)"))
+    assert lines[0].startswith("outcome: bonded") and lines[k + 1].startswith("    plate,")   # continued, indented
+    assert " ".join(x.strip() for x in lines) == " ".join(x.strip() for x in report.exit_report(
+        _summary(), events=["  25.50 " + "word " * 30]))                      # the same words

@@ -193,7 +193,8 @@ def cmd_run(args) -> int:
     shutil.rmtree(tmpdir, ignore_errors=True)
     if args.summary_json:
         write_json(args.summary_json, summary)
-    for line in exit_report(summary, runner.events):
+    width = shutil.get_terminal_size().columns if sys.stdout.isatty() else None
+    for line in exit_report(summary, runner.events, width=width):
         out(line)
     if summary["abort_reason"] == "preflight":
         # the vehicle or the lab is not fit to fly as set up (a parameter that cannot be set, a

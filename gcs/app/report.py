@@ -5,6 +5,7 @@ summary needs, one ``ticks.csv`` row, the summary (``summary.json``) and the das
 from __future__ import annotations
 
 import math
+import textwrap
 from types import MappingProxyType
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
@@ -17,7 +18,7 @@ from gcs.control.guidance import AttitudeTarget, Reference
 from gcs.estimation.estimator import Estimate, PadEstimate
 from gcs.io.vehicle_events import VehicleStatus
 from gcs.estimation.pad_frame import alignment_rad, pad_normal, touchdown_point
-from gcs.mission.sequencer import Phase, SeqState, SequencerConfig
+from gcs.mission.sequencer import Phase, SeqState, SequencerConfig, spool_wait_s
 from gcs.view.dashboard import Snapshot
 
 TOUCHDOWN_H_M = 0.02        # CG this close to the touchdown plane: the summary's touchdown
@@ -222,6 +223,19 @@ def _tup(v) -> tuple | None:
     return None if v is None else tuple(float(x) for x in v)
 
 
+def runup_pct(st: SeqState, now_s: float, armed: bool, runup_s: float | None, cfg: SequencerConfig) -> float | None:
+    """How far the autopilot's rotor run-up is, in %, as the sequencer estimates it (ArduPilot
+    reports its run-up on no message: ``spool_wait_s`` from its H_RSC_* parameters): 0 before
+    the spool-up and when disarmed, rising through SPOOL_UP, 100 once it has passed. None when
+    the vehicle's run-up time is not known yet."""
+    if not armed or st.phase in (Phase.PREFLIGHT, Phase.ARM):
+        return 0.0
+    if st.phase is not Phase.SPOOL_UP:
+        return 100.0
+    wait = spool_wait_s(runup_s, cfg)
+    return None if wait is None else 100.0 * min(1.0, max(0.0, (now_s - st.t_phase_s) / wait))
+
+
 def _ref(ref: Reference | None, field: str) -> tuple | None:
     """A reference vector as plain floats, None when no axis has a command."""
     v = None if ref is None else getattr(ref, field)
@@ -230,7 +244,7 @@ def _ref(ref: Reference | None, field: str) -> tuple | None:
 
 def snapshot(*, now_s: float, mission: str, st: SeqState, est: Estimate | None, target: AttitudeTarget | None,
              cs: ControlState, pad: PadEstimate | None, vehicle: VehicleStatus, cfg: SequencerConfig,
-             tilt_max_rad: float, governed_rpm: float, rates_hz: tuple[float, float, float],
+             tilt_max_rad: float, runup_s: float | None, rpm: float | None, rates_hz: tuple[float, float, float],
              link_rtt_s: float | None, link_bad: int, mocap_rate_hz: float, mocap_bad: int, mocap_gaps: int,
              trend: Sequence[tuple[float, float, float, float, float]], events: Sequence[str],
              ref: Reference | None = None) -> Snapshot:
@@ -248,7 +262,7 @@ def snapshot(*, now_s: float, mission: str, st: SeqState, est: Estimate | None, 
     return Snapshot(
         mission=mission, t_s=now_s, phase=st.phase.value, phase_t_s=now_s - st.t_phase_s,
         phases=tuple((n, float(t)) for n, t in st.phases), armed=vehicle.armed, mode=vehicle.mode_name,
-        spool_pct=100.0 * vehicle.rpm / governed_rpm, landed_state=LANDED_NAMES.get(vehicle.landed_state, "?"),
+        runup_pct=runup_pct(st, now_s, vehicle.armed, runup_s, cfg), rpm=rpm, landed_state=LANDED_NAMES.get(vehicle.landed_state, "?"),
         pos_ned_m=_tup(None if est is None else est.pos_ned_m), vel_ned_m_s=_tup(None if est is None else est.vel_ned_m_s),
         euler_rad=None if est is None else tuple(est.euler), omega_frd_rad_s=_tup(None if est is None else est.omega_frd_rad_s),
         cmd_euler_rad=None if target is None else (target.roll_rad, target.pitch_rad, target.yaw_rad), collective=coll,
@@ -288,12 +302,13 @@ def truth_line(truth: dict) -> str:
     return line
 
 
-def exit_report(summary: dict, events: Sequence[str] = (), n_events: int = 6) -> list[str]:
+def exit_report(summary: dict, events: Sequence[str] = (), n_events: int = 6, width: int | None = None) -> list[str]:
     """What stays on the operator's screen when the flight ends (the dashboard is gone by then):
     the outcome and its reason, the first contact as the ground station measured it, the corridor
     margin, the failsafes that fired, refused commands, real time, the SITL's verdict when there
     is one, the last sequencer events (the cause of an abort or a crash) and where the logs are.
-    ``summary``: ``summary()``'s dict with ``log_dir``; ``events``: the runner's event lines."""
+    ``summary``: ``summary()``'s dict with ``log_dir``; ``events``: the runner's event lines;
+    ``width``: the terminal's columns, to wrap at words with an indent (None: one line each)."""
     rtf = summary.get("real_time_factor")
     lines = [f"outcome: {summary['outcome']} (reason {summary['abort_reason']}), sim {summary['sim_time_s']:.1f} s, "
              f"wall {summary['wall_time_s']:.1f} s" + ("" if rtf is None else f" ({rtf:.1f}x real time)")]
@@ -338,4 +353,8 @@ def exit_report(summary: dict, events: Sequence[str] = (), n_events: int = 6) ->
     log_dir = summary.get("log_dir")
     if log_dir:
         lines.append(f"logs: {log_dir} (figures: gcs plot {log_dir}; playback: gcs replay {log_dir})")
-    return lines
+    if width is None:
+        return lines
+    indent = lambda line: " " * (len(line) - len(line.lstrip()) + 4)  # noqa: E731
+    return [part for line in lines for part in textwrap.wrap(line, max(20, width - 1), subsequent_indent=indent(line),
+                                                             break_long_words=False, break_on_hyphens=False)]

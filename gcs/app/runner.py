@@ -309,7 +309,8 @@ class Runner:
         return report.snapshot(
             now_s=now, mission=self.config.mission_name, st=self.seq, est=self.est, target=self.target, cs=self.cs,
             pad=self.pad, vehicle=self.vehicle, cfg=self.cfg, tilt_max_rad=self.gains.tilt_max_rad,
-            governed_rpm=self.config.governed_rpm, rates_hz=self._rates, link_rtt_s=self.link.rtt_s,
+            runup_s=runup_estimate_s(self.vehicle.params),
+            rpm=self.vehicle.rpm if self.link.streams.rate_hz("RPM", now) > 0.0 else None, rates_hz=self._rates, link_rtt_s=self.link.rtt_s,
             link_bad=self.link.bad_packets, mocap_rate_hz=self._heli_rate.rate_hz(now),
             mocap_bad=getattr(self.mocap, "bad", 0) or 0, mocap_gaps=self.mocap_gaps, trend=tuple(self._trend),
             events=tuple(self._events), ref=self.ref)

@@ -58,7 +58,7 @@ class Snapshot:
     phases: tuple[tuple[str, float], ...]
     armed: bool
     mode: str
-    spool_pct: float
+    runup_pct: float | None     # the autopilot's rotor run-up, estimated from its H_RSC_* times (no message says it)
     landed_state: str
     pos_ned_m: Vec3 | None
     vel_ned_m_s: Vec3 | None
@@ -96,6 +96,7 @@ class Snapshot:
     mocap_gaps: int = 0         # times the helicopter's poses stopped for longer than 0.1 s (the runner counts)
     trend_collective: tuple[float, ...] = ()
     trend_margin_m: tuple[float, ...] = ()
+    rpm: float | None = None    # the rotor speed, when an RPM sensor streams one
 
 
 # ------------------------------------------------------------------ pure helpers
@@ -224,7 +225,7 @@ def _header(s: Snapshot) -> Panel:
     status = Text.assemble(
         ("ARMED", "bold red") if s.armed else ("disarmed", "green"),
         "   mode ", (_one_line(s.mode), "bold"),
-        f"   spool {_num(s.spool_pct, '.0f')} %",
+        f"   run-up {_num(s.runup_pct, '.0f')} %" + ("" if s.rpm is None else f" ({_num(s.rpm, '.0f')} rpm)"),
         "   landed ", (_one_line(s.landed_state), "bold"), no_wrap=True, overflow="ellipsis")
     return Panel(Group(top, status, _Sized(lambda w, h: _timeline(s.phases, w))),
                  title=Text(f"mission {_one_line(s.mission)}", "bold"), title_align="left")

@@ -63,7 +63,7 @@ def snapshots(log_dir: str | Path, rate_hz: float = 10.0):
         last = i == n - 1
         yield t, Snapshot(
             mission=f"{mission} (replay)", t_s=t, phase=ph, phase_t_s=t - phases[-1][1], phases=tuple(phases),
-            armed=ph not in ("PREFLIGHT", "DONE"), mode="(replay)", spool_pct=0.0, landed_state="?",
+            armed=ph not in ("PREFLIGHT", "DONE"), mode="(replay)", runup_pct=None, landed_state="?",
             pos_ned_m=pos, vel_ned_m_s=vel, euler_rad=eul,
             omega_frd_rad_s=_vec(d, ("p_rad_s", "q_rad_s", "r_rad_s"), i),
             cmd_euler_rad=_vec(d, ("roll_cmd_rad", "pitch_cmd_rad", "yaw_cmd_rad"), i), collective=coll,
