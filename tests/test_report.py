@@ -117,6 +117,33 @@ def test_tick_row_fills_known_columns_only(slope):
     assert set(bare) == {"t_s", "phase", "event", "i_u_m_s", "i_v_m_s", "i_vz_m_s"}
 
 
+def test_tick_row_logs_the_references_the_loops_tracked(slope):
+    """Issue 14: the plots draw position and velocity against their references, so the row
+    carries them; an axis no loop closes on (the approach's along-track position) stays empty
+    rather than logging a made-up reference. With the pad known, the distance to its
+    touchdown point; the collective's limit flag is the dashboard's rule."""
+    from gcs.control.guidance import Approach, Hover, guide
+    cfg, gains, pad = slope
+    _, model, _ = config_for("slope60")
+    est = est_at([1.0, 0.1, -1.5], vel=[2.0, 0.0, 0.3])
+    g = Approach(y_m=0.0, z_m=-1.6, vx_m_s=3.0, vz_ff_m_s=0.5, yaw_rad=0.0)
+    tgt, _, ref = guide(g, est, ControlState(), model, gains, 0.01)
+    row = report.tick_row(12.5, Phase.APPROACH, (), est, tgt, ControlState(), pad, cfg, ref)
+    assert set(row) <= set(TICK_COLUMNS)
+    assert "x_cmd_m" not in row and (row["y_cmd_m"], row["z_cmd_m"]) == (0.0, -1.6)
+    assert row["vx_cmd_m_s"] == 3.0                                     # the approach's speed, as flown
+    # P-law on the 0.1 m cross-track error, the glide line's feed-forward on z
+    assert row["vy_cmd_m_s"] == pytest.approx(-gains.lambda_p * 0.1)
+    assert row["vz_cmd_m_s"] == pytest.approx(0.5 - gains.lambda_z * 0.1)
+    p_td, _ = touchdown_point(pad.center_ned_m, pad.pitch_rad, cfg)
+    assert row["pad_distance_m"] == pytest.approx(float(np.linalg.norm(est.pos_ned_m - p_td)))
+    assert row["collective_saturated"] == int(tgt.collective >= 0.999 or tgt.collective <= 0.001)
+    _, _, hover = guide(Hover(np.array([2.0, 0.0, -2.64]), 0.0), est, ControlState(), model, gains, 0.01)
+    assert list(hover.pos_ned_m) == [2.0, 0.0, -2.64]
+    assert report.tick_row(0.5, Phase.HOVER, (), est, AttitudeTarget(1.0, 0, 0, 0), ControlState(), None, cfg,
+                           hover)["collective_saturated"] == 1
+
+
 def test_snapshot_is_plain_values_and_renders(slope):
     cfg, gains, pad = slope
     vehicle = fold(VehicleStatus(), StatusText(6, "Arming motors"), 3.0)

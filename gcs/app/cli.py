@@ -180,6 +180,7 @@ def cmd_run(args) -> int:
     summary = runner.summary(truth)
     summary["realtime"]["priority"] = priority
     summary["log_dir"] = log_dir
+    summary["seed"] = args.seed if embedded else None     # the embedded SITL's: gcs plot's titles
     recorder.close()
     write_json(os.path.join(log_dir, "summary.json"), summary)
     if embedded and os.path.exists(os.path.join(tmpdir, "sitl_events.jsonl")):

@@ -13,10 +13,10 @@ import numpy as np
 
 from contract.ids import LANDED_IN_AIR, LANDED_ON_GROUND
 from gcs.control.cascade import ControlState
-from gcs.control.guidance import AttitudeTarget
+from gcs.control.guidance import AttitudeTarget, Reference
 from gcs.estimation.estimator import Estimate, PadEstimate
 from gcs.io.vehicle_events import VehicleStatus
-from gcs.estimation.pad_frame import alignment_rad, touchdown_point
+from gcs.estimation.pad_frame import alignment_rad, pad_normal, touchdown_point
 from gcs.mission.sequencer import Phase, SeqState, SequencerConfig
 from gcs.view.dashboard import Snapshot
 
@@ -81,9 +81,25 @@ def record(rec: FlightRecord, st: SeqState, est: Estimate | None, pad: PadEstima
     return replace(rec, prev_est=est)
 
 
+def collective_saturated(collective: float) -> bool:
+    """The collective at either end of its [0, 1] range (the dashboard's flag and the log's
+    ``collective_saturated``: one rule)."""
+    return collective >= 0.999 or collective <= 0.001
+
+
+def pad_distance_m(est: Estimate, pad: PadEstimate, cfg: SequencerConfig) -> float:
+    """Distance of the CG from the measured pad's touchdown point, m (dashboard and log)."""
+    p_td, _ = touchdown_point(pad.center_ned_m, pad.pitch_rad, cfg)
+    return float(np.linalg.norm(est.pos_ned_m - p_td))
+
+
+REF_COLUMNS = (("x_cmd_m", "y_cmd_m", "z_cmd_m"), ("vx_cmd_m_s", "vy_cmd_m_s", "vz_cmd_m_s"))
+
+
 def tick_row(now_s: float, phase: Phase, events: Sequence[str], est: Estimate | None, target: AttitudeTarget | None,
-             cs: ControlState, pad: PadEstimate | None, cfg: SequencerConfig) -> dict:
-    """One ``ticks.csv`` row (columns: ``gcs.io.recorder.TICK_COLUMNS``)."""
+             cs: ControlState, pad: PadEstimate | None, cfg: SequencerConfig, ref: Reference | None = None) -> dict:
+    """One ``ticks.csv`` row (columns: ``gcs.io.recorder.TICK_COLUMNS``). ``ref``: what the
+    loops tracked (``gcs.control.guidance.Reference``); an axis without one is left empty."""
     row = {"t_s": now_s, "phase": phase.value, "event": " | ".join(events)}
     if est is not None:
         row.update(zip(("x_m", "y_m", "z_m"), map(float, est.pos_ned_m)))
@@ -92,13 +108,18 @@ def tick_row(now_s: float, phase: Phase, events: Sequence[str], est: Estimate | 
         row.update(zip(("p_rad_s", "q_rad_s", "r_rad_s"), map(float, est.omega_frd_rad_s)))
         row["corridor_margin_m"] = cfg.corridor.margin_m(est.pos_ned_m)
         row["mocap_age_s"] = est.age_s(now_s)
+        if pad is not None:
+            row["pad_distance_m"] = pad_distance_m(est, pad, cfg)
     if target is not None:
         row.update(roll_cmd_rad=target.roll_rad, pitch_cmd_rad=target.pitch_rad, yaw_cmd_rad=target.yaw_rad,
-                   collective=target.collective)
+                   collective=target.collective, collective_saturated=int(collective_saturated(target.collective)))
     row.update(i_u_m_s=cs.i_u, i_v_m_s=cs.i_v, i_vz_m_s=cs.i_vz)
     if pad is not None:
         row.update(zip(("pad_x_m", "pad_y_m", "pad_z_m"), map(float, pad.center_ned_m)))
         row["pad_pitch_rad"] = pad.pitch_rad
+    if ref is not None:
+        for names, values in zip(REF_COLUMNS, (ref.pos_ned_m, ref.vel_ned_m_s)):
+            row.update((k, float(v)) for k, v in zip(names, values) if math.isfinite(v))
     return row
 
 
@@ -210,9 +231,8 @@ def snapshot(*, now_s: float, mission: str, st: SeqState, est: Estimate | None, 
     ``trend``: (altitude, north speed, pitch) samples, oldest first."""
     pad_d = pad_a = None
     if est is not None and pad is not None:
-        p_td, n = touchdown_point(pad.center_ned_m, pad.pitch_rad, cfg)
-        pad_d = float(np.linalg.norm(est.pos_ned_m - p_td))
-        pad_a = math.radians(align_deg(est, n))
+        pad_d = pad_distance_m(est, pad, cfg)
+        pad_a = math.radians(align_deg(est, pad_normal(pad.pitch_rad)))
     coll = None if target is None else float(target.collective)
     tilt_sat = target is not None and max(abs(target.roll_rad), abs(target.pitch_rad)) >= tilt_max_rad - 1e-6 \
         and st.phase is not Phase.FLARE
@@ -224,7 +244,7 @@ def snapshot(*, now_s: float, mission: str, st: SeqState, est: Estimate | None, 
         pos_ned_m=_tup(None if est is None else est.pos_ned_m), vel_ned_m_s=_tup(None if est is None else est.vel_ned_m_s),
         euler_rad=None if est is None else tuple(est.euler), omega_frd_rad_s=_tup(None if est is None else est.omega_frd_rad_s),
         cmd_euler_rad=None if target is None else (target.roll_rad, target.pitch_rad, target.yaw_rad), collective=coll,
-        collective_saturated=coll is not None and (coll >= 0.999 or coll <= 0.001), tilt_saturated=tilt_sat,
+        collective_saturated=coll is not None and collective_saturated(coll), tilt_saturated=tilt_sat,
         integrators_m_s=(cs.i_u, cs.i_v, cs.i_vz), pos_cmd_ned_m=None, vel_cmd_ned_m_s=None,
         pad_pos_ned_m=_tup(None if pad is None else pad.center_ned_m),
         pad_pitch_rad=None if pad is None else pad.pitch_rad, pad_distance_m=pad_d, pad_alignment_rad=pad_a,

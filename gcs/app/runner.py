@@ -25,7 +25,7 @@ from gcs.app.config import StationConfig
 from gcs.app.pacer import FreeRunning, Lockstep
 from gcs.control.cascade import ControlState
 from gcs.control.flare import warm_up
-from gcs.control.guidance import guide
+from gcs.control.guidance import NO_REFERENCE, guide
 from gcs.estimation.estimator import coasted, Estimate, EstimatorConfig, PadEstimate, estimate_step, pad_step
 from gcs.estimation.impact import NO_IMPACT, ImpactFlags, ImpactState, ImpactVerdict, impact_step
 from gcs.io.link import VehicleLink
@@ -74,6 +74,7 @@ class Runner:
         self.cs = ControlState()
         self.rec = report.FlightRecord()
         self.target = None
+        self.ref = NO_REFERENCE                   # what the loops tracked (the log's *_cmd_* columns)
         self.child_died = False
         self.est_cfg = EstimatorConfig()
         self.wall_start = clock.wall()
@@ -212,7 +213,7 @@ class Runner:
         if self.seq.phase is not prev_phase:
             self.out(f"[{now:8.2f}] phase {prev_phase.value} -> {self.seq.phase.value}")
         self._requests(out.requests, now)
-        self.target, self.cs = guide(out.guidance, self.est, self.cs, self.model, self.gains, dt)
+        self.target, self.cs, self.ref = guide(out.guidance, self.est, self.cs, self.model, self.gains, dt)
         self.link.service(now)
         if self.target is not None:
             self.link.attitude_target(int(round(now * 1000)), self.target.q_wxyz,
@@ -220,7 +221,7 @@ class Runner:
         self.rec = report.record(self.rec, self.seq, self.est, self.pad, now, self.cfg)
         if self.recorder is not None:
             self.recorder.tick(report.tick_row(now, self.seq.phase, events, self.est, self.target, self.cs,
-                                               self.pad, self.cfg), now)
+                                               self.pad, self.cfg, self.ref), now)
         compute_s = self.clock.wall() - w0
         self.tick_wall_s.append(compute_s)
         self.timing.append(report.TickTiming(self.seq.phase.value, gap_s, late, self.target is not None, compute_s))

@@ -75,38 +75,57 @@ class OpenLoopAttitude:
 Guidance = Idle | Hover | Approach | Flare | Land | Brake | Silent | OpenLoopAttitude
 
 
+@dataclass(frozen=True, slots=True)
+class Reference:
+    """What the cascade was asked to track this tick, for the log and its figures: the
+    position command and the velocity command the position law (plus feed-forward and
+    overrides) produced, NED, m and m/s, shape (3,). NaN on an axis no loop closes on (the
+    approach's along-track position, the landing's height, everything in open loop), so a
+    plot draws no reference there rather than a made-up one. In the flare the lateral loop
+    runs in the heading frame with the measured forward speed as its command: ``vel`` holds
+    the position law's NED y (and, open loop, z) output, x is NaN."""
+    pos_ned_m: np.ndarray
+    vel_ned_m_s: np.ndarray
+
+
+_NAN3 = (np.nan, np.nan, np.nan)
+NO_REFERENCE = Reference(np.array(_NAN3), np.array(_NAN3))
+
+
 def guide(g: Guidance, est: Estimate | None, cs: ControlState, m: VehicleModel, gains: Gains,
-          dt_s: float) -> tuple[AttitudeTarget | None, ControlState]:
-    """One control tick. Returns ``(None, state)`` for Silent guidance (send nothing)."""
+          dt_s: float) -> tuple[AttitudeTarget | None, ControlState, Reference]:
+    """One control tick: ``(target, state, reference)``. ``target`` is None for Silent guidance
+    (send nothing); ``reference`` is what the loops tracked (``Reference``), logged, not flown."""
     if isinstance(g, OpenLoopAttitude):
-        return AttitudeTarget(g.collective, g.roll_rad, g.pitch_rad, g.yaw_rad), ControlState()
+        return AttitudeTarget(g.collective, g.roll_rad, g.pitch_rad, g.yaw_rad), ControlState(), NO_REFERENCE
     if isinstance(g, Idle) or est is None:
         yaw = est.euler[2] if est is not None else 0.0
         coll = g.collective if isinstance(g, Idle) else m.collective_zero_thrust
-        return AttitudeTarget(coll, 0.0, 0.0, yaw), ControlState()
+        return AttitudeTarget(coll, 0.0, 0.0, yaw), ControlState(), NO_REFERENCE
     roll, pitch, yaw = est.euler
     pos, vel = est.pos_ned_m, est.vel_ned_m_s
+    nan = np.nan
     if isinstance(g, Hover):
         gh = gains if g.tilt_rad is None else replace(gains, tilt_max_rad=g.tilt_rad)
-        tgt, cs, _ = hover_cascade(pos, vel, roll, pitch, yaw, g.pos_ned_m, g.yaw_rad, cs, m, gh, dt_s)
-        return tgt, cs
+        tgt, cs, v_cmd = hover_cascade(pos, vel, roll, pitch, yaw, g.pos_ned_m, g.yaw_rad, cs, m, gh, dt_s)
+        return tgt, cs, Reference(np.array(g.pos_ned_m, dtype=float), v_cmd)
     if isinstance(g, Brake):
         target = np.array([pos[0], pos[1], g.z_m])
-        tgt, cs, _ = hover_cascade(pos, vel, roll, pitch, yaw, target, g.yaw_rad, cs, m,
-                                   replace(gains, tilt_max_rad=g.tilt_rad), dt_s,
-                                   vel_cmd_override={"x": 0.0, "y": 0.0})
-        return tgt, cs
+        tgt, cs, v_cmd = hover_cascade(pos, vel, roll, pitch, yaw, target, g.yaw_rad, cs, m,
+                                       replace(gains, tilt_max_rad=g.tilt_rad), dt_s,
+                                       vel_cmd_override={"x": 0.0, "y": 0.0})
+        return tgt, cs, Reference(np.array([nan, nan, g.z_m]), v_cmd)
     if isinstance(g, Land):
         target = np.array([g.pos_ned_m[0], g.pos_ned_m[1], pos[2]])
-        tgt, cs, _ = hover_cascade(pos, vel, roll, pitch, yaw, target, g.yaw_rad, cs, m, gains, dt_s,
-                                   vel_cmd_override={"z": g.descent_m_s})
-        return tgt, cs
+        tgt, cs, v_cmd = hover_cascade(pos, vel, roll, pitch, yaw, target, g.yaw_rad, cs, m, gains, dt_s,
+                                       vel_cmd_override={"z": g.descent_m_s})
+        return tgt, cs, Reference(np.array([g.pos_ned_m[0], g.pos_ned_m[1], nan]), v_cmd)
     if isinstance(g, Approach):
         target = np.array([pos[0], g.y_m, g.z_m])
-        tgt, cs, _ = hover_cascade(pos, vel, roll, pitch, yaw, target, g.yaw_rad, cs, m, gains, dt_s,
-                                   vel_ff_ned_m_s=np.array([0.0, 0.0, g.vz_ff_m_s]),
-                                   vel_cmd_override={"x": g.vx_m_s})
-        return tgt, cs
+        tgt, cs, v_cmd = hover_cascade(pos, vel, roll, pitch, yaw, target, g.yaw_rad, cs, m, gains, dt_s,
+                                       vel_ff_ned_m_s=np.array([0.0, 0.0, g.vz_ff_m_s]),
+                                       vel_cmd_override={"x": g.vx_m_s})
+        return tgt, cs, Reference(np.array([nan, g.y_m, g.z_m]), v_cmd)
     if isinstance(g, Flare):
         # Lateral: the usual y loop gives phi. Pitch: the flare's filtered command, directly.
         v_cmd = position_law(pos, np.array([pos[0], g.y_m, g.z_m]), gains)
@@ -115,7 +134,9 @@ def guide(g: Guidance, est: Estimate | None, cs: ControlState, m: VehicleModel, 
         _, phi, cs = planar_velocity_law(uv, uv_cmd, cs, m, gains, dt_s)
         if g.thrust_n is not None:   # closed loop: the planner's thrust
             coll = min(1.0, max(0.0, m.collective_from_thrust(g.thrust_n)))
+            ref = Reference(np.array([nan, g.y_m, nan]), np.array([nan, v_cmd[1], nan]))
         else:                        # open loop (paper): the vertical loop holds z
             coll, cs = vertical_velocity_law(float(vel[2]), float(v_cmd[2]), phi, g.pitch_cmd_rad, cs, m, gains, dt_s)
-        return AttitudeTarget(coll, phi, g.pitch_cmd_rad, g.yaw_rad), cs
-    return None, cs
+            ref = Reference(np.array([nan, g.y_m, g.z_m]), np.array([nan, v_cmd[1], v_cmd[2]]))
+        return AttitudeTarget(coll, phi, g.pitch_cmd_rad, g.yaw_rad), cs, ref
+    return None, cs, NO_REFERENCE

@@ -16,7 +16,11 @@ TICK_COLUMNS = (
     "roll_rad", "pitch_rad", "yaw_rad", "p_rad_s", "q_rad_s", "r_rad_s",
     "roll_cmd_rad", "pitch_cmd_rad", "yaw_cmd_rad", "collective",
     "i_u_m_s", "i_v_m_s", "i_vz_m_s", "pad_x_m", "pad_y_m", "pad_z_m", "pad_pitch_rad",
-    "corridor_margin_m", "mocap_age_s", "event",
+    "corridor_margin_m", "mocap_age_s",
+    # what the loops tracked (gcs.control.guidance.Reference; empty on an axis without one),
+    # the collective at a limit, the distance to the pad's touchdown point (issue 14's figures)
+    "x_cmd_m", "y_cmd_m", "z_cmd_m", "vx_cmd_m_s", "vy_cmd_m_s", "vz_cmd_m_s",
+    "collective_saturated", "pad_distance_m", "event",
 )
 
 
