@@ -19,6 +19,7 @@ import copy
 import csv
 import math
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -242,6 +243,72 @@ def write_rows_csv(path: Path, rows: Sequence[Mapping]) -> None:
         w.writeheader()
         for r in rows:
             w.writerow({k: "" if r.get(k) is None else r[k] for k in fields})
+
+
+_NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
+
+
+def _cell(text: str):
+    """One runs.csv cell back to the judge's value: empty -> None, True/False, int, float, else
+    the string (a verdict such as ``nan`` is not a number here: only digits parse)."""
+    if text == "":
+        return None
+    if text in ("True", "False"):
+        return text == "True"
+    if _NUMBER.match(text):
+        return int(text) if re.fullmatch(r"[+-]?\d+", text) else float(text)
+    return text
+
+
+def read_rows_csv(path: Path) -> list[dict]:
+    """The judge's rows as ``write_rows_csv`` wrote them (its inverse: floats are written with
+    ``repr`` precision by ``csv``, so they come back exact); a cell a row did not have is None."""
+    with open(path, newline="") as f:
+        return [{k: _cell(v) for k, v in r.items()} for r in csv.DictReader(f)]
+
+
+def _mission_label(report: Mapping, out_dir: Path) -> tuple[str, float | None]:
+    """(title, pad side) for a campaign's figures, as ``run_campaign`` drew them: the mission's
+    name and surveyed pad; a mission file no longer there falls back on its file name and the
+    pad of the world flown (``world.yaml`` in the output, which carries the survey)."""
+    try:
+        m = load_mission(report["mission"])
+        pad = m.section("pad")
+        return m.name, None if pad is None else pad["size_m"]
+    except (KeyError, TypeError, MissionError):
+        pass
+    world = out_dir / "world.yaml"
+    try:
+        pad = (yaml.safe_load(world.read_text()) or {}).get("pad") or {}
+    except (OSError, yaml.YAMLError, AttributeError):
+        pad = {}
+    return Path(str(report.get("mission", out_dir.name))).stem, pad.get("size_m")
+
+
+def replot(out_dir: str | Path, dest: str | Path | None = None) -> list[str]:
+    """``gcs plot OUT``: redraw a campaign's figures (``report.json`` and ``runs.csv``) or a
+    sweep's (``sweep.json``) into ``dest`` (default ``OUT``), with the same drawing as the run
+    that wrote them (``gcs.view.campaign``); the paths. ``CampaignError`` for a directory that
+    is neither, naming it."""
+    import json
+    from gcs.view.campaign import plot_campaign, plot_sweep
+    out_dir = Path(out_dir)
+    dest_dir = Path(dest or out_dir)
+    try:
+        if (out_dir / "sweep.json").exists():
+            res = json.loads((out_dir / "sweep.json").read_text())
+            title, _ = _mission_label(res, out_dir)
+            dest_dir.mkdir(parents=True, exist_ok=True)
+            return [plot_sweep(res["points"], str(dest_dir), res["param"], f"{title}: success against {res['param']}")]
+        if (out_dir / "report.json").exists() and (out_dir / "runs.csv").exists():
+            rep = json.loads((out_dir / "report.json").read_text())
+            rows = read_rows_csv(out_dir / "runs.csv")
+            title, pad_size_m = _mission_label(rep, out_dir)
+            dest_dir.mkdir(parents=True, exist_ok=True)
+            return plot_campaign(rows, str(dest_dir), pad_size_m, title)
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise CampaignError(f"{out_dir}: cannot redraw its figures: {e!r}") from e
+    raise CampaignError(f"{out_dir}: not a campaign or sweep output (no report.json with runs.csv, no sweep.json)")
 
 
 def _write_json(path: Path, data) -> None:

@@ -343,9 +343,22 @@ def main(argv=None) -> int:
                          "mission's survey too")
     sw.add_argument("--values", required=True, metavar="A:B:STEP|v1,v2,...", help="the values")
     sw.add_argument("--runs-per-value", type=int, default=5, help="runs at each value (default 5)")
-    pl = sub.add_parser("plot", help="write the paper's figures for a recorded flight")
-    pl.add_argument("log_dir")
-    pl.add_argument("--out", help="output directory (default: the log directory)")
+    pl = sub.add_parser(
+        "plot", help="draw a recorded flight's figures, or redraw a campaign's",
+        description="Draw a flight's figures from its log: trajectory, position, velocity, attitude, collective\n"
+                    "and margins (docs/plots.md). Or redraw a campaign's or a sweep's figures from its output.",
+        epilog="exit status:\n"
+               "  0  figures written (their paths on stdout)\n"
+               "  2  bad input: DIR missing, neither a flight log nor a campaign/sweep output, or\n"
+               "     unreadable; --phase with a phase the flight never entered, or with a campaign",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    pl.add_argument("log_dir", metavar="DIR",
+                    help="a flight's log directory (gcs run --log-dir: ticks.csv, summary.json), or the --out "
+                         "directory of gcs campaign (report.json, runs.csv) or gcs sweep (sweep.json)")
+    pl.add_argument("--out", metavar="OUTDIR", help="where the PNG files go (default: DIR itself)")
+    pl.add_argument("--phase", metavar="NAME[,NAME]",
+                    help="a flight only: restrict every figure to these phases plus 0.5 s either side, e.g. "
+                         "APPROACH,FLARE; files get a _approach-flare suffix (default: the whole flight)")
     rp = sub.add_parser("replay", help="play a recorded flight back through the dashboard")
     rp.add_argument("log_dir")
     rp.add_argument("--speed", type=float, default=1.0, help="playback speed factor (1 = real time)")
@@ -361,15 +374,15 @@ def main(argv=None) -> int:
     if args.cmd == "replay":
         return cmd_replay(args)
     if args.cmd == "plot":
-        from gcs.view.plot import plot
+        from gcs.app.plot import PlotError, plot_dir
         try:
-            files = plot(args.log_dir, args.out)
-        except (OSError, ValueError) as e:
+            files = plot_dir(args.log_dir, args.out, args.phase)
+        except PlotError as e:
             print(f"gcs plot: {e}", file=sys.stderr)
             return EXIT_BAD_INPUT
         for f in files:
             print(f)
-        return 0
+        return EXIT_SAFE
     return EXIT_BAD_INPUT
 
 
