@@ -40,8 +40,8 @@ DPI = 110
 FIGURES = ("trajectory", "position", "velocity", "attitude", "collective", "margins")
 BAND_COLOURS = ("#dde6f0", "#f3f3f3")       # alternating phase bands, light enough to read traces on
 REF_STYLE = {"color": "k", "ls": "--", "lw": 0.9}
-STRIP_ROWS = 3                # label rows in the phase strip (a narrow phase's name moves down a row)
-LABEL_FONT_PT = 7.0
+STRIP_ROWS = 6                # at most, in the phase strip (a narrow phase's name moves down a row)
+LABEL_FONT_PT = 6.5
 
 
 # ------------------------------------------------------------------ the log
