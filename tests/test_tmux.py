@@ -57,7 +57,7 @@ def test_dashboard_shows_phases_and_a_aborts(tmp_path, width, height):
             screen = _tmux(session, "capture-pane", "-t", session, "-p")
         # the dashboard has closed; its report stays on screen
         assert "outcome: aborted (reason operator)" in screen and "failsafes: none" in screen, screen
-        assert f"logs: {tmp_path / 'log'}" in screen.replace("\n", ""), screen
+        assert f"logs: {tmp_path / 'log'}" in " ".join(screen.split()), screen     # wrapped at words
         names = [p["name"] for p in s["phases"]]
         assert "APPROACH" not in names and names[-3:] == ["LAND", "DISARM", "DONE"]
         assert s["outcome"] == "aborted"
