@@ -154,6 +154,23 @@ def test_every_layout_shows_what_an_operator_must_see(name, size):
         assert f"outcome: {s.outcome}" in text
 
 
+@pytest.mark.parametrize("size", [(80, 24), (160, 48), (200, 50)], ids=lambda wh: f"{wh[0]}x{wh[1]}")
+def test_a_long_flight_keeps_its_timeline_on_one_line(size):
+    """Thirty phases (aborts and recoveries): the timeline keeps the newest that fit and marks the
+    rest (the first round's overflowed after ten at 160x48); the large layout's phase list too."""
+    names = ("HOVER", "APPROACH", "FLARE", "ABORT", "RECOVER", "FAILSAFE_LAND")
+    phases = tuple((names[k % len(names)], 10.0 + 1.25 * k) for k in range(30))
+    s = snap(phases=phases, phase=phases[-1][0], t_s=50.0)
+    text = render_text(s, *size)
+    lines = text.splitlines()
+    assert len(lines) == size[1] and all(len(line) <= size[0] for line in lines)
+    timeline = next(line for line in lines if "› " in line)
+    assert timeline.lstrip("│ ").startswith("… ") and f"{phases[-1][0]} {phases[-1][1]:.1f}" in timeline
+    assert not [line for line in lines if CUT.search(line)]
+    if size == (200, 50):
+        assert re.search(r"… \d+ earlier", text) and f"{phases[-1][1]:.2f} s" in text
+
+
 def test_the_large_layout_adds_every_phase_and_more_trends():
     s = SNAPSHOTS["bonded"]()
     large, standard = render_text(s, 200, 50), render_text(s, 120, 40)

@@ -315,6 +315,20 @@ def test_replay_plays_the_flight_back_in_order(flight):
     assert "outcome bonded" in text.splitlines()[-1]
 
 
+def test_replayed_snapshots_carry_the_logged_commands(flight):
+    """The replay's state-vs-command column and saturation flag come from the log's own columns."""
+    from gcs.view.plot import load_ticks
+    from gcs.view.replay import snapshots
+    log_dir, _ = flight
+    d = load_ticks(log_dir)
+    snaps = {round(t, 3): snap for t, snap in snapshots(log_dir)}
+    approach = [snap for snap in snaps.values() if snap.phase == "APPROACH"][1:]     # past the hand-over tick
+    assert approach and all(math.isnan(a.pos_cmd_ned_m[0]) and a.vel_cmd_ned_m_s[0] > 0.0 for a in approach)
+    flags = {round(float(t), 3): bool(f) for t, f in zip(d["t_s"], d["collective_saturated"]) if f == f}
+    assert {t: snap.collective_saturated for t, snap in snaps.items() if t in flags} == \
+        {t: flags[t] for t in snaps if t in flags}
+
+
 def test_replay_of_a_missing_log_is_bad_input(tmp_path):
     out = subprocess.run([sys.executable, "-m", "gcs", "replay", str(tmp_path / "nope"), "--no-dashboard"],
                          cwd=ROOT, capture_output=True, text=True, timeout=60)

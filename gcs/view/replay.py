@@ -21,6 +21,13 @@ def _vec(d, keys, i):
     return None if any(v is None for v in vals) else tuple(vals)
 
 
+def _saturated(d, i, coll) -> bool:
+    """The log's own ``collective_saturated`` flag (the ground station's rule, logged each tick);
+    a log from before that column had none to show."""
+    flag = _f(d["collective_saturated"][i]) if "collective_saturated" in d else None
+    return coll is not None and flag is not None and flag > 0.5
+
+
 def _ref(d, keys, i):
     """A logged reference (NaN on an axis without a command); None when none is logged (an
     older log has no such columns, or no axis had a command)."""
@@ -67,7 +74,7 @@ def snapshots(log_dir: str | Path, rate_hz: float = 10.0):
             pos_ned_m=pos, vel_ned_m_s=vel, euler_rad=eul,
             omega_frd_rad_s=_vec(d, ("p_rad_s", "q_rad_s", "r_rad_s"), i),
             cmd_euler_rad=_vec(d, ("roll_cmd_rad", "pitch_cmd_rad", "yaw_cmd_rad"), i), collective=coll,
-            collective_saturated=coll is not None and (coll >= 0.999 or coll <= 0.001), tilt_saturated=False,
+            collective_saturated=_saturated(d, i, coll), tilt_saturated=False,
             integrators_m_s=(_f(d["i_u_m_s"][i]) or 0.0, _f(d["i_v_m_s"][i]) or 0.0, _f(d["i_vz_m_s"][i]) or 0.0),
             pos_cmd_ned_m=_ref(d, ("x_cmd_m", "y_cmd_m", "z_cmd_m"), i),
             vel_cmd_ned_m_s=_ref(d, ("vx_cmd_m_s", "vy_cmd_m_s", "vz_cmd_m_s"), i), pad_pos_ned_m=_vec(d, ("pad_x_m", "pad_y_m", "pad_z_m"), i),
