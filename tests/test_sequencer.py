@@ -566,6 +566,24 @@ def test_land_to_disarm_after_half_a_second_down(how):
     assert out.requests == (Request.INTERLOCK_LOW, Request.DISARM)
 
 
+@pytest.mark.parametrize("entry", ["touchdown", "bonded"])
+def test_one_disarm_per_retry_period(entry):
+    """The transition into DISARM sends the first DISARM; the next one waits ``request_retry_s``
+    (the first round sent a second DISARM on the very next tick, and the vehicle refused both)."""
+    if entry == "touchdown":
+        s, _ = step(state(Phase.LAND, 0.0), inp(1.0), CFG)
+        s, out = step(s, inp(1.51), CFG)
+    else:
+        s, out = step(state(Phase.BONDED, 0.0, bonded=True), inp(CFG.bonded_settle_s, ON_THE_PAD), CFG)
+    assert s.phase is Phase.DISARM and Request.DISARM in out.requests
+    t0 = s.t_phase_s
+    sent = []
+    for t in np.arange(t0 + 0.01, t0 + CFG.request_retry_s + 0.005, 0.01):
+        s, out = step(s, inp(float(t), ON_GROUND), CFG)
+        sent += [round(float(t) - t0, 2) for r in out.requests if r is Request.DISARM]
+    assert sent == [round(CFG.request_retry_s, 2)]
+
+
 def test_land_does_not_disarm_while_descending():
     s = state(Phase.LAND, 0.0)
     for t in np.arange(1.0, 3.0, 0.1):

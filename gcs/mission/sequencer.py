@@ -278,6 +278,12 @@ def _go(st: SeqState, phase: Phase, t: float, **kw) -> SeqState:
                       "at_plane_since_s": None, **kw})
 
 
+def _to_disarm(st: SeqState, t: float, **kw) -> SeqState:
+    """DISARM, entered by a transition that sends the first DISARM itself: the retry clock starts
+    now, so the next tick does not send a second one (the vehicle answered both, 10 ms apart)."""
+    return _go(st, Phase.DISARM, t, t_request_s=t, **kw)
+
+
 def _to_recover(st: SeqState, t: float, **kw) -> SeqState:
     return _go(st, Phase.RECOVER, t, after_abort=True, recoveries=st.recoveries + 1, **kw)
 
@@ -529,7 +535,7 @@ def _spool_up(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -
     if (runup_done and inp.rpm_ok is not False) or (wait is None and inp.rpm_ok is True):
         return _go(st, Phase.TAKEOFF, t), Output(idle, (), ("rotor run-up complete",))
     if elapsed > (wait or 0.0) + cfg.spool_timeout_s:
-        st = _go(st, Phase.DISARM, t, abort_reason=AbortReason.TAKEOFF_TIMEOUT, after_abort=True)
+        st = _to_disarm(st, t, abort_reason=AbortReason.TAKEOFF_TIMEOUT, after_abort=True)
         return st, Output(idle, (Request.INTERLOCK_LOW, Request.DISARM), ("rotor did not spool up",))
     if _retry(st, t, cfg) and elapsed > 1.0:
         return _requested(st, t, idle, Request.INTERLOCK_HIGH)
@@ -752,7 +758,7 @@ def _abort(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
             f"bonded: held still against the pull-off for {pulled_s:.2f} s "
             f"({m.speed_m_s:.3f} m/s, {m.rate_rad_s:.3f} rad/s): rotor down, disarming",))
     if pulled_s >= cfg.pull_max_s:
-        st = _go(st, Phase.DISARM, t, after_abort=True)
+        st = _to_disarm(st, t, after_abort=True)
         return st, Output(_idle(cfg), (Request.INTERLOCK_LOW, Request.DISARM), (
             f"pull-off undecided after {pulled_s:.2f} s ({m.speed_m_s:.3f} m/s, {m.rate_rad_s:.3f} rad/s, "
             f"on the pad): safe state, rotor down, disarming",))
@@ -762,7 +768,7 @@ def _abort(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
 def _bonded(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
     """Rotor down first (interlock low, on entry), then the disarm phase."""
     if inp.t_s - st.t_phase_s >= cfg.bonded_settle_s or not inp.armed:
-        return _go(st, Phase.DISARM, inp.t_s, bonded=True), Output(_idle(cfg), (Request.DISARM,), ())
+        return _to_disarm(st, inp.t_s, bonded=True), Output(_idle(cfg), (Request.DISARM,), ())
     return st, Output(_idle(cfg))
 
 
@@ -802,14 +808,14 @@ def _land(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tu
     home = cfg.recover_pos_ned_m if st.after_abort and cfg.has_pad else cfg.hover_pos_ned_m
     g = Land(np.array([home[0], home[1], 0.0]), cfg.hover_yaw_rad, cfg.landing_descent_m_s)
     if t - st.t_phase_s >= cfg.land_max_s:
-        st = _go(st, Phase.DISARM, t)
+        st = _to_disarm(st, t)
         return st, Output(_idle(cfg), (Request.INTERLOCK_LOW, Request.DISARM),
                           (f"not down after {cfg.land_max_s:.0f} s of landing: rotor down, disarming",))
     low = (float(-est.pos_ned_m[2]) < cfg.skid_depth_m + 0.05
            and abs(float(motion(est).vel_ned_m_s[2])) < 0.15)
     st = _settling(st, t, low or inp.landed)
     if st.still_since_s is not None and t - st.still_since_s > 0.5:
-        st = _go(st, Phase.DISARM, t)
+        st = _to_disarm(st, t)
         return st, Output(_idle(cfg), (Request.INTERLOCK_LOW, Request.DISARM), ("touchdown: disarming",))
     return st, Output(g)
 
