@@ -86,15 +86,27 @@ SNAPSHOTS = {
         omega_frd_rad_s=(0.0, 0.0, 0.0), collective=0.0, corridor_margin_m=0.62, pad_distance_m=0.02,
         pad_alignment_rad=D(0.7), abort_reason="landing_sequence",
         statustext=("Arming motors", "SITL: pad contact, bonded", "Disarming motors"),
-        events=("phase FLARE -> ABORT (landing_sequence)", "phase ABORT -> BONDED", "phase BONDED -> DISARM",
-                "phase DISARM -> DONE"),
-        outcome="BONDED: touchdown 0.42 m/s, attitude error 0.7 deg"),
+        pos_cmd_ned_m=None, vel_cmd_ned_m_s=None, cmd_euler_rad=(0.0, 0.0, D(90.1)),
+        events=("phase FLARE -> ABORT (landing_sequence)", "phase ABORT -> BONDED",
+                "bonded: held still against the pull-off for 0.50 s (0.003 m/s, 0.006 rad/s): rotor down, "
+                "disarming", "phase BONDED -> DISARM", "phase DISARM -> DONE"),
+        outcome="bonded"),
     "stale_link": lambda: snap(
         t_s=27.3, phase="FAILSAFE_LAND", phase_t_s=1.1, phases=snap().phases + (("FAILSAFE_LAND", 26.2),),
         mode="LAND", link_rx_hz=0.0, link_tx_hz=50.0, link_rtt_s=None, link_bad_packets=17, heartbeat_age_s=4.2,
         mocap_rate_hz=3.5, mocap_age_s=0.35, mocap_bad_packets=4, mocap_rejected=2, abort_reason="mocap_lost",
-        events=snap().events + ("mocap stale 0.35 s > 0.20 s", "abort: mocap_lost",
+        events=snap().events + ("mocap stale 0.35 s > 0.10 s", "abort: mocap_lost",
                                 "phase HOVER -> FAILSAFE_LAND")),
+    "corridor_out": lambda: snap(
+        t_s=21.40, phase="RECOVER", phase_t_s=0.6,
+        phases=snap().phases + (("APPROACH", 19.0), ("ABORT", 20.3), ("RECOVER", 20.8)),
+        pos_ned_m=(1.94, -1.62, -2.71), vel_ned_m_s=(-0.41, -0.85, -0.12), euler_rad=(D(-18.2), D(4.1), D(0.3)),
+        cmd_euler_rad=(D(20.0), D(-3.0), 0.0), tilt_saturated=True, corridor_margin_m=-0.95,
+        pos_cmd_ned_m=(1.0, 0.0, -2.0), vel_cmd_ned_m_s=(-0.5, 1.0, 0.35), abort_reason="corridor",
+        events=snap().events + ("phase HOVER -> APPROACH", "abort: corridor",
+                                "phase APPROACH -> ABORT (corridor)", "abort (corridor): braked, recovering",
+                                "phase ABORT -> RECOVER"),
+        trend_margin_m=tuple(1.2 - 2.15 * max(0, i - 90) / 30 for i in range(120))),
 }
 
 
@@ -143,13 +155,15 @@ def test_every_layout_shows_what_an_operator_must_see(name, size):
     and the abort reason, at every size."""
     s = SNAPSHOTS[name]()
     text = render_text(s, *size)
-    assert f"{s.phase} " in text and f"t {s.t_s:.2f} s" in text
+    lines = text.splitlines()
+    assert lines[1].startswith(f"│ {s.phase} ") and lines[1].rstrip(" │").endswith(f"t {s.t_s:.2f} s")
     assert ("ARMED" if s.armed else "disarmed") in text and f"mode {s.mode}" in text
-    assert "a: abort now" in text and "q: abort, then quit once safe" in text
+    bottom = "".join(lines[-3:])                                   # the footer: its line or its panel
+    assert "a: abort now" in bottom and "q: abort, then quit once safe" in bottom
     assert re.search(r"link +(ok|STALE)", text) and re.search(r"mocap +(ok|STALE)", text)
     assert f"abort: {s.abort_reason}" in text
-    if s.events:
-        assert s.events[-1] in text
+    if s.events:                                                  # the newest event, whole (wrapped at words)
+        assert " ".join(s.events[-1].split()) in " ".join(" ".join(ln.strip("│ ") for ln in lines).split())
     if s.outcome:
         assert f"outcome: {s.outcome}" in text
 
@@ -253,7 +267,7 @@ def test_plain_line():
     assert "margin +0.15 m" in line
     before = plain_line(SNAPSHOTS["before_mocap"]())
     assert "no pose" in before and "MOCAP STALE" in before and "LINK STALE" in before
-    assert "outcome BONDED" in plain_line(SNAPSHOTS["bonded"]())
+    assert "outcome bonded" in plain_line(SNAPSHOTS["bonded"]())
 
 
 # ------------------------------------------------------------------ properties

@@ -187,7 +187,8 @@ def test_y_limits_fit_the_window_not_the_whole_flight(flight):
 
 def test_trajectory_views_share_x_and_draw_metres_equal(flight):
     from gcs.view.plot import figures
-    log_dir, _ = flight
+    log_dir, s = flight
+    names = {p["name"] for p in s["phases"]}
     for phases in (None, ("APPROACH", "FLARE")):
         _, figs = figures(log_dir, phases)
         fig = figs["trajectory"]
@@ -201,6 +202,14 @@ def test_trajectory_views_share_x_and_draw_metres_equal(flight):
             # pixels per metre along x and along y: equal, so a 60 deg pad looks 60 deg
             assert box.width / abs(x1 - x0) == pytest.approx(box.height / abs(y1 - y0), rel=0.02)
         assert top.get_ylim()[0] > top.get_ylim()[1]                 # east down: looking down, north right
+        # the side view: north grows to the right and altitude up, so it is seen from the east
+        assert side.get_xlim()[0] < side.get_xlim()[1] and side.get_ylim()[0] < side.get_ylim()[1]
+        assert "looking west" in side.get_title()
+        # no phase is drawn in the pad's colour or the path's grey
+        from matplotlib.colors import to_rgba
+        pad = {to_rgba(ln.get_color()) for ln in side.get_lines() if ln.get_label() == "pad (mocap)"}
+        phases = {to_rgba(ln.get_color()) for ln in side.get_lines() if ln.get_label() in names}
+        assert pad and phases and not pad & phases and to_rgba("0.55") not in phases
 
 
 def test_phase_names_sit_in_their_own_strip_not_on_the_traces(flight):

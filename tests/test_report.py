@@ -105,7 +105,8 @@ def test_touchdown_is_the_first_tick_at_the_plane_with_the_previous_speed(slope)
     bonded = report.record(later, replace(flare, phase=Phase.BONDED), est_at(p_td, rot=aligned), pad, 15.3, cfg)
     assert bonded.touchdown.att_err_deg == pytest.approx(0.0, abs=1e-6)     # the final misalignment
     assert list(bonded.touchdown.as_dict()) == ["t_s", "pos_err_m", "normal_speed_m_s", "tangential_speed_m_s",
-                                                "att_err_deg"]
+                                                "att_err_deg", "first_att_err_deg"]
+    assert bonded.touchdown.first_att_err_deg == td.first_att_err_deg == td.att_err_deg    # the first, kept
 
 
 def test_tick_row_fills_known_columns_only(slope):
@@ -201,7 +202,7 @@ def _summary(**changes) -> dict:
     base = {"mission": "slope60", "outcome": "bonded", "abort_reason": "landing_sequence", "sim_time_s": 16.21,
             "wall_time_s": 6.04, "real_time_factor": 2.684, "pad_pitch_deg": 60.0,
             "touchdown": {"t_s": 14.32, "pos_err_m": 0.051, "normal_speed_m_s": 0.412, "tangential_speed_m_s": 0.118,
-                          "att_err_deg": 1.23},
+                          "att_err_deg": 1.23, "first_att_err_deg": 4.81},
             "corridor": {"max_excursion_m": 0.0, "min_margin_m": 0.42, "violated": False},
             "phases": [{"name": n, "t_start_s": t} for n, t in (("PREFLIGHT", 0.0), ("HOVER", 9.0), ("APPROACH", 12.0),
                                                               ("FLARE", 13.9), ("ABORT", 14.5), ("BONDED", 14.9),
@@ -216,7 +217,7 @@ def test_the_exit_report_of_a_bond():
     lines = report.exit_report(_summary(), events=[f"{t:7.2f} e{t}" for t in range(10)])
     assert lines[0] == "outcome: bonded (reason landing_sequence), sim 16.2 s, wall 6.0 s (2.7x real time)"
     assert lines[1] == ("first contact (ground station): t 14.32 s, 0.41 m/s normal, 0.12 m/s along the plate, "
-                        "0.05 m from the touchdown point; misalignment 1.2 deg when bonded")
+                        "0.05 m from the touchdown point, misalignment 4.8 deg; 1.2 deg once bonded")
     assert "corridor: never left, closest 0.42 m inside" in lines and "failsafes: none" in lines
     assert lines[lines.index("last events:") + 1:-1] == [f"  {t:7.2f} e{t}" for t in range(4, 10)]   # the newest six
     assert lines[-1] == ("logs: logs/20261219-slope60 (figures: gcs plot logs/20261219-slope60; "
@@ -263,3 +264,18 @@ def test_the_exit_report_wraps_to_the_terminal_at_words():
     assert lines[0].startswith("outcome: bonded") and lines[k + 1].startswith("    plate,")   # continued, indented
     assert " ".join(x.strip() for x in lines) == " ".join(x.strip() for x in report.exit_report(
         _summary(), events=["  25.50 " + "word " * 30]))                      # the same words
+
+
+def test_every_abort_reason_is_a_failsafe_or_a_decision():
+    """A new or renamed reason must be classified, or the exit report's failsafe line would miss it."""
+    from gcs.mission.sequencer import AbortReason
+    assert report.FAILSAFE_REASONS | report.DECISION_REASONS == {r.value for r in AbortReason}
+    assert not report.FAILSAFE_REASONS & report.DECISION_REASONS
+
+
+def test_tick_row_carries_the_abort_reason_held(slope):
+    cfg, _, pad = slope
+    row = report.tick_row(20.0, Phase.RECOVER, (), None, None, ControlState(), pad, cfg, abort_reason="corridor")
+    assert row["abort_reason"] == "corridor" and set(row) <= set(TICK_COLUMNS)
+    assert "abort_reason" not in report.tick_row(5.0, Phase.HOVER, (), None, None, ControlState(), pad, cfg,
+                                                 abort_reason="none")

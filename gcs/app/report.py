@@ -18,7 +18,7 @@ from gcs.control.guidance import AttitudeTarget, Reference
 from gcs.estimation.estimator import Estimate, PadEstimate
 from gcs.io.vehicle_events import VehicleStatus
 from gcs.estimation.pad_frame import alignment_rad, pad_normal, touchdown_point
-from gcs.mission.sequencer import Phase, SeqState, SequencerConfig, spool_wait_s
+from gcs.mission.sequencer import AbortReason, Phase, SeqState, SequencerConfig, spool_wait_s
 from gcs.view.dashboard import Snapshot
 
 TOUCHDOWN_H_M = 0.02        # CG this close to the touchdown plane: the summary's touchdown
@@ -32,10 +32,12 @@ class Touchdown:
     normal_speed_m_s: float     # from the previous tick's estimate
     tangential_speed_m_s: float
     att_err_deg: float          # body z against the pad's inward normal; updated while BONDED
+    first_att_err_deg: float | None = None   # the same at the first contact, never updated
 
     def as_dict(self) -> dict:
         return {"t_s": self.t_s, "pos_err_m": self.pos_err_m, "normal_speed_m_s": self.normal_speed_m_s,
-                "tangential_speed_m_s": self.tangential_speed_m_s, "att_err_deg": self.att_err_deg}
+                "tangential_speed_m_s": self.tangential_speed_m_s, "att_err_deg": self.att_err_deg,
+                "first_att_err_deg": self.att_err_deg if self.first_att_err_deg is None else self.first_att_err_deg}
 
 
 @dataclass(frozen=True, slots=True)
@@ -73,9 +75,10 @@ def record(rec: FlightRecord, st: SeqState, est: Estimate | None, pad: PadEstima
             v = (rec.prev_est or est).vel_ned_m_s
             vn = float(-(v @ n))
             d = est.pos_ned_m - p_td
+            att = align_deg(est, n)
             rec = replace(rec, touchdown=Touchdown(
                 round(now_s, 3), float(np.linalg.norm(d - (d @ n) * n)), vn, float(np.linalg.norm(v + vn * n)),
-                align_deg(est, n)))
+                att, att))
     if st.phase is Phase.BONDED and rec.touchdown is not None and pad is not None:
         _, n = touchdown_point(pad.center_ned_m, pad.pitch_rad, cfg)
         rec = replace(rec, touchdown=replace(rec.touchdown, att_err_deg=align_deg(est, n)))
@@ -98,10 +101,13 @@ REF_COLUMNS = (("x_cmd_m", "y_cmd_m", "z_cmd_m"), ("vx_cmd_m_s", "vy_cmd_m_s", "
 
 
 def tick_row(now_s: float, phase: Phase, events: Sequence[str], est: Estimate | None, target: AttitudeTarget | None,
-             cs: ControlState, pad: PadEstimate | None, cfg: SequencerConfig, ref: Reference | None = None) -> dict:
+             cs: ControlState, pad: PadEstimate | None, cfg: SequencerConfig, ref: Reference | None = None,
+             abort_reason: str = "") -> dict:
     """One ``ticks.csv`` row (columns: ``gcs.io.recorder.TICK_COLUMNS``). ``ref``: what the
     loops tracked (``gcs.control.guidance.Reference``); an axis without one is left empty."""
     row = {"t_s": now_s, "phase": phase.value, "event": " | ".join(events)}
+    if abort_reason not in ("", AbortReason.NONE.value):
+        row["abort_reason"] = abort_reason
     if est is not None:
         row.update(zip(("x_m", "y_m", "z_m"), map(float, est.pos_ned_m)))
         row.update(zip(("vx_m_s", "vy_m_s", "vz_m_s"), map(float, est.vel_ned_m_s)))
@@ -285,7 +291,11 @@ def snapshot(*, now_s: float, mission: str, st: SeqState, est: Estimate | None, 
 
 # ground-station aborts that are failsafes (a fault took the decision), as opposed to the landing
 # sequence, the operator's abort or a mission check
-FAILSAFE_REASONS = frozenset({"corridor", "mocap_lost", "link_lost", "low_battery", "takeoff_timeout", "crash"})
+FAILSAFE_REASONS = frozenset(r.value for r in (AbortReason.CORRIDOR, AbortReason.MOCAP_LOST, AbortReason.LINK_LOST,
+                                               AbortReason.LOW_BATTERY, AbortReason.TAKEOFF_TIMEOUT, AbortReason.CRASH))
+DECISION_REASONS = frozenset(r.value for r in (AbortReason.NONE, AbortReason.LANDING_SEQUENCE, AbortReason.OPERATOR,
+                                               AbortReason.PREFLIGHT, AbortReason.NO_FLARE_SOLUTION,
+                                               AbortReason.PAD_CHECK, AbortReason.MISSED))
 
 
 def truth_line(truth: dict) -> str:
@@ -314,10 +324,13 @@ def exit_report(summary: dict, events: Sequence[str] = (), n_events: int = 6, wi
              f"wall {summary['wall_time_s']:.1f} s" + ("" if rtf is None else f" ({rtf:.1f}x real time)")]
     td = summary.get("touchdown")
     if td is not None:
-        when = "when bonded" if summary["outcome"] == "bonded" else "at contact"
-        lines.append(f"first contact (ground station): t {td['t_s']:.2f} s, {td['normal_speed_m_s']:.2f} m/s normal, "
-                     f"{td['tangential_speed_m_s']:.2f} m/s along the plate, {td['pos_err_m']:.2f} m from the "
-                     f"touchdown point; misalignment {td['att_err_deg']:.1f} deg {when}")
+        first = td.get("first_att_err_deg", td["att_err_deg"])
+        line = (f"first contact (ground station): t {td['t_s']:.2f} s, {td['normal_speed_m_s']:.2f} m/s normal, "
+                f"{td['tangential_speed_m_s']:.2f} m/s along the plate, {td['pos_err_m']:.2f} m from the "
+                f"touchdown point, misalignment {first:.1f} deg")
+        if summary["outcome"] == "bonded":
+            line += f"; {td['att_err_deg']:.1f} deg once bonded"
+        lines.append(line)
     elif summary.get("pad_pitch_deg") is not None:
         lines.append("first contact (ground station): none, the pad was not touched")
     corridor = summary["corridor"]

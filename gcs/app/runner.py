@@ -228,7 +228,7 @@ class Runner:
         self.rec = report.record(self.rec, self.seq, self.est, self.pad, now, self.cfg)
         if self.recorder is not None:
             self.recorder.tick(report.tick_row(now, self.seq.phase, events, self.est, self.target, self.cs,
-                                               self.pad, self.cfg, self.ref), now)
+                                               self.pad, self.cfg, self.ref, self.seq.abort_reason.value), now)
         compute_s = self.clock.wall() - w0
         self.tick_wall_s.append(compute_s)
         self.timing.append(report.TickTiming(self.seq.phase.value, gap_s, late, self.target is not None, compute_s))

@@ -20,7 +20,7 @@ TICK_COLUMNS = (
     # what the loops tracked (gcs.control.guidance.Reference; empty on an axis without one),
     # the collective at a limit, the distance to the pad's touchdown point (issue 14's figures)
     "x_cmd_m", "y_cmd_m", "z_cmd_m", "vx_cmd_m_s", "vy_cmd_m_s", "vz_cmd_m_s",
-    "collective_saturated", "pad_distance_m", "event",
+    "collective_saturated", "pad_distance_m", "abort_reason", "event",
 )
 
 

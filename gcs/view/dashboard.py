@@ -8,13 +8,14 @@ from 80x24 (the default terminal) that always shows the phase, time, armed state
 key help, link and mocap health, the last event and the abort reason; the standard one from
 120x34, with the trends and the message panels; a large one from 180x48 that adds every phase
 with its duration and trends of the collective and the corridor margin. Nothing here reads a
-clock, keeps state or does I/O, and this is the only gcs module that imports rich. Inside the snapshot everything is SI and
+clock, keeps state or does I/O. Inside the snapshot everything is SI and
 radians in NED (world) / FRD (body) frames; degrees and milliseconds exist only on screen.
 """
 from __future__ import annotations
 
 import io
 import math
+import textwrap
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
@@ -146,7 +147,10 @@ def _num(x: float | None, fmt: str = "+.2f") -> str:
         return DASH
     if math.isfinite(x) and abs(x) >= 1e5:
         fmt = fmt.rsplit(".", 1)[0] + ".3g"
-    return format(x, fmt)
+    out = format(x, fmt)
+    if out.lstrip().startswith("-") and not any(c in "123456789" for c in out):    # a negative zero: "-0.00"
+        out = out.replace("-", "+" if "+" in fmt else " " if fmt[:1].isdigit() else "", 1)
+    return out
 
 
 def _deg(x: float | None) -> float | None:
@@ -362,14 +366,29 @@ def _health(s: Snapshot) -> Panel:
     return Panel(g, title="link & mocap health", title_align="left")
 
 
+def _wrapped_tail(lines: Iterable[str], width: int, rows: int) -> list[str]:
+    """The newest whole lines that fit in ``rows`` rows of ``width`` cells, oldest first, each
+    wrapped at words (continuations indented), so that a long event is read to its end (the
+    cause of an abort is often its last words). The newest line alone is cut to ``rows``."""
+    out: list[str] = []
+    for line in reversed(list(lines)):
+        text = _one_line(line)
+        indent = " " * min(len(text) - len(text.lstrip()) + 4, max(0, width // 2))
+        parts = textwrap.wrap(text, max(8, width), subsequent_indent=indent, drop_whitespace=False,
+                              break_on_hyphens=False) or [""]
+        if out and len(out) + len(parts) > rows:
+            break
+        out = parts + out
+    return out[:max(1, rows)]
+
+
 def _tail(title: str, lines: tuple[str, ...]) -> Panel:
     """Newest-last lines; shows as many of the newest as the panel has room for."""
-    def build(_width: int, height: int | None) -> RenderableType:
-        k = len(lines) if height is None else max(0, height)
-        shown = lines[len(lines) - min(k, len(lines)):]
-        if not shown:
+    def build(width: int, height: int | None) -> RenderableType:
+        shown = _wrapped_tail(lines, width, len(lines) * 4 if height is None else max(1, height))
+        if not lines:
             return Text("none yet", "dim")
-        return Group(*(Text(_one_line(line), no_wrap=True, overflow="ellipsis") for line in shown))
+        return Group(*(Text(line, no_wrap=True, overflow="ellipsis") for line in shown))
     return Panel(_Sized(build), title=title, title_align="left")
 
 
@@ -425,29 +444,33 @@ def _phase_list(s: Snapshot) -> Panel:
 
 # ------------------------------------------------------------------ compact layout (80x24 up)
 def _compact_state(s: Snapshot) -> Panel:
-    """Position, velocity and attitude against their commands, in the fewest columns that keep
-    every digit (a number is never cut: a cut sign or digit reads as another number)."""
+    """Position, velocity and attitude against their commands, one column per component so the
+    digits line up (a number is never cut: a cut sign or digit reads as another number)."""
     d = math.degrees(1.0)
-    g = Table.grid(padding=(0, 1), expand=True)
-    g.add_column(style="bold", no_wrap=True)
-    g.add_column(justify="right", no_wrap=True)
+    g = Table.grid(padding=(0, 1))
+    g.add_column(style="bold", no_wrap=True, min_width=11)
+    for _ in range(3):
+        g.add_column(justify="right", no_wrap=True, min_width=6)
     g.add_column(justify="center", no_wrap=True, width=1)
-    g.add_column(justify="right", no_wrap=True)
+    for _ in range(3):
+        g.add_column(justify="right", no_wrap=True, min_width=6)
+
+    def cells(v: Vec3 | None, fmt: str, k: float) -> list[Text]:
+        if v is None:
+            return [Text(DASH, "dim")] * 3
+        return [Text(DASH, "dim") if isinstance(c, float) and math.isnan(c) else Text(_num(c * k, fmt)) for c in v]
     for (label, _, _), (v, c, fmt, k) in zip(_state_rows(s), (
             (s.pos_ned_m, s.pos_cmd_ned_m, "+.2f", 1.0), (s.vel_ned_m_s, s.vel_cmd_ned_m_s, "+.2f", 1.0),
             (s.euler_rad, s.cmd_euler_rad, "+.1f", d))):
-        g.add_row(label, _vec(v, fmt, k), Text("→", "dim"), _vec(c, fmt, k))
+        g.add_row(label, *cells(v, fmt, k), Text("→", "dim"), *cells(c, fmt, k))
     return Panel(g, title="state → command", title_align="left")
 
 
-def _compact_pad(s: Snapshot) -> Panel:
-    g = Table.grid(padding=(0, 1))
-    g.add_column(style="bold", no_wrap=True)
-    g.add_column(no_wrap=True, overflow="ellipsis")
-    g.add_row("pad", Text(f"{_num(s.pad_distance_m, '.2f')} m"))
-    g.add_row("align", Text(f"{_num(_deg(s.pad_alignment_rad), '.1f')} deg"))
-    g.add_row("margin", margin_text(s.corridor_margin_m))
-    return Panel(g, title="pad & corridor", title_align="left")
+def _compact_pad(s: Snapshot) -> Text:
+    """Pad distance, alignment and the corridor margin (with VIOLATED) on one full-width line."""
+    return Text.assemble((" pad ", "bold"), f"{_num(s.pad_distance_m, '.2f')} m", ("   align ", "bold"),
+                         f"{_num(_deg(s.pad_alignment_rad), '.1f')} deg", ("   corridor margin ", "bold"),
+                         margin_text(s.corridor_margin_m), no_wrap=True, overflow="ellipsis")
 
 
 def _compact_control(s: Snapshot) -> Text:
@@ -479,9 +502,9 @@ def _compact_health(s: Snapshot) -> Panel:
 
 def _compact_messages(s: Snapshot) -> Panel:
     """The newest sequencer events that fit, and the vehicle's last STATUSTEXT on the last line."""
-    def build(_width: int, height: int | None) -> RenderableType:
-        k = max(1, (height or 2) - (1 if s.statustext else 0))
-        lines = [Text(_one_line(e), no_wrap=True, overflow="ellipsis") for e in s.events[-k:]] \
+    def build(width: int, height: int | None) -> RenderableType:
+        rows = max(1, (height or 2) - (1 if s.statustext else 0))
+        lines = [Text(line, no_wrap=True, overflow="ellipsis") for line in _wrapped_tail(s.events, width, rows)] \
             or [Text("no events yet", "dim")]
         if s.statustext:
             lines.append(Text.assemble(("vehicle: ", "dim"), _one_line(s.statustext[-1]), no_wrap=True,
@@ -494,13 +517,13 @@ def _compact(s: Snapshot, width: int) -> Layout:
     root = Layout(name="root")
     root.split_column(
         Layout(_header(s), name="header", size=5),
-        Layout(name="top", size=5),
+        Layout(_compact_state(s), name="state", size=5),
+        Layout(_compact_pad(s), name="pad", size=1),
         Layout(_compact_control(s), name="control", size=1),
         Layout(_compact_health(s), name="health", size=4),
         Layout(_compact_messages(s), name="messages", minimum_size=3),
         Layout(_footer_lines(s), name="footer", size=_footer_rows(s, width)),
     )
-    root["top"].split_row(Layout(_compact_state(s), name="state"), Layout(_compact_pad(s), name="pad", size=24))
     return root
 
 

@@ -34,6 +34,7 @@ import numpy as np
 import yaml
 
 SEGMENT_EVERY_S = 0.06
+PHASE_COLOURS = ("C0", "C1", "C2", "C3", "C4", "C6", "C8", "C9", "tab:olive", "navy")   # no C5 (pad), C7 (path)
 FUSELAGE_HALF_M = 0.3
 PHASE_MARGIN_S = 0.5          # shown either side of the phases asked for
 DPI = 110
@@ -46,7 +47,7 @@ LABEL_FONT_PT = 6.5
 
 # ------------------------------------------------------------------ the log
 def load_ticks(log_dir: str | Path) -> dict[str, np.ndarray]:
-    """``ticks.csv`` as columns: floats (NaN where empty), ``phase`` and ``event`` as strings."""
+    """``ticks.csv`` as columns: floats (NaN where empty), ``phase``, ``event`` and ``abort_reason`` as strings."""
     with open(Path(log_dir) / "ticks.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     if not rows:
@@ -54,7 +55,7 @@ def load_ticks(log_dir: str | Path) -> dict[str, np.ndarray]:
     cols: dict[str, np.ndarray] = {}
     for key in rows[0]:
         vals = [r[key] for r in rows]
-        if key in ("phase", "event"):
+        if key in ("phase", "event", "abort_reason"):
             cols[key] = np.array(vals, dtype=object)
         else:
             cols[key] = np.array([float(v) if v not in ("", None) else np.nan for v in vals])
@@ -294,7 +295,8 @@ def trajectory_figure(d, spans, win: Window, meta: FlightMeta, log_dir: Path):
     fig = _figure((width_in, min(12.0, max(4.5, h_side + h_top + 1.6))))
     ax_s, ax_t = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [max(h_side, 0.8), max(h_top, 0.8)]})
     # a phase keeps its colour whatever the window (flight order of first entry)
-    colour = {n: f"C{k % 10}" for k, n in enumerate(dict.fromkeys(sp.name for sp in spans))}
+    # (C5 is the pad's brown and C7 the path's grey: a phase never takes either)
+    colour = {n: PHASE_COLOURS[k % len(PHASE_COLOURS)] for k, n in enumerate(dict.fromkeys(sp.name for sp in spans))}
     ax_s.plot(x, alt, color="0.55", lw=0.7, zorder=1)
     ax_t.plot(x, y, color="0.55", lw=0.7, zorder=1)
     next_t = -math.inf
@@ -329,7 +331,9 @@ def trajectory_figure(d, spans, win: Window, meta: FlightMeta, log_dir: Path):
         ax_s.plot([c["x_min_m"], c["x_min_m"], c["x_max_m"], c["x_max_m"]], [0.0, c["ceiling_m"], c["ceiling_m"], 0.0],
                   color="0.4", ls="--", lw=0.8, label="corridor")
     ax_s.axhline(0.0, color="k", lw=0.8)
-    ax_s.set(ylabel="altitude (up) [m]", title="side view, looking east", xlim=(x_lo, x_hi), ylim=(alt_lo, alt_hi))
+    # north to the right and up up: the viewer stands east of the flight, looking west
+    ax_s.set(ylabel="altitude (up) [m]", title="side view, from the east (looking west)", xlim=(x_lo, x_hi),
+             ylim=(alt_lo, alt_hi))
     ax_t.set(xlabel="north x [m]", ylabel="east y [m]", title="top view, looking down", ylim=(y_hi, y_lo))
     for ax in (ax_s, ax_t):
         ax.set_aspect("equal", adjustable="box")
@@ -357,34 +361,32 @@ def _span(v: np.ndarray, pad_m: float, min_m: float) -> tuple[float, float]:
     return mid - half, mid + half
 
 
-def position_figure(d, spans, win: Window, meta: FlightMeta):
+def _track_figure(d, spans, win: Window, meta: FlightMeta, name: str, rows, ref_label: str):
+    """Three NED axes against their references, one per row: ``rows`` of (column, reference
+    column, label, sign: -1 draws NED z as up)."""
     fig = _figure((9, 7))
-    axes = _time_axes(fig, 3, spans, win, "Position", meta)
+    axes = _time_axes(fig, 3, spans, win, name, meta)
     t = d["t_s"]
-    for ax, (k, ref, label, sign) in zip(axes, (("x_m", "x_cmd_m", "north x [m]", 1.0),
-                                                ("y_m", "y_cmd_m", "east y [m]", 1.0),
-                                                ("z_m", "z_cmd_m", "altitude -z [m]", -1.0))):
+    for ax, (k, ref, label, sign) in zip(axes, rows):
         ax.plot(t, sign * d[k], color="tab:blue", lw=1.0, label="estimate")
-        ax.plot(t, sign * column(d, ref), **REF_STYLE, label="reference")
+        ax.plot(t, sign * column(d, ref), **REF_STYLE, label=ref_label)
         ax.set_ylabel(label)
     axes[0].legend(loc="upper left", fontsize=7)
     _fit_y(axes, t, win)
     return fig
+
+
+def position_figure(d, spans, win: Window, meta: FlightMeta):
+    return _track_figure(d, spans, win, meta, "Position", (("x_m", "x_cmd_m", "north x [m]", 1.0),
+                                                           ("y_m", "y_cmd_m", "east y [m]", 1.0),
+                                                           ("z_m", "z_cmd_m", "altitude -z [m]", -1.0)), "reference")
 
 
 def velocity_figure(d, spans, win: Window, meta: FlightMeta):
-    fig = _figure((9, 7))
-    axes = _time_axes(fig, 3, spans, win, "Velocity", meta)
-    t = d["t_s"]
-    for ax, (k, ref, label, sign) in zip(axes, (("vx_m_s", "vx_cmd_m_s", "north v_x [m/s]", 1.0),
-                                                ("vy_m_s", "vy_cmd_m_s", "east v_y [m/s]", 1.0),
-                                                ("vz_m_s", "vz_cmd_m_s", "climb -v_z [m/s]", -1.0))):
-        ax.plot(t, sign * d[k], color="tab:blue", lw=1.0, label="estimate")
-        ax.plot(t, sign * column(d, ref), **REF_STYLE, label="reference (position law + feed-forward)")
-        ax.set_ylabel(label)
-    axes[0].legend(loc="upper left", fontsize=7)
-    _fit_y(axes, t, win)
-    return fig
+    return _track_figure(d, spans, win, meta, "Velocity", (("vx_m_s", "vx_cmd_m_s", "north v_x [m/s]", 1.0),
+                                                           ("vy_m_s", "vy_cmd_m_s", "east v_y [m/s]", 1.0),
+                                                           ("vz_m_s", "vz_cmd_m_s", "climb -v_z [m/s]", -1.0)),
+                         "reference (position law + feed-forward)")
 
 
 def attitude_figure(d, spans, win: Window, meta: FlightMeta):

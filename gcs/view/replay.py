@@ -21,6 +21,15 @@ def _vec(d, keys, i):
     return None if any(v is None for v in vals) else tuple(vals)
 
 
+def _abort_reason(d, i, summary: dict, last: bool) -> str:
+    """The abort reason the ground station held at this tick (the log's column); a log from before
+    that column shows the summary's at its last tick only."""
+    if "abort_reason" in d:
+        v = d["abort_reason"][i]
+        return "" if v is None or (isinstance(v, float) and math.isnan(v)) else str(v)
+    return summary.get("abort_reason", "") if last else ""
+
+
 def _saturated(d, i, coll) -> bool:
     """The log's own ``collective_saturated`` flag (the ground station's rule, logged each tick);
     a log from before that column had none to show."""
@@ -78,14 +87,14 @@ def snapshots(log_dir: str | Path, rate_hz: float = 10.0):
             integrators_m_s=(_f(d["i_u_m_s"][i]) or 0.0, _f(d["i_v_m_s"][i]) or 0.0, _f(d["i_vz_m_s"][i]) or 0.0),
             pos_cmd_ned_m=_ref(d, ("x_cmd_m", "y_cmd_m", "z_cmd_m"), i),
             vel_cmd_ned_m_s=_ref(d, ("vx_cmd_m_s", "vy_cmd_m_s", "vz_cmd_m_s"), i), pad_pos_ned_m=_vec(d, ("pad_x_m", "pad_y_m", "pad_z_m"), i),
-            pad_pitch_rad=_f(d["pad_pitch_rad"][i]), pad_distance_m=None, pad_alignment_rad=None,
+            pad_pitch_rad=_f(d["pad_pitch_rad"][i]), pad_distance_m=_f(d["pad_distance_m"][i]) if "pad_distance_m" in d else None, pad_alignment_rad=None,
             corridor_margin_m=margin, link_rx_hz=0.0, link_tx_hz=0.0, link_rtt_s=None,
             link_bad_packets=0, heartbeat_age_s=None, mocap_rate_hz=0.0, mocap_age_s=_f(d["mocap_age_s"][i]),
             mocap_bad_packets=0, mocap_rejected=0, statustext=(), events=tuple(events),
             trend_alt_m=tuple(x[0] for x in trend), trend_speed_m_s=tuple(x[1] for x in trend),
             trend_pitch_rad=tuple(x[2] for x in trend), trend_collective=tuple(x[3] for x in trend),
             trend_margin_m=tuple(x[4] for x in trend),
-            abort_reason=summary.get("abort_reason", "") if last else "",
+            abort_reason=_abort_reason(d, i, summary, last),
             outcome=summary.get("outcome") if last else None, keys_hint="replay: Ctrl-C stops")
 
 
