@@ -10,6 +10,7 @@ from contract.schema import ParamCheck
 from gcs.control.cascade import Gains, VehicleModel
 from gcs.control.corridor import Corridor
 from gcs.control.flare import FlareModel
+from gcs.estimation.extnav import ExtNavConfig
 from gcs.estimation.impact import ImpactConfig
 from gcs.control.shaping import AttitudeShaping
 from gcs.mission.missionfile import SURVEY_TOL_DEG, SURVEY_TOL_M, Mission, vec
@@ -34,6 +35,7 @@ class StationConfig:
     mocap_timeout_s: float
     mocap_min_rate_hz: float
     battery_reserve_v: float
+    extnav: ExtNavConfig = ExtNavConfig()   # the pose forwarded to the autopilot's estimator
 
 
 def planner_shaping(known_params: Mapping[str, float]) -> AttitudeShaping:
@@ -84,4 +86,11 @@ def build_config(mission: Mission) -> StationConfig:
                          impact=ImpactConfig.for_vehicle(v, 0.0 if pad is None else pad["size_m"]),
                          governed_rpm=v.governed_rpm, link_stale_s=LINK_STALE_S,
                          mocap_timeout_s=lim["mocap_timeout_s"], mocap_min_rate_hz=lim["mocap_min_rate_hz"],
-                         battery_reserve_v=lim["battery_reserve_v"])
+                         battery_reserve_v=lim["battery_reserve_v"], extnav=extnav_config(mission.section("extnav")))
+
+
+def extnav_config(x) -> ExtNavConfig:
+    """The mission's ``extnav`` section in SI."""
+    return ExtNavConfig(enabled=x["enabled"], rate_hz=x["rate_hz"], position_sigma_m=x["position_sigma_m"],
+                        attitude_sigma_rad=math.radians(x["attitude_sigma_deg"]), origin_lat_deg=x["origin_lat_deg"],
+                        origin_lon_deg=x["origin_lon_deg"], origin_alt_m=x["origin_alt_m"])

@@ -28,6 +28,7 @@ from gcs.control.cascade import ControlState
 from gcs.control.flare import warm_up
 from gcs.control.guidance import NO_REFERENCE, guide
 from gcs.estimation.estimator import coasted, Estimate, EstimatorConfig, PadEstimate, estimate_step, pad_step
+from gcs.estimation.extnav import ForwardState, forward_step
 from gcs.estimation.impact import NO_IMPACT, ImpactFlags, ImpactState, ImpactVerdict, impact_step
 from gcs.io.link import VehicleLink
 from gcs.io.mocap import wait_readable
@@ -79,6 +80,7 @@ class Runner:
         self.ref = NO_REFERENCE                   # what the loops tracked (the log's *_cmd_* columns)
         self.child_died = False
         self.est_cfg = EstimatorConfig()
+        self.extnav = ForwardState()            # the pose forwarded to the autopilot's estimator
         self.wall_start = clock.wall()
         self._heli_rate = RateWindow(1.0)           # helicopter poses, for the preflight mocap-rate check
         self._announced = False
@@ -222,6 +224,9 @@ class Runner:
         self._requests(out.requests, now)
         self.target, self.cs, self.ref = guide(out.guidance, self.est, self.cs, self.model, self.gains, dt)
         self.link.service(now)
+        if self.link.vehicle_seen:              # before, a UDP link has nowhere to send
+            self.extnav, msgs = forward_step(self.extnav, self.est, self.config.extnav)
+            self.link.send_extnav(msgs)
         if self.target is not None:
             self.link.attitude_target(int(round(now * 1000)), self.target.q_wxyz,
                                       self.target.collective)
@@ -336,6 +341,9 @@ class Runner:
         if self.sim_limit_reached:
             out["outcome"] = "timeout"
         out["max_sim_time_s"] = self.max_sim_s
+        x = self.config.extnav
+        out["extnav"] = {"enabled": x.enabled, "rate_hz": x.rate_hz, "sent": self.extnav.sent,
+                         "resets": self.extnav.resets, "origin_sent": self.extnav.origin_sent}
         return out
 
 

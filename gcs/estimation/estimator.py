@@ -70,6 +70,9 @@ def coasted(est: Estimate | None, now_s: float, after_s: float) -> Estimate | No
                    rot=est.rot * Rotation.from_rotvec(est.omega_frd_rad_s * age), euler_rad=None)
 
 
+RESTART_GAP_S = 0.5    # a capture gap this long restarts the estimate: rates zeroed, history cleared
+
+
 @dataclass(frozen=True, slots=True)
 class EstimatorConfig:
     tau_s: float = 0.025
@@ -95,11 +98,11 @@ def estimate_step(est: Estimate | None, s: PoseSample, cfg: EstimatorConfig = Es
     # two SciPy rotations per sample cost more than the rest of the estimator)
     q_prev = est.history[-1][2] if est.history else q_wxyz_from_rotation(est.rot)
     omega_raw = rotvec_between_q(q_prev, q) / dt
-    if dt < 0.5 and (math.sqrt(float(vel_raw @ vel_raw)) > cfg.max_speed_m_s
+    if dt < RESTART_GAP_S and (math.sqrt(float(vel_raw @ vel_raw)) > cfg.max_speed_m_s
                      or math.sqrt(float(omega_raw @ omega_raw)) > cfg.max_rate_rad_s):
         return replace(est, rejected=est.rejected + 1)
     rot = rotation_from_q_wxyz(q)
-    if dt >= 0.5:   # after a long gap the old state says nothing about rates
+    if dt >= RESTART_GAP_S:   # after a long gap the old state says nothing about rates
         vel_raw, omega_raw = np.zeros(3), np.zeros(3)
         a = 1.0
         history = ((s.t_s, pos, q),)

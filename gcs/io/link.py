@@ -11,6 +11,7 @@ from contract.ids import (AUTOPILOT_COMPID, AUX_SWITCH_HIGH, AUX_SWITCH_LOW, FOR
 from contract.mav import mavlink, mavutil
 from contract.signing import Verifier, enable_signing
 from contract.transport import Receiver
+from gcs.estimation.extnav import GlobalOrigin, VisionPose
 from gcs.io.clock import unix_time_s
 from gcs.io.commands import CommandBook, Copy
 from gcs.io.streams import STREAMS, Stream, StreamMonitor
@@ -201,6 +202,19 @@ class VehicleLink:
     def param_read(self, name: str) -> None:
         """PARAM_REQUEST_READ by name; the vehicle answers with PARAM_VALUE."""
         self._send(self.mav.param_request_read_encode(self.target, AUTOPILOT_COMPID, name.encode(), -1))
+
+    # ---------------------------------------------------------------- external navigation
+    def send_extnav(self, msgs: tuple[GlobalOrigin | VisionPose, ...]) -> None:
+        """The pose forwarded to the autopilot's estimator (``gcs.estimation.extnav``):
+        VISION_POSITION_ESTIMATE (usec, NED position, Euler angles, 21-float covariance, reset
+        counter) and, once, SET_GPS_GLOBAL_ORIGIN (degE7, degE7, mm)."""
+        for m in msgs:
+            if isinstance(m, VisionPose):
+                self._send(self.mav.vision_position_estimate_encode(
+                    m.usec, *m.pos_ned_m, *m.euler_rad, list(m.covariance), m.reset_counter))
+            else:
+                self._send(self.mav.set_gps_global_origin_encode(
+                    self.target, round(m.lat_deg * 1e7), round(m.lon_deg * 1e7), round(m.alt_m * 1000.0)))
 
     def close(self) -> None:
         self.conn.close()

@@ -22,6 +22,7 @@ import numpy as np
 
 from contract.schema import WORLD_KEYS, F, FileError, check_section, freeze, load_yaml
 from gcs.control.corridor import Corridor
+from gcs.estimation.extnav import DEFAULT_ORIGIN
 from gcs.mission.checks import SURVEY_TOL_DEG, SURVEY_TOL_M, approach_problem, outside_reason, start_problem
 from gcs.mission.vehiclefile import Vehicle, load_vehicle
 
@@ -90,6 +91,16 @@ SCHEMA: dict[str, Any] = {
                              "age after which the vehicle pose is stale (mocap lost); younger, a late pose is dead-reckoned"),
         "mocap_min_rate_hz": F("float", 50.0, 1.0, 1000.0, "Hz", "preflight: the vehicle pose must arrive at least this often"),
         "battery_reserve_v": F("float", 10.8, 0.0, 100.0, "V", "no landing attempt, and abort, below this battery voltage"),
+    },
+    "extnav": {
+        "enabled": F("bool", True, doc="forward the helicopter's pose to the autopilot's estimator (VISION_POSITION_ESTIMATE)"),
+        "rate_hz": F("float", 30.0, 1.0, 50.0, "Hz",
+                     "forwarding rate, decimated from the mocap's; ArduPilot's EKF3 fuses at most 50 Hz"),
+        "position_sigma_m": F("float", 0.01, 0.0001, 10.0, "m", "position standard deviation sent in the covariance"),
+        "attitude_sigma_deg": F("float", 1.0, 0.01, 90.0, "deg", "attitude standard deviation sent in the covariance"),
+        "origin_lat_deg": F("float", DEFAULT_ORIGIN[0], -90.0, 90.0, "deg", "EKF origin latitude (SET_GPS_GLOBAL_ORIGIN)"),
+        "origin_lon_deg": F("float", DEFAULT_ORIGIN[1], -180.0, 180.0, "deg", "EKF origin longitude"),
+        "origin_alt_m": F("float", DEFAULT_ORIGIN[2], -1000.0, 10000.0, "m", "EKF origin altitude above mean sea level"),
     },
 }
 
@@ -160,6 +171,10 @@ def _physics(file: str, d: dict) -> None:
                                f"the pad's lower edge would be {-low_edge_alt:.2f} m below the ground")
         if p["center_ned_m"][0] <= d["hover"]["position_ned_m"][0]:
             raise MissionError(file, "pad.center_ned_m", "the pad must be ahead (north) of the hover point")
+    x = d["extnav"]
+    if x["origin_lat_deg"] == 0.0 and x["origin_lon_deg"] == 0.0:
+        # GCS_MAVLINK::set_ekf_origin refuses a zero location (Location::is_zero)
+        raise MissionError(file, "extnav.origin_lat_deg", "the EKF origin 0, 0 is refused by ArduPilot: give the lab's position")
 
 
 def _reach(file: str, d: dict, vehicle: Vehicle) -> None:
