@@ -173,8 +173,8 @@ def _physics(file: str, d: dict) -> None:
             raise MissionError(file, "pad.center_ned_m", "the pad must be ahead (north) of the hover point")
     x = d["extnav"]
     if x["origin_lat_deg"] == 0.0 and x["origin_lon_deg"] == 0.0:
-        # GCS_MAVLINK::set_ekf_origin refuses a zero location (Location::is_zero)
-        raise MissionError(file, "extnav.origin_lat_deg", "the EKF origin 0, 0 is refused by ArduPilot: give the lab's position")
+        # 0, 0 is what an unset origin reads (ArduPilot refuses an all-zero location, Location::is_zero)
+        raise MissionError(file, "extnav.origin_lat_deg", "an EKF origin at 0, 0 is the unset value: give the lab's position")
 
 
 def _reach(file: str, d: dict, vehicle: Vehicle) -> None:

@@ -210,6 +210,8 @@ def run(args) -> int:
             "bad_packets": link.bad_packets,
             "rejected_unsigned": link.rejected_unsigned,
             "rejected_setpoints": ap.rejected_setpoints,
+            # VISION_POSITION_ESTIMATE as an ArduPilot EKF3 would have taken them (sitl/autopilot/extnav.py)
+            "extnav": ap.extnav.report(),
             "handler_errors": ap.handler_errors,
             "mocap_dropped": mocap.dropped,
             "mocap_frozen": mocap.frozen,

@@ -30,6 +30,7 @@ from contract.ids import (ATTITUDE_IGNORE_BIT as _ATTITUDE_IGNORE, FORCE_DISARM_
 from contract.mav import mavlink
 from sitl.autopilot import arming
 from sitl.autopilot.attitude import AttitudeGains, Shaping, Target, shape, track
+from sitl.autopilot.extnav import ExtNav
 from sitl.autopilot.rsc import DesiredSpool, RscState, SpoolState, motors_step
 from sitl.physics.rotor import RotorControls
 
@@ -112,6 +113,9 @@ PARAMS = MappingProxyType({
     "LAND_SPEED": (50.0, _I16),           # cm/s, ArduPilot's default
     "ATC_HOVR_ROL_TRM": (300.0, _I16),    # centidegrees, ArduPilot heli hover roll trim (default 250)
     "BATT_LOW_VOLT": (10.5, _F32),
+    # (emulator) 1: the lab helicopter's autopilot is set up for the mocap's external navigation
+    # (VISION_POSITION_ESTIMATE, sitl/autopilot/extnav.py); ArduPilot's default 0 ignores them
+    "VISO_TYPE": (1.0, _I8),
 })
 DEFAULT_PARAMS = MappingProxyType({k: v for k, (v, _) in PARAMS.items()})
 PARAM_TYPES = MappingProxyType({k: t for k, (_, t) in PARAMS.items()})
@@ -191,6 +195,7 @@ class Autopilot:
         self.gcs_last_seen_s: float | None = None   # last HEARTBEAT from MAV_GCS_SYSID
         self.failsafe_gcs = False
         self._taking_off = False              # released, not yet off the ground
+        self.extnav = ExtNav()                # VISION_POSITION_ESTIMATE and the EKF origin, counted
 
     # ------------------------------------------------------------------ incoming
     def _text(self, severity: int, text: str) -> None:
@@ -245,6 +250,13 @@ class Autopilot:
             self._set_mode(int(msg.custom_mode), None)
         elif kind == "SET_ATTITUDE_TARGET":
             self._setpoint(msg, t_s)
+        elif kind == "VISION_POSITION_ESTIMATE":
+            for text in self.extnav.position_estimate(msg, t_s, int(self.params["VISO_TYPE"]), self._ekf_ready(t_s)):
+                self._text(mavlink.MAV_SEVERITY_INFO, text)
+        elif kind == "SET_GPS_GLOBAL_ORIGIN":
+            if self.extnav.set_origin(msg):       # GCS_MAVLINK::set_ekf_origin, then MSG_ORIGIN
+                self._text(mavlink.MAV_SEVERITY_INFO, "EKF3 IMU0 origin set")
+                self._outbox.append(self.mav.gps_global_origin_encode(msg.latitude, msg.longitude, msg.altitude))
         elif kind == "RC_CHANNELS_OVERRIDE":
             if not self._is_gcs(msg):
                 return                              # GCS_MAVLINK::handle_rc_channels_override
