@@ -73,6 +73,17 @@ def _bonds_on_first_contact(code, s, log, pitch):
     assert not s["corridor"]["violated"]
     names = [p["name"] for p in s["phases"]]
     assert names.index("APPROACH") < names.index("FLARE") < names.index("ABORT") < names.index("BONDED")
+    _extnav_fused(s)
+
+
+def _extnav_fused(s):
+    """Issue 13: the pose reached the autopilot's estimator at the forwarding rate, none refused,
+    the origin set by its one message (the SITL counts what an ArduPilot EKF3 would have fused)."""
+    x, sent = s["sitl_truth"]["extnav"], s["extnav"]
+    assert x["fused_rate_hz"] == pytest.approx(sent["rate_hz"], rel=0.03), x
+    assert (x["rejected"], x["too_fast"], x["ignored"]) == (0, 0, 0), x
+    assert x["fused"] + x["before_ekf"] == x["received"] and sent["sent"] - x["received"] <= 2, (x, sent)
+    assert x["origin_set"] and x["origin_messages"] == 1 and sent["origin_sent"]
 
 
 def test_abort_demo_misses_and_recovers_inside_corridor(gcs):
