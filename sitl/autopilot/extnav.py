@@ -18,8 +18,8 @@ ArduPilot (master, 2025):
   N,E,D (m)" (``NavEKF3_core::setAidingMode``, once per core; one core here).
 * ``SET_GPS_GLOBAL_ORIGIN`` (``handle_set_gps_global_origin``, ``set_ekf_origin``): a bad latitude or
   longitude, an altitude beyond +-``LOCATION_ALT_MAX_M`` or a zero location is dropped; the first
-  valid one sets the origin ("EKF3 IMU0 origin set", and GPS_GLOBAL_ORIGIN sent back); later ones
-  are ignored.
+  valid one sets the origin ("EKF3 IMU0 origin set", ``NavEKF3_core::setOrigin``, and
+  GPS_GLOBAL_ORIGIN sent back); later ones are ignored.
 
 **(emulator)** stricter than ArduPilot, so that a ground station's bug shows: a timestamp not
 after the last one is rejected and counted (ArduPilot's jitter correction would absorb it), and
