@@ -27,6 +27,7 @@ from contract.frames import q_wxyz_from_euler
 from contract.signing import SigningKeyError, load_key
 from sitl.autopilot.emulator import Autopilot
 from contract.faults import ANCHORS, KINDS, parse_fault
+from sitl.app import ardupilot_json
 from sitl.app.faults import Schedule
 from sitl.app.lockstep import START_WAIT_S, Lockstep, handle_all
 from sitl.app.worldfile import WorldError, build_world, load_world, with_overrides
@@ -359,12 +360,20 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("-v", "--verbose", action="store_true",
                    help="print every event (log lines, status texts, faults, contacts, the verdict) on stdout, "
                         "stamped with the simulated time")
+    ardupilot_json.add_parser(sub, _Help, _pad_arg, _start_arg)
     return ap
 
 
 def main(argv=None) -> int:
     ap = build_parser()
     args = ap.parse_args(argv)
+    if args.cmd == "ardupilot-json":
+        ardupilot_json.check(ap, args)
+        try:
+            return ardupilot_json.run(args)
+        except WorldError as e:
+            print(f"sitl: {e}", file=sys.stderr)
+            return 2
     if args.speedup <= 0:
         ap.error("--speedup must be positive")
     if args.lockstep is not None:

@@ -210,8 +210,8 @@ def with_overrides(w: WorldSpec, pad: PadGeometry | None = None, start_ned_m=Non
     return dataclasses.replace(w, pad=pad, start_ned_m=start + e.start_pos_ned_m, start_yaw_rad=yaw)
 
 
-def build_world(w: WorldSpec, wind_rng: np.random.Generator | None = None) -> World:
-    """The world of ``w``; its wind draws from ``wind_rng`` (the SITL passes its own stream of
-    the run seed), still air without one or when the world has none."""
-    wind = None if w.wind.still or wind_rng is None else Wind(w.wind, wind_rng)
-    return World(w.airframe, w.pad, start_ned_m=w.start_ned_m, yaw_rad=w.start_yaw_rad, wind=wind)
+def build_world(w: WorldSpec, wind_rng: np.random.Generator | None = None, dt_s: float = 0.001) -> World:
+    """The world of ``w``, stepping at ``dt_s``; its wind draws from ``wind_rng`` (the SITL
+    passes its own stream of the run seed), still air without one or when the world has none."""
+    wind = None if w.wind.still or wind_rng is None else Wind(w.wind, wind_rng, dt_s)
+    return World(w.airframe, w.pad, start_ned_m=w.start_ned_m, yaw_rad=w.start_yaw_rad, dt_s=dt_s, wind=wind)

@@ -21,12 +21,18 @@ class RotorControls:
     positive rudder demands a positive (nose-right) yaw rate from the gyro. ``throttle`` in
     [0, 1] is the governor's demand (the autopilot's rotor speed controller output): the
     headspeed runs up towards it, never past it.
+
+    ``tail_pitch`` in [-1, 1], when given, is the tail rotor's blade pitch as a fraction of its
+    full travel (positive: nose-right thrust), and the onboard heading-hold gyro is bypassed:
+    the tail as a real ArduPilot drives it with its own yaw-rate loop (``H_TAIL_TYPE`` 0,
+    ``sitl ardupilot-json``). None (the emulated autopilot): ``rudder`` goes to the gyro.
     """
     collective: float = 0.0
     roll_cyclic: float = 0.0
     pitch_cyclic: float = 0.0
     rudder: float = 0.0
     throttle: float = 1.0
+    tail_pitch: float | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -149,13 +155,18 @@ def rotor_step(state: RotorState, u: RotorControls, omega_frd_rad_s: Sequence[fl
     omega_rotor = max(s * p.headspeed_rad_s, 1.0)
     torque_mr = power / omega_rotor if s > 0.0 else 0.0
 
-    # Tail rotor driven by a heading-hold (PI rate) gyro: rudder is a yaw-rate demand.
-    r_cmd = p.yaw_rate_max_rad_s * max(-1.0, min(1.0, u.rudder))
-    err = r_cmd - pq_r
-    gi = state.gyro_integral_n + p.gyro_ki_n_per_rad * err * dt_s * (1.0 if s > 0.5 else 0.0)
+    # Tail rotor driven by a heading-hold (PI rate) gyro: rudder is a yaw-rate demand. Or,
+    # with a tail pitch given, straight from the servo: thrust = s^2 T_tail,max x pitch.
     limit = p.tail_thrust_max_n * s2
-    gi = max(-limit, min(limit, gi))
-    tail_thrust = max(-limit, min(limit, p.gyro_kp_n_per_rad_s * err * s2 + gi))
+    if u.tail_pitch is None:
+        r_cmd = p.yaw_rate_max_rad_s * max(-1.0, min(1.0, u.rudder))
+        err = r_cmd - pq_r
+        gi = state.gyro_integral_n + p.gyro_ki_n_per_rad * err * dt_s * (1.0 if s > 0.5 else 0.0)
+        gi = max(-limit, min(limit, gi))
+        tail_thrust = max(-limit, min(limit, p.gyro_kp_n_per_rad_s * err * s2 + gi))
+    else:
+        gi = 0.0
+        tail_thrust = limit * max(-1.0, min(1.0, u.tail_pitch))
     if tail_servo is not None:
         tail_thrust = tail_servo(tail_thrust)
     mz += p.tail_arm_m * tail_thrust - torque_mr

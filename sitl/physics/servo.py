@@ -56,7 +56,8 @@ class SecondOrderServo:
 
 class Swashplate:
     """The three swashplate channels of ``RotorControls`` (collective, roll, pitch) through
-    delay and servo; rudder (a rate demand to the onboard gyro) and throttle pass through."""
+    delay and servo; rudder (a rate demand to the onboard gyro), throttle and a direct tail
+    pitch pass through (the tail servo is ``TailServo``, on the thrust)."""
 
     __slots__ = ("_d", "_s")
 
@@ -68,7 +69,7 @@ class Swashplate:
     def step(self, u: RotorControls) -> RotorControls:
         (dc, dr, dp), (sc, sr, sp) = self._d, self._s
         return RotorControls(sc.step(dc.push(u.collective)), sr.step(dr.push(u.roll_cyclic)),
-                             sp.step(dp.push(u.pitch_cyclic)), u.rudder, u.throttle)
+                             sp.step(dp.push(u.pitch_cyclic)), u.rudder, u.throttle, u.tail_pitch)
 
 
 class TailServo:
