@@ -81,15 +81,16 @@ def encode_state(t_s: float, gyro_frd_rad_s, accel_frd_m_s2, pos_ned_m, vel_ned_
     """The state line for ArduPilot, ``\\n{...}\\n``: body rates and specific force in FRD
     (ArduPilot's body frame), position and velocity NED, attitude both as the quaternion
     (w, x, y, z, ``q_ned_from_frd``: ArduPilot's ``Quaternion`` q1..q4 is w, x, y, z and builds
-    the body-to-earth rotation from it) and as ZYX Euler angles (roll, pitch, yaw) for a reader
-    of the log; ArduPilot takes the quaternion."""
+    the body-to-earth rotation from it) and as ZYX Euler angles (roll, pitch, yaw, the yaw in
+    [-pi, pi]) for a reader of the log; ArduPilot takes the quaternion (no gimbal lock on a
+    steep pad)."""
     state = {
         "timestamp": float(t_s),
         "imu": {"gyro": _vec(gyro_frd_rad_s), "accel_body": _vec(accel_frd_m_s2)},
         "position": _vec(pos_ned_m),
         "velocity": _vec(vel_ned_m_s),
         "quaternion": _vec(np.asarray(q_wxyz, dtype=float)),
-        "attitude": _vec(euler_rad),
+        "attitude": _vec((euler_rad[0], euler_rad[1], math.remainder(euler_rad[2], 2.0 * math.pi))),
     }
     return b"\n" + json.dumps(state, separators=(",", ":")).encode() + b"\n"
 
