@@ -315,3 +315,23 @@ def test_every_ardupilot_json_option_shows_its_default(capsys, monkeypatch):
     from sitl.app import main as sitl_main
     _check_defaults(_sub(sitl_main.build_parser(), "ardupilot-json"),
                     _help_of(sitl_main.main, ["ardupilot-json"], capsys, monkeypatch))
+
+
+def test_bad_input_exits_2_before_anything_is_simulated(tmp_path, capsys):
+    from sitl.app import main as sitl_main
+    for argv in (["--port", "70000"], ["--mocap-out", "nowhere"], ["--rsc-governed-pwm", "900"],
+                 ["--exit-after-idle", "-1"]):
+        with pytest.raises(SystemExit) as info:
+            sitl_main.main(["ardupilot-json", *argv])
+        assert info.value.code == 2, argv
+    bad = tmp_path / "w.yaml"
+    bad.write_text("name: w\nairframe:\n  mass_kg: -1\n")
+    assert sitl_main.main(["ardupilot-json", "--world", str(bad), "--port", "0"]) == 2
+    assert "mass_kg" in capsys.readouterr().err
+    taken = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    taken.bind(("127.0.0.1", 0))
+    try:
+        assert sitl_main.main(["ardupilot-json", "--port", str(taken.getsockname()[1])]) == 2
+        assert "cannot listen" in capsys.readouterr().err
+    finally:
+        taken.close()
