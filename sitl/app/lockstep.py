@@ -9,7 +9,7 @@ import time
 
 from contract.lockstep import FRAME_RESEND_S, STRAGGLER_WAIT_S, Answer, Frame, Stragglers, t_us_from_s
 from sitl.autopilot.emulator import Autopilot
-from sitl.io.link import MocapPublisher, VehicleLink
+from sitl.io.link import VehicleLink
 from sitl.io.lockstep import LockstepClient
 
 LOCKSTEP_WAIT_S = 10.0     # wall time a standalone vehicle waits for an answer before running on
@@ -30,12 +30,14 @@ def handle_all(link: VehicleLink, ap: Autopilot, msgs, t: float) -> None:
 
 
 class Lockstep:
-    def __init__(self, client: LockstepClient, link: VehicleLink, ap: Autopilot, mocap_pub: MocapPublisher, log,
+    def __init__(self, client: LockstepClient, link: VehicleLink, ap: Autopilot, mocap_pub, log,
                  peer_alive=None):
         """``peer_alive``: for a SITL started by its ground station (``--exit-with-parent``), says
         whether that process still exists; then the SITL waits for its answers as long as it
         does, however long the machine stalls it, and runs free only once it is gone. None
-        (a standalone SITL): it runs free after ``LOCKSTEP_WAIT_S`` without an answer."""
+        (a standalone SITL): it runs free after ``LOCKSTEP_WAIT_S`` without an answer.
+        ``mocap_pub``: the mocap's sender (``MocapPublisher`` or ``QtmServer``); its ``sent``
+        is the FRAME's ``mocap_sent``: datagrams, or QTM data frames."""
         self.peer_alive = peer_alive
         self.client = client
         self.link = link

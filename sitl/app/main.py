@@ -60,8 +60,7 @@ def run(args) -> int:
     key = load_key(args.signing_key) if args.signing_key else None
     event_log = open(args.event_log, "a", buffering=1) if args.event_log else None
     link = VehicleLink(args.mavlink, signing_key=key, log=lambda text: log(text, "security"))
-    host, _, port = args.mocap_out.rpartition(":")
-    mocap_pub = MocapPublisher(host or "127.0.0.1", int(port), signing_key=key)
+    mocap_pub = _mocap_out(args, spec.mocap, key)
 
     def log(text: str, kind: str = "log") -> None:
         rec = {"t_s": round(world.truth.t_s, 4), "kind": kind, "text": text}
@@ -160,8 +159,7 @@ def run(args) -> int:
             for m in ap.telemetry(t, world.truth, world.rotor.spool, world.battery, world.bonded,
                                   lambda: world.fdm.specific_force_frd_m_s2(world.truth)):
                 link.send(m)
-            for smp in mocap.due(t):
-                mocap_pub.send(smp)
+            mocap_pub.send_all(mocap.due(t))
             if lock is not None and step % steps_per_frame == 0:
                 # The FRAME goes last, counting the frame's telemetry and mocap: the ground
                 # station ticks on it once it has them all (docs/architecture.md#lockstep-protocol).
@@ -243,6 +241,19 @@ def run(args) -> int:
     return 0 if verdict is not Verdict.CRASHED else 1
 
 
+def _mocap_out(args, noise, key):
+    """Where the emulator's poses go: ATT_POS_MOCAP datagrams (``--mocap-protocol mavlink``), or a
+    lab system's own protocol served to its client (``qualisys``: sitl/io/qualisys.py)."""
+    host, _, port = args.mocap_out.rpartition(":")
+    if args.mocap_protocol == "mavlink":
+        return MocapPublisher(host or "127.0.0.1", int(port), signing_key=key)
+    from contract.mocap_axes import lab_frame
+    from sitl.io.qualisys import QtmServer
+    lab = lab_frame(args.mocap_axes, args.mocap_origin_ned_m, args.mocap_heading_deg)
+    return QtmServer(host or "127.0.0.1", int(port), args.mocap_bodies, lab, noise.rate_hz,
+                     residual_mm=noise.pos_sigma_m * 1000.0)
+
+
 def _capture_frame(mocap: MocapEmulator, world: World, faults: Schedule, t: float) -> None:
     """One mocap frame, with the world's dropout bursts and the scheduled faults applied."""
     if mocap.begin_frame(t):
@@ -279,6 +290,17 @@ def _pad_arg(text: str) -> PadGeometry:
 def _start_arg(text: str) -> tuple[float, float, float, float]:
     v = _floats(text, 3, 4, "N,E,D[,YAW_DEG]")
     return v[0], v[1], v[2], math.radians(v[3] if len(v) == 4 else 0.0)
+
+
+def _vec3_arg(text: str) -> tuple[float, float, float]:
+    return tuple(_floats(text, 3, 3, "N,E,D"))
+
+
+def _names_arg(text: str) -> tuple[str, ...]:
+    names = tuple(n.strip() for n in text.split(","))
+    if len(names) != 2 or not all(names) or len(set(names)) != 2:
+        raise argparse.ArgumentTypeError(f"{text!r}: two different rigid-body names, HELI,PAD")
+    return names
 
 
 class _Help(argparse.RawDescriptionHelpFormatter):
@@ -321,7 +343,20 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--mavlink", default="udpout:127.0.0.1:14550", metavar="URI",
                    help="MAVLink URI (pymavlink syntax: udpout:HOST:PORT, udpin:HOST:PORT, ...)")
     r.add_argument("--mocap-out", default="127.0.0.1:14570", metavar="HOST:PORT",
-                   help="where to send ATT_POS_MOCAP (gcs run --connect listens on 127.0.0.1:14570 by default)")
+                   help="mavlink: where to send ATT_POS_MOCAP (gcs run --connect listens on 127.0.0.1:14570 by "
+                        "default); qualisys: the QTM base port, the RT protocol served on PORT + 1 as QTM does "
+                        "(e.g. 127.0.0.1:22222)")
+    r.add_argument("--mocap-protocol", choices=("mavlink", "qualisys"), default="mavlink",
+                   help="how the emulated mocap is served: ATT_POS_MOCAP datagrams, or Qualisys Track Manager's "
+                        "real-time protocol (TCP, data frames by UDP to the port the client names)")
+    r.add_argument("--mocap-bodies", type=_names_arg, default=("heli", "pad"), metavar="HELI,PAD",
+                   help="qualisys: the rigid bodies' names (the mission's mocap_lab.heli_body and pad_body)")
+    r.add_argument("--mocap-axes", choices=("z_up", "y_up", "enu", "ned"), default="z_up",
+                   help="qualisys: the lab's axes the poses are served in (contract/mocap_axes.py; QTM: z_up)")
+    r.add_argument("--mocap-heading-deg", type=float, default=0.0, metavar="DEG",
+                   help="qualisys: the lab's axes turned clockwise from north by this")
+    r.add_argument("--mocap-origin-ned-m", type=_vec3_arg, default=(0.0, 0.0, 0.0), metavar="N,E,D",
+                   help="qualisys: the lab's origin, NED m")
     r.add_argument("--world", metavar="FILE",
                    help="world file (worlds/*.yaml): true airframe, pad, start, mocap noise, faults "
                         "(default: the nominal airframe, no pad, start at the origin)")

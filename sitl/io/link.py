@@ -112,5 +112,9 @@ class MocapPublisher:
             pass
         self.mav.seq = (self.mav.seq + 1) % 256
 
+    def send_all(self, samples) -> None:
+        for s in samples:
+            self.send(s)
+
     def close(self) -> None:
         self.sock.close()
