@@ -8,9 +8,12 @@ import signal
 import subprocess
 import sys
 import shutil
+import socket
 import tempfile
 import textwrap
+from dataclasses import dataclass
 from pathlib import Path
+from urllib.parse import urlparse
 
 from contract.faults import ANCHORS, KINDS
 from gcs.mission.missionfile import MissionError, load_mission
@@ -38,12 +41,46 @@ def _world_args(args, mission) -> list[str]:
     return out + [start_opt, ",".join(repr(float(v)) for v in start)]
 
 
+CONNECT_WAIT_S = 10.0        # --connect: how long a lab system's client tries to connect
+SITL_SERVER_WAIT_S = 60.0    # embedded: how long for the SITL to start serving its lab protocol
+
+
+@dataclass(frozen=True, slots=True)
+class _Served:
+    scheme: str
+    port: int                # the protocol's base port (QTM: the RT protocol on port + 1)
+
+
+_UNSERVED = object()
+
+
+def _served_mocap(uri: str):
+    """For the embedded SITL: None (it sends ATT_POS_MOCAP to our port), the lab protocol it
+    is to serve and on which base port (a free one if the URI names none), or ``_UNSERVED``."""
+    u = urlparse(uri if "://" in uri else f"mavlink-udp://{uri}")
+    if u.scheme == "mavlink-udp":
+        return None
+    if u.scheme != "qualisys" or (u.hostname or "127.0.0.1") not in ("127.0.0.1", "localhost"):
+        return _UNSERVED
+    if u.port:
+        return _Served("qualisys", u.port)
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:   # a free port for the RT protocol
+        s.bind(("127.0.0.1", 0))
+        return _Served("qualisys", s.getsockname()[1] - 1)
+
+
 def _start_sitl(args, mission, mav_port: int, mocap_port: int, lockstep_port: int | None, truth_json: str,
-                event_log: str):
+                event_log: str, served: _Served | None = None, lab=None):
     cmd = [sys.executable, "-m", "sitl", "run",
            "--mavlink", f"udpout:127.0.0.1:{mav_port}", "--mocap-out", f"127.0.0.1:{mocap_port}",
            *_world_args(args, mission), "--seed", str(args.seed), "--truth-json", truth_json,
            "--event-log", event_log, "--exit-with-parent"]
+    if served is not None:
+        # the lab as the mission describes it: the SITL serves its truth in those axes
+        frame = lab.frame(served.scheme)
+        cmd += ["--mocap-protocol", served.scheme, "--mocap-bodies", f"{lab.heli_body},{lab.pad_body}",
+                "--mocap-axes", frame.axes, f"--mocap-heading-deg={lab.heading_offset_deg!r}",
+                "--mocap-origin-ned-m=" + ",".join(repr(float(v)) for v in lab.origin_ned_m)]
     for spec in args.inject or []:
         cmd += ["--inject", spec]
     if args.sitl_signing_key or args.signing_key:
@@ -88,7 +125,7 @@ def cmd_run(args) -> int:
     from gcs.io.clock import SimClock, WallClock, local_stamp, sleep_s, unix_time_s
     from gcs.io.link import VehicleLink
     from gcs.io.lockstep import LockstepPort
-    from gcs.io.mocap import open_mocap
+    from gcs.io.mocap import LabConfig, open_mocap
 
     try:
         mission = load_mission(args.mission)
@@ -120,21 +157,40 @@ def cmd_run(args) -> int:
     except SigningKeyError as e:
         print(f"gcs: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    uri = args.mocap or ("mavlink-udp://127.0.0.1:0" if embedded else CONNECT_MOCAP)
+    lab = LabConfig.from_section(mission.section("mocap_lab"))
+    served = _served_mocap(uri) if embedded else None      # a lab protocol the embedded SITL serves
+    if served is _UNSERVED:
+        print(f"gcs: --mocap {uri}: the embedded SITL serves mavlink-udp:// and qualisys://127.0.0.1 "
+              f"(a real system: --connect)", file=sys.stderr)
+        return EXIT_BAD_INPUT
     try:
         link = VehicleLink(args.connect or "udpin:127.0.0.1:0", signing_key=key)
-        mocap = open_mocap(args.mocap or ("mavlink-udp://127.0.0.1:0" if embedded else CONNECT_MOCAP), clock,
-                           signing_key=key)
+        # a lab system's client connects to its server: the embedded SITL's once it is started
+        mocap = None if served else open_mocap(uri, signing_key=key, lab=lab, connect_wait_s=CONNECT_WAIT_S)
         lockstep = LockstepPort("127.0.0.1", 0) if args.lockstep else None   # the SITL is told its port
-    except (OSError, ValueError) as e:
+    except (OSError, ValueError, RuntimeError) as e:
         print(f"gcs: cannot open link/mocap: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
     child = None
     tmpdir = tempfile.mkdtemp(prefix=f"gcs-{Path(args.mission).stem}-")   # names the SITL command line too
     truth_json = os.path.join(tmpdir, "sitl_truth.json")
     if embedded:
-        child = _start_sitl(args, mission, link.local_port, mocap.port,
+        child = _start_sitl(args, mission, link.local_port, served.port if served else mocap.port,
                             None if lockstep is None else lockstep.port, truth_json,
-                            os.path.join(tmpdir, "sitl_events.jsonl"))
+                            os.path.join(tmpdir, "sitl_events.jsonl"), served=served, lab=lab)
+    if mocap is None:
+        try:
+            mocap = open_mocap(f"{served.scheme}://127.0.0.1:{served.port}", lab=lab,
+                               connect_wait_s=SITL_SERVER_WAIT_S, alive=lambda: child.poll() is None)
+        except (OSError, ValueError, RuntimeError) as e:
+            print(f"gcs: cannot connect to the SITL's {served.scheme} server: {e}", file=sys.stderr)
+            _stop(child)
+            link.close()
+            if lockstep is not None:
+                lockstep.close()
+            shutil.rmtree(tmpdir, ignore_errors=True)
+            return EXIT_BAD_INPUT
     # the heavier imports (the planner's numba kernels among them) once the SITL is starting
     from gcs.app.config import build_config
     from gcs.app.report import exit_report
@@ -166,9 +222,10 @@ def cmd_run(args) -> int:
             display.close()
         if keyboard is not None:
             keyboard.close()
+        # the mocap first: a lab client whose server went away first never returns from its wait
+        mocap.close()
         _stop(child)
         link.close()
-        mocap.close()
         if lockstep is not None:
             lockstep.close()
     if display is not None and not args.quiet:
@@ -335,9 +392,13 @@ mocap:
   --connect without --mocap: listens for ATT_POS_MOCAP at {CONNECT_MOCAP}, where a
     separate `sitl run` sends by default (loopback only: a mocap bridge on another machine
     needs --mocap mavlink-udp://0.0.0.0:PORT)
+  embedded SITL with --mocap qualisys://127.0.0.1[:BASE_PORT]: the SITL serves its poses in
+    Qualisys Track Manager's RT protocol (on BASE_PORT + 1, a free one if none is given) and
+    the ground station reads them through the motioncapture client a lab flight uses
   --connect with --mocap: that source: mavlink-udp://HOST:PORT listens on HOST:PORT,
-    vicon://HOST, optitrack://HOST, qualisys://HOST, vrpn://HOST read a real system
-    (the motioncapture library, gcs[lab]; rigid bodies heli and pad)
+    vicon://HOST, optitrack://HOST, qualisys://HOST[:BASE_PORT], vrpn://HOST read a real
+    system (the motioncapture library, gcs[lab]; rigid bodies and lab axes: the mission's
+    mocap_lab section, docs/missions.md)
 
 {FAULT_KINDS}
 """

@@ -333,6 +333,9 @@ class Runner:
             pad_rejected=None if self.pad is None else self.pad.rejected, mocap_gaps=self.mocap_gaps,
             sitl_truth=sitl_truth, lockstep=lock, commands=self.link.commands.summary(),
             realtime=report.realtime(self.timing, getattr(self.pacer, "DEADLINE_S", None), self.miss_bursts))
+        health = getattr(self.mocap, "health", None)     # a lab system's client: what its stream did
+        if health is not None:
+            out["mocap"]["source"] = health()
         if self.sim_limit_reached:
             out["outcome"] = "timeout"
         out["max_sim_time_s"] = self.max_sim_s

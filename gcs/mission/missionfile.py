@@ -91,6 +91,20 @@ SCHEMA: dict[str, Any] = {
         "mocap_min_rate_hz": F("float", 50.0, 1.0, 1000.0, "Hz", "preflight: the vehicle pose must arrive at least this often"),
         "battery_reserve_v": F("float", 10.8, 0.0, 100.0, "V", "no landing attempt, and abort, below this battery voltage"),
     },
+    "mocap_lab": {
+        "heli_body": F("str", "heli", doc="the helicopter's rigid-body name in the lab's mocap system"),
+        "pad_body": F("str", "pad", doc="the pad's rigid-body name in the lab's mocap system"),
+        "axes": F(("auto", "z_up", "y_up", "enu", "ned"), "auto",
+                  doc="the axes the system streams in (contract/mocap_axes.py); auto: the system's default "
+                      "(vicon, qualisys, vrpn: z_up; optitrack: y_up)"),
+        "origin_ned_m": F("vec3", [0.0, 0.0, 0.0], unit="m", doc="the lab origin, in the mission's NED"),
+        "heading_offset_deg": F("float", 0.0, -180.0, 180.0, "deg",
+                                "the lab's axes turned clockwise (seen from above) from their nominal alignment "
+                                "(z_up, y_up: x north; enu: x east)"),
+        "latency_s": F("float", 0.0, 0.0, 0.5, "s",
+                       "the system's capture-to-arrival latency: a pose's capture time is its arrival less this "
+                       "(the motioncapture client reports no capture time)"),
+    },
 }
 
 OPTIONAL_SECTIONS = ("pad",)
