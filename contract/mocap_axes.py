@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from contract.frames import q_wxyz_from_rotation, rotation_from_q_wxyz
+from contract.frames import q_mul_wxyz, q_wxyz_from_rotation, rotation_from_q_wxyz
 
 # columns: the lab's x, y, z axes in NED (lab forward = north)
 AXES: dict[str, np.ndarray] = {
@@ -58,26 +58,33 @@ SYSTEM_AXES: dict[str, str] = {
 }
 
 
+def _q_conj(q: np.ndarray) -> np.ndarray:
+    return np.array([q[0], -q[1], -q[2], -q[3]])
+
+
 @dataclass(frozen=True, slots=True)
 class LabFrame:
     axes: str = "z_up"
     origin_ned_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
     heading_rad: float = 0.0
+    # derived once (quaternion arithmetic per pose: a SciPy rotation costs ~0.1 ms a call)
+    m_ned_from_lab: np.ndarray = field(init=False, repr=False, compare=False)
+    q_ned_from_lab: np.ndarray = field(init=False, repr=False, compare=False)
+    q_body_from_frd: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         if self.axes not in AXES:
             raise ValueError(f"unknown mocap axes {self.axes!r} (one of {', '.join(AXES)})")
+        r = Rotation.from_euler("z", self.heading_rad) * Rotation.from_matrix(AXES[self.axes])
+        object.__setattr__(self, "m_ned_from_lab", r.as_matrix())
+        object.__setattr__(self, "q_ned_from_lab", q_wxyz_from_rotation(r))
+        object.__setattr__(self, "q_body_from_frd", q_wxyz_from_rotation(Rotation.from_matrix(BODY[self.axes]).inv()))
 
     @property
     def r_ned_from_lab(self) -> Rotation:
         """The lab's axes in NED: the heading about NED's z (down: clockwise seen from above)
         after the convention's fixed axis change."""
-        return Rotation.from_euler("z", self.heading_rad) * Rotation.from_matrix(AXES[self.axes])
-
-    @property
-    def r_labbody_from_frd(self) -> Rotation:
-        """The body's axes of the convention, from FRD."""
-        return Rotation.from_matrix(BODY[self.axes]).inv()
+        return rotation_from_q_wxyz(self.q_ned_from_lab)
 
 
 def lab_frame(axes: str, origin_ned_m=(0.0, 0.0, 0.0), heading_deg: float = 0.0) -> LabFrame:
@@ -86,16 +93,18 @@ def lab_frame(axes: str, origin_ned_m=(0.0, 0.0, 0.0), heading_deg: float = 0.0)
 
 def to_ned(lab: LabFrame, pos_lab_m, q_lab_wxyz) -> tuple[np.ndarray, np.ndarray]:
     """A pose as the lab reports it (position in the lab's axes, m; the body's attitude,
-    R_lab_from_body as a (w, x, y, z) quaternion) -> (pos_ned_m, q_wxyz R_ned_from_frd)."""
-    r = lab.r_ned_from_lab
-    pos = lab.origin_ned_m + r.apply(np.asarray(pos_lab_m, dtype=float))
-    rot = r * rotation_from_q_wxyz(q_lab_wxyz) * lab.r_labbody_from_frd
-    return pos, q_wxyz_from_rotation(rot)
+    R_lab_from_body as a (w, x, y, z) quaternion) -> (pos_ned_m, q_wxyz R_ned_from_frd, w >= 0):
+    R_ned_from_frd = R_ned_from_lab R_lab_from_body R_body_from_frd."""
+    pos = lab.origin_ned_m + lab.m_ned_from_lab @ np.asarray(pos_lab_m, dtype=float)
+    q = q_mul_wxyz(q_mul_wxyz(lab.q_ned_from_lab, np.asarray(q_lab_wxyz, dtype=float)), lab.q_body_from_frd)
+    q = q / math.sqrt(float(q @ q))
+    return pos, (q if q[0] >= 0.0 else -q)
 
 
-def from_ned(lab: LabFrame, pos_ned_m, q_wxyz) -> tuple[np.ndarray, Rotation]:
-    """The inverse of ``to_ned``: NED truth -> (position in the lab's axes, m; R_lab_from_body)."""
-    r_lab_from_ned = lab.r_ned_from_lab.inv()
-    pos = r_lab_from_ned.apply(np.asarray(pos_ned_m, dtype=float) - lab.origin_ned_m)
-    rot = r_lab_from_ned * rotation_from_q_wxyz(q_wxyz) * lab.r_labbody_from_frd.inv()
-    return pos, rot
+def from_ned(lab: LabFrame, pos_ned_m, q_wxyz) -> tuple[np.ndarray, np.ndarray]:
+    """The inverse of ``to_ned``: NED truth -> (position in the lab's axes, m; R_lab_from_body
+    as a (w, x, y, z) quaternion)."""
+    pos = lab.m_ned_from_lab.T @ (np.asarray(pos_ned_m, dtype=float) - lab.origin_ned_m)
+    q = q_mul_wxyz(q_mul_wxyz(_q_conj(lab.q_ned_from_lab), np.asarray(q_wxyz, dtype=float)),
+                   _q_conj(lab.q_body_from_frd))
+    return pos, q

@@ -56,3 +56,19 @@ def _flights_take_turns(request):
             yield
         finally:
             fcntl.flock(f, fcntl.LOCK_UN)
+
+
+# The motioncapture package's qualisys client binds UDP port 6734 on every address
+# (gcs.io.mocap.QUALISYS_CLIENT_UDP_PORT): one such client per machine at a time. The tests that
+# start one take this lock in turn, across the xdist workers of a run and across runs.
+_QUALISYS_LOCK = Path(tempfile.gettempdir()) / "gcs-qualisys-client-udp-6734.lock"
+
+
+@pytest.fixture
+def qualisys_client_turn():
+    with open(_QUALISYS_LOCK, "a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)

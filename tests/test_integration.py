@@ -50,6 +50,24 @@ def test_slope_missions_bond(gcs, name, pitch):
     _bonds_on_first_contact(*gcs(MISSIONS / f"{name}.yaml", "--lockstep"), pitch)
 
 
+def test_slope60_bonds_through_the_qualisys_protocol(gcs, qualisys_client_turn):
+    """The embedded SITL serves its poses in QTM's RT protocol and the ground station reads them
+    through the motioncapture client a lab flight uses (issue 13): it bonds as it does on
+    ATT_POS_MOCAP, every served frame counted in lockstep (none written off), and a seed
+    reproduces the flight."""
+    runs = []
+    for _ in range(2):
+        code, s, log = gcs(MISSIONS / "slope60.yaml", "--lockstep", "--mocap", "qualisys://127.0.0.1")
+        _bonds_on_first_contact(code, s, log, 60)
+        src = s["mocap"]["source"]
+        assert src["kind"] == "qualisys" and not src["leaked"]
+        assert src["frames"] == s["mocap"]["received"] > 2000           # 100 Hz, a frame holds both bodies
+        assert src["lost"] == {"heli": 0, "pad": 0} and src["client_errors"] == 0
+        assert s["lockstep"]["straggler_timeouts"] == 0 and s["lockstep"]["written_off"]["mocap"] == 0
+        runs.append((s["touchdown"], s["sitl_truth"]["first_contact"], s["mocap"]["received"]))
+    assert runs[0] == runs[1]
+
+
 def _bonds_on_first_contact(code, s, log, pitch):
     assert code == 0, log
     assert s["outcome"] == "bonded", log

@@ -179,6 +179,12 @@ def cmd_run(args) -> int:
         child = _start_sitl(args, mission, link.local_port, served.port if served else mocap.port,
                             None if lockstep is None else lockstep.port, truth_json,
                             os.path.join(tmpdir, "sitl_events.jsonl"), served=served, lab=lab)
+    # the heavier imports (the planner's numba kernels among them) once the SITL is starting
+    from gcs.app.config import build_config
+    from gcs.app.report import exit_report
+    from gcs.app.runner import EXIT_SAFE as SAFE_OUTCOMES, Runner, write_json
+    from gcs.io.recorder import Recorder
+    from gcs.view.terminal import Keyboard, LiveDashboard, interactive
     if mocap is None:
         try:
             mocap = open_mocap(f"{served.scheme}://127.0.0.1:{served.port}", lab=lab,
@@ -191,12 +197,6 @@ def cmd_run(args) -> int:
                 lockstep.close()
             shutil.rmtree(tmpdir, ignore_errors=True)
             return EXIT_BAD_INPUT
-    # the heavier imports (the planner's numba kernels among them) once the SITL is starting
-    from gcs.app.config import build_config
-    from gcs.app.report import exit_report
-    from gcs.app.runner import EXIT_SAFE as SAFE_OUTCOMES, Runner, write_json
-    from gcs.io.recorder import Recorder
-    from gcs.view.terminal import Keyboard, LiveDashboard, interactive
     display = keyboard = None
     if interactive() and not args.no_dashboard and not args.quiet:
         keyboard = Keyboard()

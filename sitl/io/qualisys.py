@@ -42,6 +42,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from contract.frames import rotation_from_q_wxyz
 from contract.mocap_axes import LabFrame, from_ned
 from sitl.sensors.mocap import PoseSample
 
@@ -72,9 +73,10 @@ def settings_6d_xml(names: Sequence[str], version: tuple[int, int]) -> bytes:
             f"</The_6D></{tag}>").encode() + b"\0"
 
 
-def euler_xyz_deg(rot) -> np.ndarray:
-    """QTM's default Euler angles of R_lab_from_body: R = Rx(a1) Ry(a2) Rz(a3), degrees."""
-    return rot.as_euler("XYZ", degrees=True)
+def euler_xyz_deg(q_wxyz) -> np.ndarray:
+    """QTM's default Euler angles of R_lab_from_body (a (w, x, y, z) quaternion):
+    R = Rx(a1) Ry(a2) Rz(a3), degrees."""
+    return rotation_from_q_wxyz(q_wxyz).as_euler("XYZ", degrees=True)
 
 
 def data_frame(t_capture_s: float, frame_no: int, bodies: Sequence[tuple | None], components: Sequence[int],
@@ -151,8 +153,8 @@ class QtmServer:
                 if s is None:
                     row.append(None)
                     continue
-                pos_lab, rot = from_ned(self.lab, s.pos_ned_m, s.q_wxyz)
-                row.append((pos_lab * 1000.0, euler_xyz_deg(rot)))
+                pos_lab, q_lab = from_ned(self.lab, s.pos_ned_m, s.q_wxyz)
+                row.append((pos_lab * 1000.0, euler_xyz_deg(q_lab)))
             frame_no = int(round(t * self.rate_hz))
             with self._lock:
                 self._last_frame = (t, frame_no, row)
