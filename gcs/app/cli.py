@@ -373,8 +373,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "know; it is handed to the SITL unread (default: pad and start as the mission says, "
                         "nominal airframe)")
     r.add_argument("--connect", metavar="URI",
-                   help="vehicle MAVLink URI (udpin:HOST:PORT, udpout:HOST:PORT, a serial device) "
-                        "(default: start the embedded SITL)")
+                   help="vehicle MAVLink link: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT, "
+                        "or a serial radio or USB device DEVICE[:BAUD] (DEVICE,BAUD too; baud default 57600), "
+                        "e.g. /dev/ttyUSB0:57600 (default: start the embedded SITL)")
     r.add_argument("--mocap", metavar="URI",
                    help="mocap source (mavlink-udp://HOST:PORT, vicon://HOST, ...; see 'mocap' below) (default: the "
                         f"embedded SITL's own stream; with --connect, {CONNECT_MOCAP})")

@@ -284,7 +284,8 @@ class Runner:
             return
         self._announced = True
         port = getattr(self.pacer, "port", None)
-        self.out(f"[gcs] link 127.0.0.1:{self.link.local_port} vehicle {self.link.peer} "
+        here = self.link.peer if self.link.spec.kind == "serial" else f"127.0.0.1:{self.link.local_port}"
+        self.out(f"[gcs] link {here} vehicle {self.link.peer} "
                  f"mocap 127.0.0.1:{getattr(self.mocap, 'port', '?')}"
                  + ("" if port is None else f" lockstep 127.0.0.1:{port.port}"))
 

@@ -1,14 +1,17 @@
 """The ground station's MAVLink link to the vehicle (pymavlink): heartbeats, commands with
 ACK and retries (their bookkeeping is ``gcs.io.commands``), SET_ATTITUDE_TARGET out, and the
 vehicle's messages in as typed events (``gcs.io.vehicle_events``): no pymavlink type leaves
-this module. No wall clock: time is passed in by the runner."""
+this module. No wall clock: time is passed in by the runner.
+
+The link's bytes go over one of ``contract.links``' transports, named by the URI (UDP, TCP or a
+serial line); this module only encodes and decodes (``contract.transport.Receiver``, told
+whether the transport is a stream)."""
 from __future__ import annotations
 
-import socket
-
+from contract.links import LinkSpec, open_transport, parse_link
 from contract.ids import (AUTOPILOT_COMPID, AUX_SWITCH_HIGH, AUX_SWITCH_LOW, FORCE_DISARM_MAGIC, GCS_COMPID,
                           GCS_SYSID, MOTOR_INTERLOCK_AUX, RATE_IGNORE_BITS, VEHICLE_SYSID)
-from contract.mav import mavlink, mavutil
+from contract.mav import mavlink
 from contract.signing import Verifier, enable_signing
 from contract.transport import Receiver
 from gcs.io.clock import unix_time_s
@@ -51,16 +54,16 @@ class VehicleLink:
     MAX_TRIES = CommandBook.MAX_TRIES
 
     def __init__(self, uri: str, target_system: int = VEHICLE_SYSID, signing_key: bytes | None = None):
-        self.conn = mavutil.mavlink_connection(uri, source_system=GCS_SYSID, source_component=GCS_COMPID,
-                                               dialect="ardupilotmega")
-        self.mav: mavlink.MAVLink = self.conn.mav          # encoder (signs when a key is set)
-        if hasattr(self.conn, "port") and hasattr(self.conn.port, "setsockopt"):
-            self.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+        """Opens the link ``uri`` names (``contract.links``): ValueError for a URI that is not
+        one, OSError for a link that cannot be opened."""
+        self.spec: LinkSpec = parse_link(uri)
+        self.conn = open_transport(self.spec)             # bytes in and out
+        self.mav: mavlink.MAVLink = mavlink.MAVLink(self.conn, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
         verifier = None
         if signing_key is not None:
             enable_signing(self.mav, signing_key, unix_time_s)
             verifier = Verifier(signing_key, unix_time_s)
-        self._rx = Receiver(verifier)
+        self._rx = Receiver(verifier, stream=self.spec.stream)
         self.target = target_system
         self.sysid = GCS_SYSID
         self.vehicle_seen = False
@@ -81,22 +84,39 @@ class VehicleLink:
 
     @property
     def local_port(self) -> int:
-        return self.conn.port.getsockname()[1]
+        """A UDP or TCP link's own port (0 for a serial line)."""
+        return getattr(self.conn, "local_port", 0)
 
     @property
     def peer(self) -> str:
-        """The vehicle's address as seen on a UDP link (host:port), if known."""
-        clients = getattr(self.conn, "clients", None) or set()
-        addr = next(iter(clients), None) or getattr(self.conn, "destination_addr", None)
+        """The vehicle's address (host:port, or the serial device and its baud), if known."""
+        if self.spec.kind == "serial":
+            return str(self.spec)
+        addr = next(iter(getattr(self.conn, "peers", ())), None) or getattr(self.conn, "peer", None)
         return f"{addr[0]}:{addr[1]}" if addr else "?"
 
+    @property
+    def baud(self) -> int | None:
+        """A serial line's rate in bit/s (None on UDP and TCP): what the bandwidth check needs."""
+        return self.spec.baud
+
     def fileno(self) -> int:
-        return self.conn.port.fileno() if hasattr(self.conn, "port") else self.conn.fd
+        return self.conn.fileno()
 
     @property
     def bad_packets(self) -> int:
         """Datagrams or frames dropped as garbage, or for failing the signature check."""
         return self._rx.bad + self._rx.rejected
+
+    @property
+    def link_errors(self) -> int:
+        """Breaks of the transport itself (a TCP peer gone, a serial device lost), each survived."""
+        return self.conn.errors
+
+    @property
+    def tx_dropped(self) -> int:
+        """Frames not sent because a stream link was still busy with the one before."""
+        return self.conn.dropped
 
     # ---------------------------------------------------------------- receive
     def poll(self, now_s: float, max_datagrams: int = 5000) -> list[VehicleEvent]:
@@ -134,6 +154,12 @@ class VehicleLink:
         return []
 
     # ---------------------------------------------------------------- send
+    # BANDWIDTH HOOK (issue 13, for the merge with gcs/mission/bandwidth.py): the check of what
+    # this link's streams and setpoints need against what it carries (``self.baud``; None on a
+    # network link) belongs where a flight's rates are known, before arming: ``gcs check`` calls
+    # ``gcs.app.check.bandwidth_item`` with ``self.spec``, a placeholder until then. Nothing here
+    # throttles: a stream link that cannot keep up drops whole frames (``tx_dropped``).
+
     def _send(self, msg) -> None:
         try:
             self.mav.send(msg)

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from contract.frames import q_wxyz_from_euler
+from contract.links import parse_link
 from contract.signing import SigningKeyError, load_key
 from sitl.autopilot.emulator import Autopilot
 from contract.faults import ANCHORS, KINDS, parse_fault
@@ -304,7 +305,9 @@ exit status:
   1  the vehicle crashed; or, in lockstep, no ground station answered within {START_WAIT_S:g} s; or an
      unexpected error (a traceback)
   2  bad input, nothing simulated: a usage error (a bad --pad, --start, --lockstep,
-     --inject, a --speedup not positive), a world file refused, an unreadable signing key
+     --inject or --mavlink URI, a --speedup not positive), a world file refused, an
+     unreadable signing key, a --mavlink link that cannot be opened (a port in use, a
+     serial device missing, a refused TCP connect)
 
 """ + textwrap.fill(f"--inject KIND@START[:DURATION]: KIND is one of {', '.join(KINDS)}; START is a simulated time "
                     f"in s, or {'/'.join(a + '+T' for a in ANCHORS)} (T s after the first lift-off); DURATION in s, "
@@ -319,7 +322,9 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="run the vehicle", description="Run the simulated vehicle: MAVLink in, mocap and "
                        "telemetry out, until stopped.", epilog=RUN_EPILOG, formatter_class=_Help)
     r.add_argument("--mavlink", default="udpout:127.0.0.1:14550", metavar="URI",
-                   help="MAVLink URI (pymavlink syntax: udpout:HOST:PORT, udpin:HOST:PORT, ...)")
+                   help="MAVLink link: udpout:HOST:PORT, udpin:HOST:PORT, tcpin:HOST:PORT (the ground station "
+                        "connects with tcp:HOST:PORT), tcp:HOST:PORT, or a serial device DEVICE[:BAUD] such as "
+                        "/dev/pts/3:57600 (docs/architecture.md, \"Links\")")
     r.add_argument("--mocap-out", default="127.0.0.1:14570", metavar="HOST:PORT",
                    help="where to send ATT_POS_MOCAP (gcs run --connect listens on 127.0.0.1:14570 by default)")
     r.add_argument("--world", metavar="FILE",
@@ -377,9 +382,16 @@ def main(argv=None) -> int:
         except ValueError as e:
             ap.error(f"--inject: {e}")
     try:
+        parse_link(args.mavlink)
+    except ValueError as e:
+        ap.error(f"--mavlink: {e}")
+    try:
         return run(args)
     except (WorldError, SigningKeyError) as e:
         print(f"sitl: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:          # the link (or the mocap socket) cannot be opened
+        print(f"sitl: cannot open {args.mavlink}: {e.strerror or e}", file=sys.stderr)
         return 2
 
 

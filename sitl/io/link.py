@@ -1,4 +1,7 @@
-"""The SITL's MAVLink endpoints (pymavlink): the vehicle link and the mocap publisher."""
+"""The SITL's MAVLink endpoints (pymavlink): the vehicle link and the mocap publisher.
+
+The vehicle link goes over any of ``contract.links``' transports (``sitl run --mavlink
+udpout:HOST:PORT``, ``tcpin:HOST:PORT``, a serial device ``/dev/pts/N:57600`` ...)."""
 from __future__ import annotations
 
 import select
@@ -7,7 +10,8 @@ import struct
 import time
 
 from contract.ids import AUTOPILOT_COMPID, MOCAP_SYSID, VEHICLE_SYSID
-from contract.mav import mavlink, mavutil
+from contract.links import open_transport, parse_link
+from contract.mav import mavlink
 from contract.mocap_wire import encode
 from contract.signing import Verifier, enable_signing
 from contract.transport import Receiver
@@ -20,16 +24,15 @@ class VehicleLink:
     """MAVLink 2 link of the vehicle (system 1, component 1). Garbage is dropped and counted."""
 
     def __init__(self, uri: str, sysid: int = VEHICLE_SYSID, signing_key: bytes | None = None, log=None):
-        self.conn = mavutil.mavlink_connection(uri, source_system=sysid, source_component=AUTOPILOT_COMPID,
-                                               dialect="ardupilotmega")
-        self.mav: mavlink.MAVLink = self.conn.mav          # encoder (signs when a key is set)
-        self.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+        self.spec = parse_link(uri)
+        self.conn = open_transport(self.spec)              # bytes in and out
+        self.mav: mavlink.MAVLink = mavlink.MAVLink(self.conn, srcSystem=sysid, srcComponent=AUTOPILOT_COMPID)
         self._log = log or (lambda text: None)
         verifier = None
         if signing_key is not None:
             enable_signing(self.mav, signing_key, unix_time_s)
             verifier = Verifier(signing_key, unix_time_s)
-        self._rx = Receiver(verifier, on_reject=self._rejected)
+        self._rx = Receiver(verifier, on_reject=self._rejected, stream=self.spec.stream)
         self.sent = 0
         self.down = False          # emulated link loss: nothing goes out, nothing is acted on
         self.encode_errors = 0
@@ -54,7 +57,7 @@ class VehicleLink:
                       f"{m.get_srcComponent()}: {why} (total {n})")
 
     def fileno(self) -> int:
-        return self.conn.fd if self.conn.fd is not None else self.conn.port.fileno()
+        return self.conn.fileno()
 
     def poll(self, timeout_s: float = 0.0) -> list:
         """All complete messages available now (waiting up to ``timeout_s`` for the first).
@@ -79,7 +82,7 @@ class VehicleLink:
         if self.down:
             return
         try:
-            self.conn.mav.send(msg)
+            self.mav.send(msg)
             self.sent += 1
         except OSError:
             pass
