@@ -22,19 +22,26 @@ each put behind it with ``dup2``). Framing (datagram or stream) is the receiver'
 
 Writes never block the caller's loop: a stream's frame the kernel takes only in part keeps its
 rest for the next write (frames stay whole on the wire), and while such a rest is pending a new
-frame is dropped and counted in ``dropped`` (a 57600-baud radio full of setpoints). The serial
-line's rate is ``LinkSpec.baud``, for the bandwidth check; a pseudo-terminal ignores it.
+frame is dropped and counted in ``dropped`` (a 57600-baud radio full of setpoints). A serial
+line also drops a frame while the kernel's output queue holds more than ``MAX_QUEUE_S`` of the
+line's time (``TIOCOUTQ``): measured on a 19200-baud line carrying 100 Hz setpoints, that queue
+otherwise grew to ten seconds of stale commands before a write ever failed (an ARM acknowledged
+12.8 s after it was sent). The serial line's rate is ``LinkSpec.baud``, for the bandwidth check.
 """
 from __future__ import annotations
 
 import errno
+import fcntl
 import os
 import socket
+import struct
+import termios
 from dataclasses import dataclass
 from typing import Protocol
 
 DEFAULT_BAUD = 57600
 REOPEN_EVERY = 100         # a broken link is tried again once every this many reads (~1 s at 100 Hz)
+MAX_QUEUE_S = 0.1          # a serial line's output queue is kept under this much of its time
 RCVBUF_BYTES = 4 << 20     # UDP: a burst of telemetry must not overflow the socket's buffer
 KINDS = ("udpin", "udpout", "tcp", "tcpin", "serial")
 
@@ -336,6 +343,19 @@ class SerialTransport(_StreamTransport):
 
     def _eof_is_gone(self) -> bool:
         return False      # a tty with nothing to read returns EAGAIN; b"" is not a hang-up
+
+    def write(self, buf: bytes) -> None:
+        if self._conn is not None and self._queued() > MAX_QUEUE_S * self.spec.bytes_per_s:
+            self.dropped += 1         # older frames are still waiting for the line: this one would be stale
+            return
+        super().write(buf)
+
+    def _queued(self) -> int:
+        """Bytes written but not yet sent by the line (0 where the driver cannot tell)."""
+        try:
+            return struct.unpack("i", fcntl.ioctl(self._conn.fileno(), termios.TIOCOUTQ, b"\0\0\0\0"))[0]
+        except OSError:
+            return 0
 
     def _close_conn(self) -> None:
         try:

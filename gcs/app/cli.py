@@ -206,6 +206,81 @@ def cmd_run(args) -> int:
     return EXIT_SAFE if summary["outcome"] in SAFE_OUTCOMES else EXIT_UNSAFE
 
 
+def cmd_check(args) -> int:
+    """``gcs check``: the preflight alone, against --connect (or the embedded SITL), never arming."""
+    from gcs.io.clock import WallClock, unix_time_s
+    from gcs.io.link import VehicleLink
+    from gcs.io.mocap import open_mocap
+
+    try:
+        mission = load_mission(args.mission)
+    except MissionError as e:
+        print(f"gcs: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if args.connect and (args.world or args.inject):
+        print("gcs: --world and --inject describe the embedded SITL (no --connect)", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    from contract.faults import parse_fault
+    from contract.signing import SigningKeyError, load_key
+    try:
+        for spec in args.inject or []:
+            parse_fault(spec)
+        key = load_key(args.signing_key) if args.signing_key else None
+    except (ValueError, SigningKeyError) as e:
+        print(f"gcs: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    clock = WallClock()
+    embedded = args.connect is None
+    try:
+        link = VehicleLink(args.connect or "udpin:127.0.0.1:0", signing_key=key)
+        mocap = open_mocap(args.mocap or ("mavlink-udp://127.0.0.1:0" if embedded else CONNECT_MOCAP), clock,
+                           signing_key=key)
+    except (OSError, ValueError) as e:
+        print(f"gcs: cannot open link/mocap: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    child, tmpdir = None, tempfile.mkdtemp(prefix=f"gcs-check-{Path(args.mission).stem}-")
+    if embedded:
+        child = _start_sitl(args, mission, link.local_port, mocap.port, None, os.path.join(tmpdir, "truth.json"),
+                            os.path.join(tmpdir, "sitl_events.jsonl"))
+    from gcs.app.check import Check, MocapTap
+    from gcs.app.config import build_config
+    from gcs.app.runner import Runner, write_json
+    tap = MocapTap(mocap)
+    log: list[str] = []
+    config = build_config(mission)
+    runner = Runner(config, link, tap, clock, out=log.append, child=child)
+    check = Check(runner, tap, args.timeout if args.timeout is not None else config.seq.preflight_timeout_s)
+    try:
+        runner.loop(args.timeout + 60.0 if args.timeout is not None else 900.0, check.tick, check.done)
+    except KeyboardInterrupt:
+        print("gcs check: interrupted", file=sys.stderr)
+    finally:
+        _stop(child)
+        link.close()
+        mocap.close()
+        shutil.rmtree(tmpdir, ignore_errors=True)
+    items = check.items
+    width = max((len(i.name) for i in items), default=10)
+    print(f"gcs check: {mission.name} against {link.spec if not embedded else 'the embedded SITL'}, "
+          f"{clock.now():.1f} s")
+    for i in items:
+        print(i.line(width))
+    failed = [i for i in items if not i.ok]
+    print(f"{len(items) - len(failed)}/{len(items)} passed" + ("" if failed else ": ready to fly (nothing was armed)"))
+    if args.summary_json:
+        write_json(args.summary_json, {
+            "mission": mission.name, "link": str(link.spec), "baud": link.baud, "passed": not failed and bool(items),
+            "items": [{"name": i.name, "ok": i.ok, "detail": i.detail, "fix": i.fix} for i in items],
+            "commands": runner.link.commands.summary(), "sent": _kinds_sent(runner.link.commands),
+            "wall_time_s": clock.now(), "vehicle_log": log[-50:]})
+    return EXIT_SAFE if items and not failed else EXIT_BAD_INPUT
+
+
+def _kinds_sent(book) -> list[str]:
+    """Every command kind that went out (settled or still waiting for its ACK)."""
+    return sorted({r.kind for r in book.results} | {i.kind for slot in book.slots.values() for i in slot})
+
+
 def _fan_out_args(p) -> None:
     p.add_argument("--mission", required=True, metavar="FILE", help="mission YAML file")
     p.add_argument("--world", metavar="FILE", help="world file to draw from; the mission's pad and start where it has "
@@ -342,6 +417,17 @@ mocap:
 {FAULT_KINDS}
 """
 
+CHECK_EPILOG = f"""\
+exit status:
+  0  every item passed: the vehicle, the link and the mocap are ready for this mission
+  2  an item failed (each FAIL line names its fix), or bad input (a usage error, a mission
+     refused, a link or mocap port that cannot be opened, a bad --inject or signing key)
+
+It never arms and never raises the motor interlock: it asks for the streams and writes the
+parameters as gcs run's preflight does, and commands the interlock low. The mocap URIs are
+those of gcs run (its --help, "mocap"); without --connect, the embedded SITL in real time.
+"""
+
 FAN_OUT_EPILOG = """\
 exit status:
   0  the flights were flown and judged, whatever their outcomes (runs that left no summary
@@ -406,6 +492,28 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--max-sim-time", type=float, default=None, metavar="S",
                    help="embedded SITL: end a flight not finished after S s of simulated time as outcome timeout "
                         "(exit 3; default: no limit)")
+    ck = sub.add_parser("check", help="the preflight against a vehicle and a mocap system, without arming",
+                        description="The whole preflight against the vehicle at --connect (or the embedded SITL) and "
+                                    "a mocap system,\nwithout arming: one PASS/FAIL line per item, the fix named on a "
+                                    "FAIL.", epilog=CHECK_EPILOG, formatter_class=_Help)
+    ck.add_argument("--mission", required=True, metavar="FILE", help="mission YAML file")
+    ck.add_argument("--connect", metavar="URI",
+                    help="vehicle MAVLink link, as gcs run --connect: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, "
+                         "tcpin:HOST:PORT or DEVICE[:BAUD] (default: start the embedded SITL)")
+    ck.add_argument("--mocap", metavar="URI",
+                    help="mocap source, as gcs run --mocap (default: the embedded SITL's own stream; with --connect, "
+                         f"{CONNECT_MOCAP})")
+    ck.add_argument("--world", metavar="FILE", help="embedded SITL: its world file, as gcs run --world (default: pad "
+                                                    "and start as the mission says, nominal airframe)")
+    ck.add_argument("--inject", action="append", metavar="KIND@T[:D]",
+                    help="embedded SITL: inject a fault, as gcs run --inject (default: none)")
+    ck.add_argument("--seed", type=int, default=0, metavar="N", help="embedded SITL: seed for every noise source")
+    ck.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key file, as gcs run (default: unsigned)")
+    ck.add_argument("--timeout", type=float, default=None, metavar="S",
+                    help="give up on the items still failing after S s (default: the mission's "
+                         "limits.preflight_timeout_s)")
+    ck.add_argument("--summary-json", metavar="FILE", help="write the checklist here too (default: none)")
+    ck.set_defaults(speedup=1.0, sitl_signing_key=None)
     c = sub.add_parser("campaign", help="fly many seeded lockstep landings and judge them against the SITL's truth",
                        description="Fly many seeded lockstep landings in a (randomised) world and judge each by\n"
                                    "the SITL's truth (docs/campaign.md).", epilog=FAN_OUT_EPILOG, formatter_class=_Help)
@@ -451,6 +559,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.cmd == "run":
         return cmd_run(args)
+    if args.cmd == "check":
+        return cmd_check(args)
     if args.cmd == "campaign":
         return cmd_campaign(args, argv)
     if args.cmd == "sweep":

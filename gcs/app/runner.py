@@ -240,6 +240,13 @@ class Runner:
 
     # --------------------------------------------------------------- loop
     def run(self, max_wall_s: float = 600.0) -> SeqState:
+        self.loop(max_wall_s, self.tick, lambda: self.seq.phase is Phase.DONE)
+        return self.seq
+
+    def loop(self, max_wall_s: float, tick, done) -> None:
+        """The scheduling loop: wait as the pacer says, read, ``tick(t_s, dt_s, gap_s, late)``
+        when it says so, until ``done()`` or a limit. ``run`` ticks the flight; ``gcs check``
+        (``gcs.app.check``) ticks the preflight alone."""
         extra_fds = [self.operator.fileno()] if self.operator is not None and hasattr(self.operator, "fileno") else []
         while True:
             if self.clock.wall() - self.wall_start > max_wall_s:
@@ -254,37 +261,37 @@ class Runner:
                 break
             fds, timeout_s = self.pacer.waits_on()
             wait_readable(fds + extra_fds, timeout_s)
-            tick = self.pacer.poll()
+            due = self.pacer.poll()
             now = self.clock.now()
             self._announce()
             if self.child is not None and self.child.poll() is not None and not self.child_died:
                 self.child_died = True
                 self.out(f"[{now:8.2f}] SITL process exited (status {self.child.returncode})")
-            if tick is not None:
-                self.tick(tick.t_s, tick.dt_s, tick.gap_s, tick.late)
-                self.pacer.ticked(tick)
-                self._progress(tick.t_s)
+            if due is not None:
+                tick(due.t_s, due.dt_s, due.gap_s, due.late)
+                self.pacer.ticked(due)
+                self._progress(due.t_s)
             elif self.child_died and self.lockstep:
-                self.tick(now, 0.01)       # no more frames will come: tick on what we have
-            if self.seq.phase is Phase.DONE:
+                tick(now, 0.01, None, False)       # no more frames will come: tick on what we have
+            if done():
                 break
             if self.operator is not None and self.operator.quit_requested() and self.seq.phase is Phase.PREFLIGHT:
                 self.out("operator quit before arming")
                 break
             if self.child_died and self.lockstep:
                 # nothing more will arrive; one tick has recorded the failsafe
-                self.tick(now + 1.0, 0.01)
-                if self.seq.phase is not Phase.DONE:
+                tick(now + 1.0, 0.01, None, False)
+                if not done():
                     self.out("ground station: SITL gone, stopping")
                 break
-        return self.seq
 
     def _announce(self) -> None:
         if self._announced or self.vehicle.sysid is None:
             return
         self._announced = True
         port = getattr(self.pacer, "port", None)
-        here = self.link.peer if self.link.spec.kind == "serial" else f"127.0.0.1:{self.link.local_port}"
+        serial = getattr(getattr(self.link, "spec", None), "kind", None) == "serial"
+        here = self.link.peer if serial else f"127.0.0.1:{self.link.local_port}"
         self.out(f"[gcs] link {here} vehicle {self.link.peer} "
                  f"mocap 127.0.0.1:{getattr(self.mocap, 'port', '?')}"
                  + ("" if port is None else f" lockstep 127.0.0.1:{port.port}"))

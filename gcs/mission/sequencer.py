@@ -588,7 +588,7 @@ def _hover(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
             if inp.battery_low:
                 st = _go(st, Phase.LAND, t, abort_reason=AbortReason.LOW_BATTERY, after_abort=True)
                 return st, Output(hv, (), ("battery below reserve: no landing attempt",))
-            problem = _pad_problem(inp, cfg)
+            problem = pad_problem(inp.pad, cfg) if cfg.closed_loop_flare and inp.pad is not None else None
             if problem is not None:
                 st = _go(st, Phase.LAND, t, abort_reason=AbortReason.PAD_CHECK, after_abort=True)
                 return st, Output(hv, (), (f"no approach: {problem}",))
@@ -597,12 +597,11 @@ def _hover(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
     return st, Output(hv)
 
 
-def _pad_problem(inp: Inputs, cfg: SequencerConfig) -> str | None:
-    """Before the approach, in closed loop: the measured pad against its survey and the corridor
-    (gcs.mission.checks.measured_pad_problem); None when the approach may fly to it."""
-    if not cfg.closed_loop_flare or inp.pad is None:
-        return None
-    return measured_pad_problem(inp.pad.center_ned_m, inp.pad.pitch_rad,
+def pad_problem(pad: PadEstimate, cfg: SequencerConfig) -> str | None:
+    """The measured pad against its survey and the corridor (gcs.mission.checks.measured_pad_problem);
+    None when the approach may fly to it. Asked before the approach in closed loop, and by
+    ``gcs check``."""
+    return measured_pad_problem(pad.center_ned_m, pad.pitch_rad,
                                 survey_center_ned_m=cfg.pad_nominal_center_ned_m,
                                 survey_pitch_rad=cfg.pad_nominal_pitch_rad, tolerance_m=cfg.survey_tolerance_m,
                                 tolerance_rad=cfg.survey_tolerance_rad, corridor=cfg.corridor,
