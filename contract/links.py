@@ -23,10 +23,12 @@ each put behind it with ``dup2``). Framing (datagram or stream) is the receiver'
 Writes never block the caller's loop: a stream's frame the kernel takes only in part keeps its
 rest for the next write (frames stay whole on the wire), and while such a rest is pending a new
 frame is dropped and counted in ``dropped`` (a 57600-baud radio full of setpoints). A serial
-line also drops a frame while the kernel's output queue holds more than ``MAX_QUEUE_S`` of the
-line's time (``TIOCOUTQ``): measured on a 19200-baud line carrying 100 Hz setpoints, that queue
-otherwise grew to ten seconds of stale commands before a write ever failed (an ARM acknowledged
-12.8 s after it was sent). The serial line's rate is ``LinkSpec.baud``, for the bandwidth check.
+line also drops a frame while the driver's output queue holds more than ``MAX_QUEUE_S`` of the
+line's time (``TIOCOUTQ``): stale commands queued behind each other are worse than lost ones
+(a 19200-baud line carrying 100 Hz setpoints had an ARM acknowledged 12.8 s after it was sent).
+A UART driver reports its queue; a pseudo-terminal reports 0, so over tests/ptyradio.py's
+emulated line the guard does not act and the pty's own buffer (tens of kB) sets the latency.
+The serial line's rate is ``LinkSpec.baud``, for the bandwidth check.
 """
 from __future__ import annotations
 

@@ -265,3 +265,46 @@ def test_sitl_process_speaks_over(kind, tmp_path):
             gcs.close()
         if radio is not None:
             radio.close()
+
+
+def test_a_serial_frame_is_dropped_while_the_line_is_behind(monkeypatch):
+    """The output-queue guard (contract.links.MAX_QUEUE_S): with more than 0.1 s of the line's time
+    queued a frame is dropped and counted, not queued behind stale ones. A pseudo-terminal does
+    not report its queue (TIOCOUTQ reads 0), so the queue is faked here; a UART driver reports it."""
+    from contract.links import SerialTransport
+    radio = PtyRadio()
+    t = SerialTransport(parse_link(f"{radio.a}:57600"))
+    try:
+        monkeypatch.setattr(t, "_queued", lambda: 577)      # 0.1 s at 5760 B/s is 576 B
+        t.write(b"x" * 40)
+        assert t.dropped == 1
+        monkeypatch.setattr(t, "_queued", lambda: 0)
+        t.write(b"y" * 40)
+        assert t.dropped == 1
+    finally:
+        t.close()
+        radio.close()
+
+
+@pytest.mark.realtime
+@pytest.mark.integration
+def test_hover_mission_flies_over_a_57600_baud_serial_line(tmp_path):
+    """``sitl run --mavlink /dev/pts/B:57600`` and ``gcs run --connect /dev/pts/A:57600`` over a
+    line relayed at 57600 baud (5760 B/s each way): the hover mission lands, at 100 Hz setpoints
+    (docs/architecture.md, "Links": 80 % of the line ground to vehicle, measured by hand)."""
+    from procs import MISSIONS, run_gcs
+    radio = PtyRadio(57600)
+    mocap = free_port(socket.SOCK_DGRAM)
+    proc = subprocess.Popen([sys.executable, "-m", "sitl", "run", "--mavlink", f"{radio.b}:57600",
+                             "--mocap-out", f"127.0.0.1:{mocap}"], cwd=ROOT, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    try:
+        code, s, log = run_gcs(tmp_path, MISSIONS / "hover.yaml", "--connect", f"{radio.a}:57600", "--mocap",
+                               f"mavlink-udp://127.0.0.1:{mocap}", "--max-wall-time", "150", timeout=200)
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+        radio.close()
+    assert code == 0 and s["outcome"] == "landed", log
+    assert s["realtime"]["setpoint_rate_hz"] > 90 and s["link"]["bad_packets"] == 0
+    assert radio.moved[0] > 0.5 * 5760 * 20          # the setpoints really went over the line
