@@ -20,7 +20,7 @@ from contract.faults import parse_fault
 
 # Top-level keys of each kind of file (for "this key belongs in a <kind> file" messages).
 MISSION_KEYS = frozenset({"name", "vehicle", "start_ned_m", "hover", "pad", "corridor", "approach", "flare",
-                          "abort", "gains", "limits"})
+                          "abort", "gains", "limits", "excite"})
 WORLD_KEYS = frozenset({"name", "start_ned_m", "start_yaw_deg", "pad", "airframe", "mocap", "wind", "faults", "autopilot",
                         "randomise"})
 VEHICLE_KEYS = frozenset({"name", "mass_kg", "skid_depth_m", "tail_length_m", "collective", "drag", "rotor",

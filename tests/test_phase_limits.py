@@ -18,6 +18,8 @@ import pytest
 
 from gcs.mission.sequencer import (Inputs, Phase, SeqState, flight_limit_s, phase_limit_s, phase_visits, step)
 
+from gcs.control.excitation import ExciteParams, schedule
+
 from test_sequencer import (AT_HOVER, AT_RECOVER, CFG, OCFG, ON_GROUND, ON_THE_PAD, N, P_TD, PAD, RUNUP_S, est,
                             glide)
 
@@ -25,6 +27,9 @@ ESTIMATES = [None, ON_GROUND, AT_HOVER, AT_RECOVER, ON_THE_PAD, glide(0.3), glid
              est([3.0, 2.0, -2.0]), est(P_TD + 0.5 * N, 0.5 * N), est([0.0, 0.0, -0.5], [0.0, 0.0, 0.5]),
              est(P_TD, 0.1 * N, ON_THE_PAD.rot)]
 DT_S = (0.01, 0.05, 0.2, 1.0, 2.5)
+# with an excitation schedule: HOVER -> EXCITE -> LAND (the pad kept, so that every phase can be
+# started from)
+ECFG = replace(CFG, excitation=schedule(CFG.hover_pos_ned_m, CFG.hover_yaw_rad, ExciteParams()))
 DT_MAX_S = max(DT_S)
 
 
@@ -60,7 +65,7 @@ def fly(phase: Phase, seed: int, cfg) -> tuple[SeqState, float, list[tuple[Phase
     return s, t, visits
 
 
-@pytest.mark.parametrize("cfg", [CFG, OCFG], ids=["closed_loop", "open_loop"])
+@pytest.mark.parametrize("cfg", [CFG, OCFG, ECFG], ids=["closed_loop", "open_loop", "identify"])
 @pytest.mark.parametrize("phase", [p for p in Phase if p is not Phase.DONE], ids=lambda p: p.value)
 def test_every_phase_reaches_done_within_the_sum_of_the_limits(phase, cfg):
     slowest = 0.0
@@ -77,7 +82,8 @@ def test_every_phase_reaches_done_within_the_sum_of_the_limits(phase, cfg):
 
 def test_the_limits_cover_every_phase_but_done():
     assert {p for p in Phase if phase_limit_s(p, CFG) is None} == {Phase.DONE}
-    assert all(phase_limit_s(p, CFG) > 0.0 for p in Phase if p is not Phase.DONE)
+    assert all(phase_limit_s(p, CFG) > 0.0 for p in Phase if p not in (Phase.DONE, Phase.EXCITE))
+    assert phase_limit_s(Phase.EXCITE, CFG) == 0.0 and phase_limit_s(Phase.EXCITE, ECFG) > 40.0
     assert flight_limit_s(CFG) == pytest.approx(sum(phase_visits(p, CFG) * (phase_limit_s(p, CFG) or 0.0)
                                                     for p in Phase))
 

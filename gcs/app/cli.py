@@ -441,6 +441,22 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("log_dir", help="a flight's log directory (logs/<timestamp>-<mission name>/)")
     rp.add_argument("--speed", type=float, default=1.0, metavar="FACTOR", help="playback speed (1 = real time)")
     rp.add_argument("--no-dashboard", action="store_true", help="plain lines instead of the dashboard")
+    ident = sub.add_parser(
+        "identify", help="fit a vehicle file's constants to logged identification flights",
+        description="Fit the collective map, heave damping, drags and attitude response to the EXCITE phase of\n"
+                    "logged flights of an identification mission (missions/identify.yaml) and write a vehicle\n"
+                    "file (docs/control.md, \"Identification: gcs identify\").",
+        epilog="exit status:\n"
+               "  0  the vehicle file and its .identify.json sidecar written\n"
+               "  2  bad input: a log without an EXCITE phase, a base vehicle file that cannot be read",
+        formatter_class=_Help)
+    ident.add_argument("log_dirs", nargs="+", metavar="LOGDIR", help="flight log directories (gcs run --log-dir)")
+    ident.add_argument("--out", required=True, metavar="VEHICLE.yaml", help="the vehicle file to write")
+    ident.add_argument("--base", metavar="FILE",
+                       help="vehicle file whose other keys are kept (default: the logged mission's vehicle file)")
+    ident.add_argument("--mass-kg", type=float, metavar="KG",
+                       help="the weighed mass: not identifiable from a flight, it scales the fitted forces "
+                            "(default: the base file's)")
     return ap
 
 
@@ -456,6 +472,20 @@ def main(argv=None) -> int:
         return cmd_sweep(args, argv)
     if args.cmd == "replay":
         return cmd_replay(args)
+    if args.cmd == "identify":
+        from gcs.app.identify import IdentifyError, default_base, identify, write
+        from contract.schema import FileError
+        try:
+            base = Path(args.base) if args.base else default_base(Path(args.log_dirs[0]))
+            result = identify([Path(d) for d in args.log_dirs], base, args.mass_kg)
+            side = write(result, base, Path(args.out))
+        except (IdentifyError, FileError, OSError) as e:
+            print(f"gcs identify: {e}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        for k, f in result["fitted"].items():
+            print(f"{k}: {f['value']:.4g} +- {f['se']:.2g}")
+        print(f"{args.out}, {side}")
+        return EXIT_SAFE
     if args.cmd == "plot":
         from gcs.app.plot import PlotError, plot_dir
         try:

@@ -9,10 +9,11 @@ from contract.frames import GRAVITY_M_S2
 from contract.schema import ParamCheck
 from gcs.control.cascade import Gains, VehicleModel
 from gcs.control.corridor import Corridor
+from gcs.control.excitation import schedule as excite_schedule
 from gcs.control.flare import FlareModel
 from gcs.estimation.impact import ImpactConfig
 from gcs.control.shaping import AttitudeShaping
-from gcs.mission.missionfile import SURVEY_TOL_DEG, SURVEY_TOL_M, Mission, vec
+from gcs.mission.missionfile import SURVEY_TOL_DEG, SURVEY_TOL_M, Mission, excite_params, vec
 from gcs.mission.sequencer import SequencerConfig
 
 LINK_STALE_S = 0.3            # no vehicle telemetry for this long: do not start or continue a landing
@@ -77,6 +78,8 @@ def build_config(mission: Mission) -> StationConfig:
         glide_rad=None if ap["glide_deg"] is None else math.radians(ap["glide_deg"]),
         survey_tolerance_m=SURVEY_TOL_M if pad is None else pad["survey_tolerance_m"],
         survey_tolerance_rad=math.radians(SURVEY_TOL_DEG if pad is None else pad["survey_tolerance_deg"]),
+        excitation=() if not mission.has_excite else excite_schedule(
+            hover, math.radians(hv["yaw_deg"]), excite_params(mission.section("excite"))),
     )
     return StationConfig(mission_name=mission.name, mission_text=mission.raw_text, seq=cfg, model=model, gains=gains,
                          vehicle_params=v.autopilot_params,

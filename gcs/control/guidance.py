@@ -72,7 +72,21 @@ class OpenLoopAttitude:
     collective: float
 
 
-Guidance = Idle | Hover | Approach | Flare | Land | Brake | Silent | OpenLoopAttitude
+@dataclass(frozen=True, slots=True)
+class Excite:
+    """Identification (gcs/control/excitation.py): the hover cascade about ``pos_ned_m``, a
+    velocity command on the axes ``vel_ned_m_s`` gives (NaN: the position law's), and offsets
+    added to what the cascade sends (collective, roll and pitch), so that the logged commands
+    are the excitation plus the loop's answer to it."""
+    pos_ned_m: np.ndarray
+    yaw_rad: float
+    vel_ned_m_s: tuple[float, float, float] = (np.nan, np.nan, np.nan)
+    collective_offset: float = 0.0
+    roll_offset_rad: float = 0.0
+    pitch_offset_rad: float = 0.0
+
+
+Guidance = Idle | Hover | Approach | Flare | Land | Brake | Silent | OpenLoopAttitude | Excite
 
 
 @dataclass(frozen=True, slots=True)
@@ -109,6 +123,14 @@ def guide(g: Guidance, est: Estimate | None, cs: ControlState, m: VehicleModel, 
         gh = gains if g.tilt_rad is None else replace(gains, tilt_max_rad=g.tilt_rad)
         tgt, cs, v_cmd = hover_cascade(pos, vel, roll, pitch, yaw, g.pos_ned_m, g.yaw_rad, cs, m, gh, dt_s)
         return tgt, cs, Reference(np.array(g.pos_ned_m, dtype=float), v_cmd)
+    if isinstance(g, Excite):
+        over = {a: float(v) for a, v in zip("xyz", g.vel_ned_m_s) if np.isfinite(v)}
+        tgt, cs, v_cmd = hover_cascade(pos, vel, roll, pitch, yaw, g.pos_ned_m, g.yaw_rad, cs, m, gains, dt_s,
+                                       vel_cmd_override=over or None)
+        tgt = replace(tgt, collective=min(1.0, max(0.0, tgt.collective + g.collective_offset)),
+                      roll_rad=tgt.roll_rad + g.roll_offset_rad, pitch_rad=tgt.pitch_rad + g.pitch_offset_rad)
+        ref_pos = np.array([nan if a in over else float(g.pos_ned_m[i]) for i, a in enumerate("xyz")])
+        return tgt, cs, Reference(ref_pos, v_cmd)
     if isinstance(g, Brake):
         target = np.array([pos[0], pos[1], g.z_m])
         tgt, cs, v_cmd = hover_cascade(pos, vel, roll, pitch, yaw, target, g.yaw_rad, cs, m,

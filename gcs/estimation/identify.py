@@ -44,6 +44,10 @@ import numpy as np
 from scipy.signal import savgol_filter
 
 GRAVITY_M_S2 = 9.80665
+# The Savitzky-Golay window. The attitude response rings near 3 Hz (gain 37 1/s over a 0.12 s
+# lag, docs/control.md): its disc-tilt forces are no part of either model, and a window of half
+# a second filters them out (residual 0.05 m/s^2 on the lab SITL against 0.3 at 0.25 s).
+WINDOW_S = 0.5
 
 
 @dataclass(frozen=True, slots=True)
@@ -99,6 +103,7 @@ class Smoothed:
     euler_dd: np.ndarray       # (n, 3) rad/s^2
     collective: np.ndarray     # (n,)
     valid: np.ndarray          # (n,) bool: at least half a window from a segment's ends
+    window_s: float = WINDOW_S
 
 
 def window_samples(window_s: float, dt_s: float) -> int:
@@ -106,7 +111,7 @@ def window_samples(window_s: float, dt_s: float) -> int:
     return max(5, n + 1 - n % 2)     # odd, at least 5
 
 
-def smooth(rec: Record, window_s: float = 0.25, polyorder: int = 3) -> Smoothed:
+def smooth(rec: Record, window_s: float = WINDOW_S, polyorder: int = 3) -> Smoothed:
     """One Savitzky-Golay filter over every signal of each segment: value, first and second
     derivative of the positions, value and second derivative of the angles (unwrapped), the
     value of the collective."""
@@ -128,7 +133,7 @@ def smooth(rec: Record, window_s: float = 0.25, polyorder: int = 3) -> Smoothed:
         v = np.ones(len(idx), dtype=bool)
         v[:w // 2 + 1], v[-(w // 2 + 1):] = False, False
         valid[idx] = v
-    return Smoothed(collective=coll, valid=valid, **out)
+    return Smoothed(collective=coll, valid=valid, window_s=window_s, **out)
 
 
 def delayed(x: np.ndarray, segment: np.ndarray, delay_s: float, dt_s: float) -> np.ndarray:
@@ -178,7 +183,7 @@ def lstsq(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndar
     return beta, cov, res
 
 
-def equation_filter(x: np.ndarray, segment: np.ndarray, dt_s: float, window_s: float = 0.25,
+def equation_filter(x: np.ndarray, segment: np.ndarray, dt_s: float, window_s: float = WINDOW_S,
                     polyorder: int = 3, integrals: int = 2) -> np.ndarray:
     """``x`` through the filter the acceleration went through: the Savitzky-Golay second
     derivative of its double integral (``integrals`` 2; 1 for a signal whose integral is
@@ -206,9 +211,9 @@ def _heave_rows(sm: Smoothed, rec: Record, mass_kg: float, delay_s: float):
     dc = delayed(rec.collective, rec.segment, delay_s, rec.dt_s)
     known = np.isfinite(dc)
     dc = np.where(known, dc, rec.collective)
-    f = lambda x, k=2: equation_filter(x, rec.segment, rec.dt_s, integrals=k)  # noqa: E731
+    f = lambda x, k=2: equation_filter(x, rec.segment, rec.dt_s, sm.window_s, integrals=k)  # noqa: E731
     # the filter reaches half a window back: the delayed command known over all of it
-    half_s = window_samples(0.25, rec.dt_s) // 2 * rec.dt_s
+    half_s = window_samples(sm.window_s, rec.dt_s) // 2 * rec.dt_s
     ok = sm.valid & (delayed(known.astype(float), rec.segment, half_s, rec.dt_s) == 1.0)
     X = np.column_stack([-f(dc * c), f(c), -f(rec.pos_ned_m[:, 2], 1)])
     y = mass_kg * (sm.acc[:, 2] - GRAVITY_M_S2 * f(np.ones(len(c))))
@@ -217,10 +222,15 @@ def _heave_rows(sm: Smoothed, rec: Record, mass_kg: float, delay_s: float):
 
 
 def fit_heave(rec: Record, mass_kg: float, sm: Smoothed | None = None,
-              delays_s: np.ndarray | None = None) -> HeaveFit:
+              delays_s: np.ndarray | None = None, max_horizontal_speed_m_s: float = 0.5) -> HeaveFit:
     """The collective map and the heave damping (module docstring), the delay on a 5 ms grid
-    from 0 to 200 ms. ``mass_kg`` is the weighed mass: k_coll and k_zdot scale with it."""
+    from 0 to 200 ms. ``mass_kg`` is the weighed mass: k_coll and k_zdot scale with it. Rows
+    faster than ``max_horizontal_speed_m_s`` are left out: the paper's vertical model has no
+    term for forward flight (the rotor's heave damping acts on the body-axis speed, which a
+    tilted vehicle in forward flight has without any vertical speed)."""
     sm = smooth(rec) if sm is None else sm
+    slow = np.hypot(sm.vel[:, 0], sm.vel[:, 1]) < max_horizontal_speed_m_s
+    sm = Smoothed(sm.pos, sm.vel, sm.acc, sm.euler, sm.euler_dd, sm.collective, sm.valid & slow, sm.window_s)
     delays_s = np.arange(0.0, 0.2001, 0.005) if delays_s is None else delays_s
     best = None
     for d in delays_s:
@@ -240,11 +250,19 @@ def fit_heave(rec: Record, mass_kg: float, sm: Smoothed | None = None,
                     float(np.sqrt(np.mean(res ** 2))) / mass_kg, len(y))
 
 
-def body_specific_force(sm: Smoothed) -> tuple[np.ndarray, np.ndarray]:
-    """(f, v) in body axes (FRD), each (n, 3): f = R^T (a - g e_3), v = R^T v_ned."""
-    R = rotation_matrices(sm.euler)
-    f_ned = sm.acc - np.array([0.0, 0.0, GRAVITY_M_S2])
-    return np.einsum("nji,nj->ni", R, f_ned), np.einsum("nji,nj->ni", R, sm.vel)
+def body_specific_force(sm: Smoothed, rec: Record) -> tuple[np.ndarray, np.ndarray]:
+    """(f, v) in body axes (FRD), each (n, 3): f = R^T (a - g e_3), v = R^T v_ned, with the
+    rotation's elements through ``equation_filter`` (the acceleration's own kernel), so that
+    g R^T e_3, which carries the tilt, is filtered exactly as the acceleration it balances."""
+    R = rotation_matrices(rec.euler_rad)
+    RF = np.empty_like(R)
+    for i in range(3):
+        for j in range(3):
+            RF[:, i, j] = equation_filter(R[:, i, j], rec.segment, rec.dt_s, sm.window_s)
+    vF = np.column_stack([equation_filter(rec.pos_ned_m[:, k], rec.segment, rec.dt_s, sm.window_s, integrals=1)
+                          for k in range(3)])
+    return (np.einsum("nji,nj->ni", RF, sm.acc) - GRAVITY_M_S2 * RF[:, 2, :],
+            np.einsum("nji,nj->ni", RF, vF))
 
 
 def fit_drag(rec: Record, mass_kg: float, axis: int, sm: Smoothed | None = None,
@@ -253,10 +271,10 @@ def fit_drag(rec: Record, mass_kg: float, axis: int, sm: Smoothed | None = None,
     against the roll acceleration), module docstring. Rows slower than ``min_speed_m_s`` on the
     axis are left out (they carry no drag, only the trim's noise)."""
     sm = smooth(rec) if sm is None else sm
-    f, v = body_specific_force(sm)
+    f, v = body_specific_force(sm, rec)
     ang = sm.euler_dd[:, 1] if axis == 0 else sm.euler_dd[:, 0]
     u = v[:, axis]
-    ok = sm.valid & np.isfinite(f[:, axis]) & (np.abs(u) >= min_speed_m_s)
+    ok = sm.valid & np.isfinite(f[:, axis]) & np.isfinite(u) & (np.abs(u) >= min_speed_m_s)
     X = np.column_stack([-np.abs(u) * u, np.ones_like(u), ang])[ok]
     y = mass_kg * f[ok, axis]
     beta, cov, res = lstsq(X, y)

@@ -22,6 +22,7 @@ import numpy as np
 
 from contract.schema import WORLD_KEYS, F, FileError, check_section, freeze, load_yaml
 from gcs.control.corridor import Corridor
+from gcs.control.excitation import ExciteParams, reach_ned_m
 from gcs.mission.checks import SURVEY_TOL_DEG, SURVEY_TOL_M, approach_problem, outside_reason, start_problem
 from gcs.mission.vehiclefile import Vehicle, load_vehicle
 
@@ -69,6 +70,17 @@ SCHEMA: dict[str, Any] = {
     "abort": {
         "recover_position_ned_m": F("vec3", None, unit="m", doc="recovery hover point (default: the hover point)"),
     },
+    "excite": {   # optional: an identification mission for gcs identify (its keys: docs/missions.md)
+        "collective_step": F("float", 0.06, 0.0, 0.3, doc="collective doublets: the offset added to the vertical loop's collective"),
+        "collective_step_s": F("float", 0.5, 0.05, 5.0, "s", "each half of a collective doublet"),
+        "climb_m_s": F("float", 0.5, 0.0, 2.0, "m/s", "climb and descent steps: the vertical speed command"),
+        "climb_s": F("float", 1.0, 0.1, 10.0, "s", "each vertical speed step"),
+        "speed_m_s": F("float", 2.0, 0.1, 5.0, "m/s", "speed legs: the velocity command, forward and back, right and left"),
+        "leg_m": F("float", 2.0, 0.1, 20.0, "m", "the legs run between the hover point -leg_m and +leg_m along the axis"),
+        "attitude_step_deg": F("float", 12.0, 0.0, 30.0, "deg", "pitch and roll doublets: the offset added to the cascade's attitude"),
+        "attitude_step_s": F("float", 0.3, 0.05, 2.0, "s", "each half of an attitude doublet"),
+        "settle_s": F("float", 2.0, 0.5, 20.0, "s", "the hover held after each step"),
+    },
     "gains": {
         "lambda_p": F("float", 1.2, 0.01, 20.0, "1/s", "position loop bandwidth (x, y)"),
         "lambda_z": F("float", 1.5, 0.01, 20.0, "1/s", "position loop bandwidth (z)"),
@@ -93,7 +105,7 @@ SCHEMA: dict[str, Any] = {
     },
 }
 
-OPTIONAL_SECTIONS = ("pad",)
+OPTIONAL_SECTIONS = ("pad", "excite")
 
 
 _WORLD_ONLY = sorted(WORLD_KEYS - set(SCHEMA))
@@ -124,10 +136,20 @@ class Mission:
     def has_pad(self) -> bool:
         return self.data["pad"] is not None
 
+    @property
+    def has_excite(self) -> bool:
+        return self.data["excite"] is not None
+
 
 def corridor_of(d: dict) -> Corridor:
     c = d["corridor"]
     return Corridor(c["x_min_m"], c["x_max_m"], c["half_width_start_m"], c["half_width_end_m"], c["ceiling_m"])
+
+
+def excite_params(e) -> ExciteParams:
+    """The ``excite`` section in SI units."""
+    return ExciteParams(e["collective_step"], e["collective_step_s"], e["climb_m_s"], e["climb_s"], e["speed_m_s"],
+                        e["leg_m"], math.radians(e["attitude_step_deg"]), e["attitude_step_s"], e["settle_s"])
 
 
 def _physics(file: str, d: dict) -> None:
@@ -150,6 +172,14 @@ def _physics(file: str, d: dict) -> None:
         inside(d["abort"]["recover_position_ned_m"], "abort.recover_position_ned_m")
     if d["hover"]["position_ned_m"][2] > -0.3:
         raise MissionError(file, "hover.position_ned_m", "hover altitude must be at least 0.3 m")
+    if d["excite"] is not None:
+        if d["pad"] is not None:
+            raise MissionError(file, "excite", "an identification mission has no pad: fly the excitation, then land")
+        hv = d["hover"]
+        for point in reach_ned_m(np.array(hv["position_ned_m"]), math.radians(hv["yaw_deg"]), excite_params(d["excite"])):
+            why = outside_reason(corridor, point)
+            if why is not None:
+                raise MissionError(file, "excite.leg_m", f"the excitation flies to {np.round(point, 2).tolist()}: {why}")
     if d["pad"] is not None:
         p = d["pad"]
         inside(p["center_ned_m"], "pad.center_ned_m")

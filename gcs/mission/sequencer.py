@@ -5,6 +5,7 @@
         ABORT -> RECOVER -> HOVER -> LAND -> DISARM -> DONE    (missed: recover in the corridor)
         ABORT -> DISARM -> DONE                               (pull-off undecided: the safe state)
     hover-only missions: HOVER -> LAND -> DISARM -> DONE
+    identification missions: HOVER -> EXCITE -> LAND -> DISARM -> DONE
     failsafes: any flight phase -> FAILSAFE_LAND (mocap lost) | LINK_LOST (no heartbeat) -> DONE;
                a predicted corridor breach -> ABORT (approach) or RECOVER (elsewhere)
 
@@ -44,8 +45,9 @@ from gcs.control.approach import glide_angle_rad, glide_z
 from gcs.control.brake import BrakePlan, brake_here, brake_plan
 from gcs.control.cascade import first_order
 from gcs.control.corridor import Corridor
+from gcs.control.excitation import Step as ExciteStep, duration_s as excite_duration_s, step_at
 from gcs.control.flare import FlareModel, FlarePlan, flare_cmd_history, plan_flare
-from gcs.control.guidance import (Approach, Brake, Flare, Guidance, Hover, Idle, Land,  # noqa: F401
+from gcs.control.guidance import (Approach, Brake, Excite, Flare, Guidance, Hover, Idle, Land,  # noqa: F401
                                   OpenLoopAttitude, Silent)
 from gcs.mission.checks import measured_pad_problem
 from gcs.estimation.bond import is_still, moving_away, on_pad, sliding
@@ -61,6 +63,7 @@ class Phase(str, enum.Enum):
     TAKEOFF = "TAKEOFF"
     HOVER = "HOVER"
     APPROACH = "APPROACH"
+    EXCITE = "EXCITE"                     # identification: the excitation schedule (gcs/control/excitation.py)
     FLARE = "FLARE"
     ABORT = "ABORT"
     BONDED = "BONDED"
@@ -192,6 +195,8 @@ class SequencerConfig:
     land_max_s: float = 40.0
     disarm_max_s: float = 30.0
     failsafe_max_s: float = 60.0
+    # identification missions (the mission's excite section): the schedule flown after the hover
+    excitation: tuple[ExciteStep, ...] = ()
 
     @property
     def has_pad(self) -> bool:
@@ -253,6 +258,7 @@ class SeqState:
     pull_since_s: float | None = None  # ABORT: when the pull-off started (the vehicle on the pad)
     at_plane_since_s: float | None = None  # FLARE: when the CG first reached the touchdown plane on the pad
     recoveries: int = 0                # times RECOVER was entered
+    excite_step: int = -1              # EXCITE: the schedule's step flown last tick
 
 
 @dataclass(frozen=True, slots=True)
@@ -264,11 +270,11 @@ class Output:
 
 # ------------------------------------------------------------------ phase sets, small helpers
 FLIGHT_PHASES = frozenset({Phase.TAKEOFF, Phase.HOVER, Phase.APPROACH, Phase.FLARE, Phase.ABORT, Phase.RECOVER,
-                           Phase.LAND})
+                           Phase.LAND, Phase.EXCITE})
 FAILSAFE_PHASES = frozenset({Phase.FAILSAFE_LAND, Phase.LINK_LOST})   # the vehicle flies its own way down:
 # the corridor margin is still recorded whenever mocap sees it, so a failsafe that ends outside is reported
 LINK_WATCHED = FLIGHT_PHASES | {Phase.FAILSAFE_LAND}          # losing the heartbeat here: LINK_LOST
-CORRIDOR_WATCHED = frozenset({Phase.TAKEOFF, Phase.HOVER, Phase.APPROACH, Phase.RECOVER})   # look-ahead checked
+CORRIDOR_WATCHED = frozenset({Phase.TAKEOFF, Phase.HOVER, Phase.APPROACH, Phase.RECOVER, Phase.EXCITE})   # look-ahead checked
 IMPACT_WATCHED = FLIGHT_PHASES | FAILSAFE_PHASES | {Phase.SPOOL_UP, Phase.DISARM}   # the rotor may turn
 
 
@@ -338,6 +344,7 @@ def phase_limit_s(phase: Phase, cfg: SequencerConfig) -> float | None:
         Phase.TAKEOFF: cfg.takeoff_timeout_s,
         Phase.HOVER: max(cfg.hold_s, cfg.recover_hold_s),
         Phase.APPROACH: cfg.approach_max_s,
+        Phase.EXCITE: excite_duration_s(cfg.excitation),
         Phase.FLARE: cfg.flare_max_s,
         Phase.ABORT: cfg.abort_brake_s + cfg.pull_max_s,
         Phase.BONDED: cfg.bonded_settle_s,
@@ -584,6 +591,11 @@ def _hover(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
         st = _go(st, Phase.LAND, t, abort_reason=AbortReason.OPERATOR, after_abort=True)
         return st, Output(hv, (), ("operator abort: landing",))
     if t - st.t_phase_s >= hold:
+        if cfg.excitation and not st.after_abort:
+            if inp.battery_low:
+                st = _go(st, Phase.LAND, t, abort_reason=AbortReason.LOW_BATTERY, after_abort=True)
+                return st, Output(hv, (), ("battery below reserve: no excitation",))
+            return _go(st, Phase.EXCITE, t, excite_step=-1), Output(hv, (), ("excitation",))
         if cfg.has_pad and not st.after_abort:
             if inp.battery_low:
                 st = _go(st, Phase.LAND, t, abort_reason=AbortReason.LOW_BATTERY, after_abort=True)
@@ -595,6 +607,25 @@ def _hover(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
             return _go(st, Phase.APPROACH, t, approach_vx_m_s=0.0), Output(hv, (), ("approach",))
         return _go(st, Phase.LAND, t), Output(hv, (), ("landing",))
     return st, Output(hv)
+
+
+def _excite(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
+    """Fly the identification schedule (gcs/control/excitation.py) step by step, each about
+    the hover point with the hover cascade closed; at its end (the phase's limit) land. An
+    operator abort or a low battery lands at once; the corridor is watched as in the hover
+    (a predicted breach: RECOVER, then LAND)."""
+    t = inp.t_s
+    i = step_at(cfg.excitation, t - st.t_phase_s)
+    if i is None:
+        st = _go(st, Phase.LAND, t)
+        return st, Output(Hover(cfg.hover_pos_ned_m, cfg.hover_yaw_rad), (), ("excitation done: landing",))
+    if inp.operator_abort or inp.battery_low:
+        reason = AbortReason.OPERATOR if inp.operator_abort else AbortReason.LOW_BATTERY
+        st = _go(st, Phase.LAND, t, abort_reason=reason, after_abort=True)
+        return st, Output(Hover(cfg.hover_pos_ned_m, cfg.hover_yaw_rad), (), (f"excitation stopped ({reason.value}): landing",))
+    step_ = cfg.excitation[i]
+    events = () if i == st.excite_step else (f"excite: {step_.name}",)
+    return replace(st, excite_step=i), Output(step_.guidance, (), events)
 
 
 def _pad_problem(inp: Inputs, cfg: SequencerConfig) -> str | None:
@@ -900,6 +931,7 @@ HANDLERS: MappingProxyType[Phase, Handler] = MappingProxyType({
     Phase.TAKEOFF: _takeoff,
     Phase.HOVER: _hover,
     Phase.APPROACH: _approach,
+    Phase.EXCITE: _excite,
     Phase.FLARE: _flare,
     Phase.ABORT: _abort,
     Phase.BONDED: _bonded,

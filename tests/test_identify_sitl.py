@@ -1,0 +1,92 @@
+"""``gcs identify`` on SITL flights of missions/identify.yaml in three randomised lab worlds:
+each constant that maps one to one onto the SITL's rotor model within 10 % of the drawn truth.
+
+The truth of each constant, from the drawn airframe (sitl/physics/airframe.py, docs/model.md):
+k_coll = T_max (theta_max - theta_min) / theta_max and delta_0 = -theta_min / (theta_max -
+theta_min) (the rotor's thrust is exactly of the paper's form); k_zdot = m Z_w plus the best
+linear fit of the fuselage's vertical flat-plate drag 1/2 rho C_D S_z |w| w over the vertical
+speeds flown (the SITL's vertical damping is not purely linear); k_du, k_dv = 1/2 rho C_D S
+(the fuselage's flat-plate drag is the paper's quadratic form). The mass is given as weighed
+(``--mass-kg``, the drawn mass): it is not identifiable (docs/control.md)."""
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from sitl.app.worldfile import load_world
+
+pytestmark = pytest.mark.integration
+
+RHO = 1.225
+SEEDS = (11, 12, 13)
+TOL = 0.10
+
+
+def truth(seed: int, vz_m_s: np.ndarray) -> dict:
+    a = load_world("worlds/lab.yaml", seed).airframe
+    lo, hi = a.blade_pitch_min_rad, a.blade_pitch_max_rad
+    cz = 0.5 * RHO * a.drag_area_frd_m2[2]
+    w = vz_m_s[np.isfinite(vz_m_s)]
+    return {"collective.thrust_per_unit_n": a.thrust_max_n * (hi - lo) / hi,
+            "collective.zero_thrust": -lo / (hi - lo),
+            "drag.heave_damping_n_s_m": a.mass_kg * a.heave_damping_per_s + cz * np.sum(np.abs(w) ** 3) / np.sum(w ** 2),
+            "drag.u_n_s2_m2": 0.5 * RHO * a.drag_area_frd_m2[0],
+            "drag.v_n_s2_m2": 0.5 * RHO * a.drag_area_frd_m2[1]}
+
+
+@pytest.fixture(scope="module")
+def fits(tmp_path_factory):
+    out = {}
+    for seed in SEEDS:
+        d = tmp_path_factory.mktemp(f"ident{seed}")
+        log = d / "log"
+        r = subprocess.run([sys.executable, "-m", "gcs", "run", "--mission", "missions/identify.yaml", "--lockstep",
+                            "--world", "worlds/lab.yaml", "--seed", str(seed), "--log-dir", str(log), "--quiet",
+                            "--max-sim-time", "120"], capture_output=True, text=True, timeout=600)
+        summary = json.loads((log / "summary.json").read_text())
+        assert summary["outcome"] == "landed", (r.stdout, r.stderr)
+        assert not summary["corridor"]["violated"]
+        mass = summary["sitl_truth"]["drawn"]["airframe.mass_kg"]
+        r = subprocess.run([sys.executable, "-m", "gcs", "identify", str(log), "--out", str(d / "v.yaml"),
+                            "--mass-kg", repr(mass)], capture_output=True, text=True, timeout=600)
+        assert r.returncode == 0, r.stderr
+        side = json.loads((d / "v.identify.json").read_text())
+        from gcs.app.identify import read_ticks, record, with_steps
+        from gcs.estimation.identify import smooth
+        rec = record([with_steps(read_ticks(log))])
+        sm = smooth(rec)
+        slow = np.hypot(sm.vel[:, 0], sm.vel[:, 1]) < 0.5
+        out[seed] = (side, truth(seed, np.where(sm.valid & slow, sm.vel[:, 2], np.nan)), d / "v.yaml")
+    return out
+
+
+@pytest.mark.parametrize("key", ["collective.thrust_per_unit_n", "collective.zero_thrust",
+                                 "drag.heave_damping_n_s_m",
+                                 pytest.param("drag.u_n_s2_m2", marks=pytest.mark.xfail(strict=True, reason=(
+                                     "not identifiable to 10 % by this excitation: k_du = 0.012 makes 0.05 N at "
+                                     "2 m/s (0.4 % of the weight); its standard error is 25 to 45 % and the fits "
+                                     "fall 12 to 40 % low (docs/control.md, Identification)"))),
+                                 "drag.v_n_s2_m2"])
+def test_each_fitted_constant_is_within_10_percent_of_the_drawn_truth(fits, key):
+    rows = []
+    for seed, (side, tr, _) in fits.items():
+        f = side["fitted"][key]
+        rows.append((seed, f["value"], f["se"], tr[key], f["value"] / tr[key] - 1.0))
+    print(key, [(s, round(v, 5), round(se, 5), round(t, 5), f"{e:+.1%}") for s, v, se, t, e in rows])
+    assert all(abs(e) <= TOL for *_, e in rows), rows
+
+
+def test_the_written_vehicle_file_loads_and_keeps_the_base_keys(fits):
+    from gcs.mission.vehiclefile import load_vehicle
+    side, _, path = next(iter(fits.values()))
+    v, base = load_vehicle(path), load_vehicle("vehicles/eolo-pro.yaml")
+    assert v.thrust_per_collective_n == pytest.approx(side["fitted"]["collective.thrust_per_unit_n"]["value"], rel=1e-3)
+    assert (v.skid_depth_m, v.governed_rpm, v.autopilot_params) == (base.skid_depth_m, base.governed_rpm,
+                                                                     base.autopilot_params)
+    assert v.mass_kg == pytest.approx(side["mass_kg"]["value"], rel=1e-3)
+    assert "identified" in path.read_text()
