@@ -2,7 +2,7 @@
 ``gcs sweep``, ``gcs replay`` and ``sitl run`` shows its default and has a help text; the
 epilogs give the exit statuses the code returns, the dashboard keys, where mocap comes from
 and the fault kinds the parser accepts; and the commands the README and the docs show still
-parse. (``gcs plot`` is another branch's.)"""
+parse; and every help reads whole in an 80-column terminal."""
 from __future__ import annotations
 
 import argparse
@@ -19,7 +19,7 @@ from sitl.app import main as sitl_main
 
 from procs import ROOT
 
-GCS_COMMANDS = ("run", "campaign", "sweep", "replay")
+GCS_COMMANDS = ("run", "campaign", "sweep", "replay", "plot", "check", "identify")
 
 
 def _sub(ap: argparse.ArgumentParser, name: str) -> argparse.ArgumentParser:
@@ -67,6 +67,22 @@ def _check_defaults(p: argparse.ArgumentParser, shown: str) -> None:
 @pytest.mark.parametrize("cmd", GCS_COMMANDS)
 def test_every_gcs_option_shows_its_default(cmd, capsys, monkeypatch):
     _check_defaults(_sub(cli.build_parser(), cmd), _help_of(cli.main, [cmd], capsys, monkeypatch))
+
+
+@pytest.mark.parametrize("prog, argv", [("gcs", []), *[("gcs", [c]) for c in GCS_COMMANDS],
+                                        ("sitl", []), ("sitl", ["run"]), ("sitl", ["ardupilot-json"])])
+def test_every_help_fits_an_80_column_terminal(prog, argv, capsys, monkeypatch):
+    """No line is longer than the terminal (it would fold mid-word), nothing is lost in the
+    reflow, and an address such as mavlink-udp://127.0.0.1:14570 is never split at its hyphen."""
+    main = cli.main if prog == "gcs" else sitl_main.main
+    monkeypatch.setenv("COLUMNS", "80")
+    with pytest.raises(SystemExit):
+        main([*argv, "--help"])
+    text = capsys.readouterr().out
+    assert max(len(line) for line in text.splitlines()) <= 80
+    assert not re.search(r"mavlink-$", text, re.M)
+    wide = _help_of(main, argv, capsys, monkeypatch)
+    assert _flat(text) == _flat(wide)           # the same words at 80 and 100 columns
 
 
 def test_every_sitl_run_option_shows_its_default(capsys, monkeypatch):

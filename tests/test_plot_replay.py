@@ -338,6 +338,21 @@ def test_replayed_snapshots_carry_the_logged_commands(flight):
         {t: flags[t] for t in snaps if t in flags}
 
 
+def test_replay_stopped_with_ctrl_c_exits_130_not_bad_input(flight):
+    import signal
+    import time
+    log_dir, _ = flight
+    proc = subprocess.Popen([sys.executable, "-m", "gcs", "replay", str(log_dir), "--speed", "1", "--no-dashboard"],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline()            # playing
+        time.sleep(0.3)
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) == 130
+    finally:
+        proc.kill()
+
+
 def test_replay_of_a_missing_log_is_bad_input(tmp_path):
     out = subprocess.run([sys.executable, "-m", "gcs", "replay", str(tmp_path / "nope"), "--no-dashboard"],
                          cwd=ROOT, capture_output=True, text=True, timeout=60)

@@ -10,16 +10,16 @@ import sys
 import shutil
 import socket
 import tempfile
-import textwrap
 from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import urlparse
 
-from contract.faults import ANCHORS, KINDS
+from contract.cli_help import HelpFormatter, fault_kinds_text
 from gcs.mission.missionfile import MissionError, load_mission
 
 EXIT_SAFE, EXIT_UNSAFE, EXIT_BAD_INPUT = 0, 1, 2
 EXIT_TIMEOUT = 3      # the simulated-time limit (--max-sim-time) ended a flight that had not finished
+EXIT_INTERRUPTED = 130  # gcs replay stopped with Ctrl-C (128 + SIGINT, the shell's convention)
 # --connect without --mocap: where the ground station listens for ATT_POS_MOCAP (where a separate
 # `sitl run` sends by default, its --mocap-out); the embedded SITL is told a free port instead
 CONNECT_MOCAP = "mavlink-udp://127.0.0.1:14570"
@@ -428,32 +428,15 @@ def cmd_replay(args) -> int:
         print(f"gcs replay: {args.log_dir}: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
-        n = 0
+        return EXIT_INTERRUPTED         # stopped by the operator: not bad input
     finally:
         if display is not None:
             display.close()
     return 0 if n else EXIT_BAD_INPUT
 
 
-class _Help(argparse.RawDescriptionHelpFormatter):
-    """Every option's help ends with its default, as argparse.ArgumentDefaultsHelpFormatter does,
-    except where the help already says it (``default: ...``, written out where the bare value
-    would read "None") and for flags and required options, which have none to show. The
-    description and the epilog keep their line breaks (exit statuses, keys)."""
-
-    def _get_help_string(self, action):
-        text = action.help or ""
-        if ("default:" in text or "(default " in text or action.required or action.nargs == 0
-                or not action.option_strings or action.default is None or action.default is argparse.SUPPRESS):
-            return text
-        return f"{text} (default: %(default)s)"
-
-
-# from the parser's own lists (contract/faults.py), so a new kind shows up here by itself
-FAULT_KINDS = textwrap.fill(f"--inject KIND@START[:DURATION]: KIND is one of {', '.join(KINDS)}; START is a "
-                            f"simulated time in s, or {'/'.join(a + '+T' for a in ANCHORS)} (T s after the first "
-                            f"lift-off); DURATION in s, each kind has a default (docs/reliability.md)",
-                            width=92, subsequent_indent="  ")
+_Help = HelpFormatter
+FAULT_KINDS = fault_kinds_text()
 
 RUN_EPILOG = f"""\
 exit status:
@@ -513,7 +496,8 @@ REPLAY_EPILOG = """\
 exit status:
   0  the flight was played back
   2  a usage error, --speed not positive, a log that cannot be read or holds nothing to
-     play, or Ctrl-C
+     play
+  130  stopped with Ctrl-C
 """
 
 
@@ -610,7 +594,7 @@ def build_parser() -> argparse.ArgumentParser:
                "  0  figures written (their paths on stdout)\n"
                "  2  bad input: DIR missing, neither a flight log nor a campaign/sweep output, or\n"
                "     unreadable; --phase with a phase the flight never entered, or with a campaign",
-        formatter_class=argparse.RawDescriptionHelpFormatter)
+        formatter_class=_Help)
     pl.add_argument("log_dir", metavar="DIR",
                     help="a flight's log directory (gcs run --log-dir: ticks.csv, summary.json), or the --out "
                          "directory of gcs campaign (report.json, runs.csv) or gcs sweep (sweep.json)")

@@ -16,7 +16,6 @@ import math
 import os
 import signal
 import sys
-import textwrap
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -27,7 +26,8 @@ from contract.frames import q_wxyz_from_euler
 from contract.links import parse_link
 from contract.signing import SigningKeyError, load_key
 from sitl.autopilot.emulator import Autopilot
-from contract.faults import ANCHORS, KINDS, parse_fault
+from contract.cli_help import HelpFormatter, fault_kinds_text
+from contract.faults import parse_fault
 from sitl.app import ardupilot_json
 from sitl.app.faults import Schedule
 from sitl.app.lockstep import START_WAIT_S, Lockstep, handle_all
@@ -307,18 +307,7 @@ def _names_arg(text: str) -> tuple[str, ...]:
     return names
 
 
-class _Help(argparse.RawDescriptionHelpFormatter):
-    """Every option's help ends with its default (argparse.ArgumentDefaultsHelpFormatter's rule),
-    except where the help says it already (``default: ...``, written out where the bare value would
-    read "None") and for flags, which have none to show; the epilog keeps its line breaks. The
-    ground station's command line has its twin (gcs/app/cli.py): the two sides share no code."""
-
-    def _get_help_string(self, action):
-        text = action.help or ""
-        if ("default:" in text or "(default " in text or action.required or action.nargs == 0
-                or not action.option_strings or action.default is None or action.default is argparse.SUPPRESS):
-            return text
-        return f"{text} (default: %(default)s)"
+_Help = HelpFormatter
 
 
 # the fault kinds from the parser's own lists (contract/faults.py), so a new kind shows up here by itself
@@ -334,9 +323,7 @@ exit status:
      unreadable signing key, a --mavlink link that cannot be opened (a port in use, a
      serial device missing, a refused TCP connect)
 
-""" + textwrap.fill(f"--inject KIND@START[:DURATION]: KIND is one of {', '.join(KINDS)}; START is a simulated time "
-                    f"in s, or {'/'.join(a + '+T' for a in ANCHORS)} (T s after the first lift-off); DURATION in s, "
-                    f"each kind has a default (docs/reliability.md)", width=92, subsequent_indent="  ") + "\n"
+""" + fault_kinds_text() + "\n"
 
 
 def build_parser() -> argparse.ArgumentParser:
