@@ -56,8 +56,13 @@ class FakeGcs:
                     out.append(m)
         return out
 
-    def armed(self, verifier: Verifier, seconds: float = 1.5) -> bool:
-        hb = [m for m in self.pump(seconds, verifier) if m.get_type() == "HEARTBEAT"]
+    def armed(self, verifier: Verifier, seconds: float = 1.5, patience_s: float = 30.0) -> bool:
+        """The armed flag of the last heartbeat heard in ``seconds``; waits for a first one up to
+        ``patience_s`` (a SITL still importing on a loaded machine is slow, not silent)."""
+        end = time.monotonic() + patience_s
+        hb = []
+        while not hb and time.monotonic() < end:
+            hb = [m for m in self.pump(seconds, verifier) if m.get_type() == "HEARTBEAT"]
         assert hb, "no signed heartbeat from the vehicle"
         return bool(hb[-1].base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
 
