@@ -59,14 +59,35 @@ def with_steps(rows: list[dict]) -> list[dict]:
     return out
 
 
+def pose_times(rows: list[dict]) -> tuple[np.ndarray, np.ndarray]:
+    """(times, row indices) of the distinct mocap poses in ``rows``: each pose at its capture
+    time (``mocap_t_s``, the source's clock) moved onto the ground station's clock by the median
+    of (tick - capture) over the rows that first carry it, the first row of each. A pose is
+    logged on the tick after it arrives, so the ticks' own times put it up to a tick (10 ms in
+    the lab: 2 cm at 2 m/s) away from where it was measured, a jitter the second derivative
+    turns into accelerations of 0.1 m/s^2 at speed. Logs without the column (before it was
+    logged): the ticks' times, every row."""
+    t = np.array([float(r["t_s"]) for r in rows])
+    if not rows or not rows[0].get("mocap_t_s"):
+        return t, np.arange(len(rows))
+    tc = np.array([float(r["mocap_t_s"]) if r.get("mocap_t_s") else math.nan for r in rows])
+    first = np.flatnonzero(np.isfinite(tc) & np.concatenate([[True], tc[1:] != tc[:-1]]))
+    first = first[np.concatenate([[True], np.diff(tc[first]) > 0])]     # increasing only
+    offset = float(np.median(t[first] - tc[first]))
+    return tc[first] + offset, first
+
+
 def record(rows_per_log: list[list[dict]], dt_s: float = 0.01) -> Record:
-    """The logs' EXCITE ticks, resampled on a uniform grid, one segment per contiguous stretch."""
+    """The logs' EXCITE ticks, resampled on a uniform grid, one segment per contiguous stretch:
+    the poses from their capture times (``pose_times``), the collective from the ticks'."""
     parts, seg0 = [], 0
     for rows in rows_per_log:
-        f = lambda k: np.array([float(r[k]) for r in rows])  # noqa: E731
-        cols, seg = resample(f("t_s"), {"pos": np.column_stack([f("x_m"), f("y_m"), f("z_m")]),
-                                        "eul": np.column_stack([f("roll_rad"), f("pitch_rad"), f("yaw_rad")]),
-                                        "coll": f("collective")}, dt_s)
+        f = lambda k, i=slice(None): np.array([float(r[k]) for r in rows])[i]  # noqa: E731
+        tp, i = pose_times(rows)
+        cols, seg = resample(tp, {"t": tp, "pos": np.column_stack([f("x_m", i), f("y_m", i), f("z_m", i)]),
+                                  "eul": np.column_stack([f("roll_rad", i), f("pitch_rad", i), f("yaw_rad", i)])},
+                             dt_s)
+        cols["coll"] = np.interp(cols["t"], f("t_s"), f("collective"))
         parts.append((cols, seg + seg0))
         seg0 += int(seg.max()) + 1 if len(seg) else 0
     return Record(dt_s, np.concatenate([c["pos"] for c, _ in parts]), np.concatenate([c["eul"] for c, _ in parts]),
@@ -122,9 +143,9 @@ def identify(log_dirs: list[Path], base: Path, mass_kg: float | None = None) -> 
         "fitted": fitted,
         "heave": {"delay_s": h.delay_s, "rms_m_s2": h.rms_m_s2, "samples": h.samples},
         "drag_u": {"rms_m_s2": du.rms_m_s2, "samples": du.samples, "speed_max_m_s": du.speed_max_m_s,
-                   "bias_n": du.bias_n},
+                   "bias_n": du.bias_n, "thrust_coeff_kg": du.thrust_coeff_kg},
         "drag_v": {"rms_m_s2": dv.rms_m_s2, "samples": dv.samples, "speed_max_m_s": dv.speed_max_m_s,
-                   "bias_n": dv.bias_n},
+                   "bias_n": dv.bias_n, "thrust_coeff_kg": dv.thrust_coeff_kg},
         "attitude": None if att is None else {
             "written": not at_bound,
             "fit": {"gain_per_s": att.gain_per_s, "rate_lag_s": att.rate_lag_s,

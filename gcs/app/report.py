@@ -115,6 +115,7 @@ def tick_row(now_s: float, phase: Phase, events: Sequence[str], est: Estimate | 
         row.update(zip(("p_rad_s", "q_rad_s", "r_rad_s"), map(float, est.omega_frd_rad_s)))
         row["corridor_margin_m"] = cfg.corridor.margin_m(est.pos_ned_m)
         row["mocap_age_s"] = est.age_s(now_s)
+        row["mocap_t_s"] = f"{est.t_s:.6f}"      # to the microsecond: a source clock may be large
         if pad is not None:
             row["pad_distance_m"] = pad_distance_m(est, pad, cfg)
     if target is not None:

@@ -21,13 +21,16 @@ each by linear least squares on the model's own equation:
   axes where the thrust has no component: to first order in the tilt, body-x specific force
   f_x = u' + g theta, so m f_x = -k_du |u| u is the paper's equation with T = m g):
 
-      m f_x = -k_du |u_b| u_b + b_x + c_x theta'',   m f_y = -k_dv |v_b| v_b + b_y + c_y phi''
+      m f_x = -k_du |u_b| u_b + b_x + c_x theta'' + e_x f_z,   m f_y = -k_dv |v_b| v_b + b_y + c_y phi'' + e_y f_z
 
   f = R^T (a - g e_3) in body axes from the measured attitude. b is a constant side force
   (the trim's disc tilt against a CG offset, the tail rotor's push) and c theta'' the disc tilt
   that makes the pitch (roll) acceleration (the flapping moment M_a1s a_1): nuisance terms
-  estimated with the drag so that they do not leak into it. No delay: attitude and position
-  come from the same mocap frame.
+  estimated with the drag so that they do not leak into it; e f_z a force in proportion to the
+  thrust (the trim's disc tilt as the thrust varies, ``fit_drag``). No delay: attitude and
+  position come from the same mocap frame. Rows whose filter window sees the attitude swing
+  more than 10 deg are left out: there the filtered rotation times the filtered acceleration is
+  not the filtered body force (``MAX_SWING_RAD``).
 
 Derivatives come from one Savitzky-Golay filter (``scipy.signal.savgol_filter``) of the
 positions and angles, and every other regressor goes through the same filter, so both sides
@@ -91,6 +94,7 @@ class DragFit:
     rms_m_s2: float
     samples: int
     speed_max_m_s: float       # the largest body-axis speed in the data
+    thrust_coeff_kg: float = 0.0   # coefficient of f_z + g (f_z the body-z specific force, -T/m): b is at hover
 
 
 @dataclass(frozen=True, slots=True)
@@ -265,21 +269,51 @@ def body_specific_force(sm: Smoothed, rec: Record) -> tuple[np.ndarray, np.ndarr
             np.einsum("nji,nj->ni", RF, vF))
 
 
+# The drag fit's rows: the attitude's swing (max - min of the fitted axis's raw angle) over the
+# filter's window at most this. The body force is the filtered rotation times the filtered
+# acceleration, which is not the filtered body force while both change within the window: in
+# the legs' starts and stops (pitch swinging 35 to 40 deg in 0.3 s at 5 to 6 m/s^2) that error
+# is 0.1 to 0.3 N, more than the drag itself (0.05 N at 2 m/s), and of the sign of the speed,
+# so that it took 12 to 40 % off k_du (docs/control.md, Identification).
+MAX_SWING_RAD = math.radians(10.0)
+
+
 def fit_drag(rec: Record, mass_kg: float, axis: int, sm: Smoothed | None = None,
-             min_speed_m_s: float = 0.0) -> DragFit:
+             min_speed_m_s: float = 0.0, max_swing_rad: float = MAX_SWING_RAD) -> DragFit:
     """k_du (``axis`` 0, body x against the pitch acceleration) or k_dv (``axis`` 1, body y
-    against the roll acceleration), module docstring. Rows slower than ``min_speed_m_s`` on the
-    axis are left out (they carry no drag, only the trim's noise)."""
+    against the roll acceleration), module docstring, with one more nuisance term: e f_z, a
+    force in proportion to the thrust (f_z the body-z specific force, -T/m), which the trim's
+    disc tilt (a CG offset's, a side force's) makes and a constant b cannot when the thrust
+    varies, as it does in the climbs and the legs' turns; a mocap body frame tilted from the
+    shaft makes the same term. Rows slower than ``min_speed_m_s`` on the axis are left out
+    (they carry no drag, only the trim's noise), and rows whose window sees the attitude swing
+    more than ``max_swing_rad`` (``MAX_SWING_RAD``: the filtered product's error)."""
     sm = smooth(rec) if sm is None else sm
     f, v = body_specific_force(sm, rec)
     ang = sm.euler_dd[:, 1] if axis == 0 else sm.euler_dd[:, 0]
     u = v[:, axis]
     ok = sm.valid & np.isfinite(f[:, axis]) & np.isfinite(u) & (np.abs(u) >= min_speed_m_s)
-    X = np.column_stack([-np.abs(u) * u, np.ones_like(u), ang])[ok]
+    ok &= swing_rad(rec, 1 if axis == 0 else 0, sm.window_s) <= max_swing_rad
+    X = np.column_stack([-np.abs(u) * u, np.ones_like(u), ang, f[:, 2] + GRAVITY_M_S2])[ok]   # b: at hover
     y = mass_kg * f[ok, axis]
     beta, cov, res = lstsq(X, y)
     return DragFit(Fitted(float(beta[0]), math.sqrt(cov[0, 0])), float(beta[1]), float(beta[2]),
-                   float(np.sqrt(np.mean(res ** 2))) / mass_kg, int(ok.sum()), float(np.max(np.abs(u[ok]))))
+                   float(np.sqrt(np.mean(res ** 2))) / mass_kg, int(ok.sum()), float(np.max(np.abs(u[ok]))),
+                   float(beta[3]))
+
+
+def swing_rad(rec: Record, angle: int, window_s: float = WINDOW_S) -> np.ndarray:
+    """Max minus min of ``rec.euler_rad[:, angle]`` over the filter's window centred on each row
+    (within its segment; NaN where the window leaves it)."""
+    w = window_samples(window_s, rec.dt_s)
+    out = np.full(len(rec.segment), np.nan)
+    for s in np.unique(rec.segment):
+        idx = np.flatnonzero(rec.segment == s)
+        if len(idx) < w:
+            continue
+        win = np.lib.stride_tricks.sliding_window_view(np.unwrap(rec.euler_rad[idx, angle]), w)
+        out[idx[w // 2:len(idx) - w // 2]] = win.max(axis=1) - win.min(axis=1)
+    return out
 
 
 def resample(t_s: np.ndarray, columns: dict[str, np.ndarray], dt_s: float = 0.01,

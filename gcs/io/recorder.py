@@ -17,6 +17,10 @@ TICK_COLUMNS = (
     "roll_cmd_rad", "pitch_cmd_rad", "yaw_cmd_rad", "collective",
     "i_u_m_s", "i_v_m_s", "i_vz_m_s", "pad_x_m", "pad_y_m", "pad_z_m", "pad_pitch_rad",
     "corridor_margin_m", "mocap_age_s",
+    # the estimate's pose capture time in the mocap source's clock (Estimate.t_s): a pose is
+    # logged on the tick after it arrives, so the tick's t_s is up to a tick off the pose's
+    # time; gcs identify differentiates the poses on their own times
+    "mocap_t_s",
     # what the loops tracked (gcs.control.guidance.Reference; empty on an axis without one),
     # the collective at a limit, the distance to the pad's touchdown point (issue 14's figures)
     "x_cmd_m", "y_cmd_m", "z_cmd_m", "vx_cmd_m_s", "vy_cmd_m_s", "vz_cmd_m_s",
