@@ -138,3 +138,22 @@ def test_smooth_differentiates_a_parabola_exactly():
     sm = smooth(Record(DT, pos, np.zeros((n, 3)), np.zeros(n), np.zeros(n, dtype=int)))
     assert np.allclose(sm.acc[sm.valid, 0], 3.0)
     assert np.allclose(sm.vel[sm.valid, 1], 1.0)
+
+
+def test_poses_are_placed_on_their_capture_times_not_the_ticks():
+    """Regression (k_du 12 to 40 % low): a pose is logged on the tick after it arrives, so a
+    100 Hz mocap on 100 Hz ticks repeats some poses and skips others; differentiated on the
+    ticks' times that jitter is 0.1 m/s^2 at 2 m/s. gcs identify keeps each pose once, at its
+    capture time moved onto the ground station's clock by the median (tick - capture)."""
+    from gcs.app.identify import pose_times
+    cap = np.arange(0.0, 1.0, 0.01) + 100.0           # the source's clock
+    ticks = np.arange(0.0, 1.0, 0.01) + 0.013
+    shown = np.searchsorted(cap - 100.0 + 0.012, ticks, side="right") - 1   # the latest arrived
+    rows = [{"t_s": f"{t:.6f}", "mocap_t_s": f"{cap[i]:.6f}"} for t, i in zip(ticks, shown) if i >= 0]
+    t, idx = pose_times(rows)
+    assert np.all(np.diff(t) > 0) and len(set(t)) == len(t)
+    assert np.allclose(np.diff(t), 0.01)
+    lag = t - (cap[shown[idx]] - 100.0)                 # on the ticks' clock: capture + a latency
+    assert np.allclose(lag, lag[0]) and 0.012 <= lag[0] <= 0.023
+    old = [{"t_s": r["t_s"]} for r in rows]             # a log from before the column: the ticks
+    assert len(pose_times(old)[0]) == len(rows)

@@ -7,7 +7,8 @@ theta_min) (the rotor's thrust is exactly of the paper's form); k_zdot = m Z_w p
 linear fit of the fuselage's vertical flat-plate drag 1/2 rho C_D S_z |w| w over the vertical
 speeds flown (the SITL's vertical damping is not purely linear); k_du, k_dv = 1/2 rho C_D S
 (the fuselage's flat-plate drag is the paper's quadratic form). The mass is given as weighed
-(``--mass-kg``, the drawn mass): it is not identifiable (docs/control.md)."""
+(``--mass-kg``, the drawn mass): it is not identifiable (docs/control.md). The drags within
+three standard errors too: the errors the sidecar states for them are honest."""
 from __future__ import annotations
 
 import json
@@ -67,11 +68,7 @@ def fits(tmp_path_factory):
 
 @pytest.mark.parametrize("key", ["collective.thrust_per_unit_n", "collective.zero_thrust",
                                  "drag.heave_damping_n_s_m",
-                                 pytest.param("drag.u_n_s2_m2", marks=pytest.mark.xfail(strict=True, reason=(
-                                     "not identifiable to 10 % by this excitation: k_du = 0.012 makes 0.05 N at "
-                                     "2 m/s (0.4 % of the weight); its standard error is 25 to 45 % and the fits "
-                                     "fall 12 to 40 % low (docs/control.md, Identification)"))),
-                                 "drag.v_n_s2_m2"])
+                                 "drag.u_n_s2_m2", "drag.v_n_s2_m2"])
 def test_each_fitted_constant_is_within_10_percent_of_the_drawn_truth(fits, key):
     rows = []
     for seed, (side, tr, _) in fits.items():
@@ -79,6 +76,22 @@ def test_each_fitted_constant_is_within_10_percent_of_the_drawn_truth(fits, key)
         rows.append((seed, f["value"], f["se"], tr[key], f["value"] / tr[key] - 1.0))
     print(key, [(s, round(v, 5), round(se, 5), round(t, 5), f"{e:+.1%}") for s, v, se, t, e in rows])
     assert all(abs(e) <= TOL for *_, e in rows), rows
+    if key.startswith("drag.u") or key.startswith("drag.v"):
+        # the drags' standard errors are honest: the truth within three of them (the collective
+        # map's are not: its 2.5 % comes from modelling the servo as a delay, docs/control.md)
+        assert all(abs(v - t) <= 3 * se for _, v, se, t, _ in rows), rows
+
+
+def test_the_attitude_response_is_kept_when_the_model_cannot_follow_the_doublets(fits):
+    """The planner's pitch model on the EXCITE phase's doublets: its fit is not good enough to
+    write (docs/control.md, Identification), and gcs identify says so rather than writing it."""
+    from gcs.app.identify import ATTITUDE_RMS_MAX_DEG
+    for side, _, path in fits.values():
+        att = side["attitude"]
+        print(att["rms_deg"], att["fit"])
+        assert not att["written"] and (att["at_bound"] or att["rms_deg"] > ATTITUDE_RMS_MAX_DEG)
+        assert "attitude_response.gain_per_s" not in side["fitted"]
+        assert any(s.startswith("attitude_response (") for s in side["not_identified"])
 
 
 def test_the_written_vehicle_file_loads_and_keeps_the_base_keys(fits):

@@ -28,6 +28,11 @@ from gcs.mission.vehiclefile import load_vehicle
 PHASE = "EXCITE"
 ATTITUDE_STEPS = ("excite: pitch doublet", "excite: pitch doublet: hold")
 WINDOW_S = 0.4        # the attitude fit's prediction windows, as tools/identify_attitude.py
+# The attitude response is written only when its fit reaches no bound of its search and
+# predicts the pitch over the windows to this rms: the level the approach-and-flare
+# identification reached (2.1 deg, vehicles/eolo-pro.yaml) with a margin. On the EXCITE phase
+# the planner's model does not reach it (5.8 to 10 deg, docs/control.md): the base is kept.
+ATTITUDE_RMS_MAX_DEG = 3.0
 
 
 class IdentifyError(ValueError):
@@ -131,7 +136,8 @@ def identify(log_dirs: list[Path], base: Path, mass_kg: float | None = None) -> 
     }
     at_bound = att is not None and (att.gain_per_s >= 59.9 or att.gain_per_s <= 1.01 or att.rate_lag_s <= 0.0051
                                     or att.rate_lag_s >= 0.499 or att.pitch_rate_max_rad_s >= 19.9)
-    if att is not None and not at_bound:
+    good = att is not None and not at_bound and math.degrees(att.rms_rad) <= ATTITUDE_RMS_MAX_DEG
+    if good:
         fitted |= {"attitude_response.gain_per_s": {"value": att.gain_per_s, "se": att.se[0]},
                    "attitude_response.rate_lag_s": {"value": att.rate_lag_s, "se": att.se[1]},
                    "attitude_response.pitch_rate_max_rad_s": {"value": att.pitch_rate_max_rad_s, "se": att.se[2]},
@@ -147,13 +153,14 @@ def identify(log_dirs: list[Path], base: Path, mass_kg: float | None = None) -> 
         "drag_v": {"rms_m_s2": dv.rms_m_s2, "samples": dv.samples, "speed_max_m_s": dv.speed_max_m_s,
                    "bias_n": dv.bias_n, "thrust_coeff_kg": dv.thrust_coeff_kg},
         "attitude": None if att is None else {
-            "written": not at_bound,
+            "written": good, "at_bound": at_bound, "rms_max_deg": ATTITUDE_RMS_MAX_DEG,
             "fit": {"gain_per_s": att.gain_per_s, "rate_lag_s": att.rate_lag_s,
                     "pitch_rate_max_rad_s": att.pitch_rate_max_rad_s, "delay_s": att.delay_s, "se": att.se},
             "rms_deg": math.degrees(att.rms_rad), "windows": att.windows, "window_s": WINDOW_S,
             "base_rms_deg": math.degrees(response_rms(segs, m0, window))},
-        "not_identified": ([] if att is not None and not at_bound else
-                           ["attitude_response (the fit reached a bound of its search: the base file's kept)"]) + ["name", "skid_depth_m", "tail_length_m", "rotor.*", "attitude_response.thrust_delay_s",
+        "not_identified": ([] if good else
+                           ["attitude_response (the fit reached a bound of its search or predicts the pitch worse "
+                            f"than {ATTITUDE_RMS_MAX_DEG} deg rms: the base file's kept)"]) + ["name", "skid_depth_m", "tail_length_m", "rotor.*", "attitude_response.thrust_delay_s",
                            "attitude_response.drag_per_s", "autopilot_*"] + ([] if mass_kg else ["mass_kg"]),
     }
 
