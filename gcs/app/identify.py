@@ -28,6 +28,11 @@ from gcs.mission.vehiclefile import load_vehicle
 PHASE = "EXCITE"
 ATTITUDE_STEPS = ("excite: pitch doublet", "excite: pitch doublet: hold")
 WINDOW_S = 0.4        # the attitude fit's prediction windows, as tools/identify_attitude.py
+# The attitude response is written only when its fit reaches no bound of its search and
+# predicts the pitch over the windows to this rms: the level the approach-and-flare
+# identification reached (2.1 deg, vehicles/eolo-pro.yaml) with a margin. On the EXCITE phase
+# the planner's model does not reach it (5.8 to 10 deg, docs/control.md): the base is kept.
+ATTITUDE_RMS_MAX_DEG = 3.0
 
 
 class IdentifyError(ValueError):
@@ -59,14 +64,35 @@ def with_steps(rows: list[dict]) -> list[dict]:
     return out
 
 
+def pose_times(rows: list[dict]) -> tuple[np.ndarray, np.ndarray]:
+    """(times, row indices) of the distinct mocap poses in ``rows``: each pose at its capture
+    time (``mocap_t_s``, the source's clock) moved onto the ground station's clock by the median
+    of (tick - capture) over the rows that first carry it, the first row of each. A pose is
+    logged on the tick after it arrives, so the ticks' own times put it up to a tick (10 ms in
+    the lab: 2 cm at 2 m/s) away from where it was measured, a jitter the second derivative
+    turns into accelerations of 0.1 m/s^2 at speed. Logs without the column (before it was
+    logged): the ticks' times, every row."""
+    t = np.array([float(r["t_s"]) for r in rows])
+    if not rows or not rows[0].get("mocap_t_s"):
+        return t, np.arange(len(rows))
+    tc = np.array([float(r["mocap_t_s"]) if r.get("mocap_t_s") else math.nan for r in rows])
+    first = np.flatnonzero(np.isfinite(tc) & np.concatenate([[True], tc[1:] != tc[:-1]]))
+    first = first[np.concatenate([[True], np.diff(tc[first]) > 0])]     # increasing only
+    offset = float(np.median(t[first] - tc[first]))
+    return tc[first] + offset, first
+
+
 def record(rows_per_log: list[list[dict]], dt_s: float = 0.01) -> Record:
-    """The logs' EXCITE ticks, resampled on a uniform grid, one segment per contiguous stretch."""
+    """The logs' EXCITE ticks, resampled on a uniform grid, one segment per contiguous stretch:
+    the poses from their capture times (``pose_times``), the collective from the ticks'."""
     parts, seg0 = [], 0
     for rows in rows_per_log:
-        f = lambda k: np.array([float(r[k]) for r in rows])  # noqa: E731
-        cols, seg = resample(f("t_s"), {"pos": np.column_stack([f("x_m"), f("y_m"), f("z_m")]),
-                                        "eul": np.column_stack([f("roll_rad"), f("pitch_rad"), f("yaw_rad")]),
-                                        "coll": f("collective")}, dt_s)
+        f = lambda k, i=slice(None): np.array([float(r[k]) for r in rows])[i]  # noqa: E731
+        tp, i = pose_times(rows)
+        cols, seg = resample(tp, {"t": tp, "pos": np.column_stack([f("x_m", i), f("y_m", i), f("z_m", i)]),
+                                  "eul": np.column_stack([f("roll_rad", i), f("pitch_rad", i), f("yaw_rad", i)])},
+                             dt_s)
+        cols["coll"] = np.interp(cols["t"], f("t_s"), f("collective"))
         parts.append((cols, seg + seg0))
         seg0 += int(seg.max()) + 1 if len(seg) else 0
     return Record(dt_s, np.concatenate([c["pos"] for c, _ in parts]), np.concatenate([c["eul"] for c, _ in parts]),
@@ -110,7 +136,8 @@ def identify(log_dirs: list[Path], base: Path, mass_kg: float | None = None) -> 
     }
     at_bound = att is not None and (att.gain_per_s >= 59.9 or att.gain_per_s <= 1.01 or att.rate_lag_s <= 0.0051
                                     or att.rate_lag_s >= 0.499 or att.pitch_rate_max_rad_s >= 19.9)
-    if att is not None and not at_bound:
+    good = att is not None and not at_bound and math.degrees(att.rms_rad) <= ATTITUDE_RMS_MAX_DEG
+    if good:
         fitted |= {"attitude_response.gain_per_s": {"value": att.gain_per_s, "se": att.se[0]},
                    "attitude_response.rate_lag_s": {"value": att.rate_lag_s, "se": att.se[1]},
                    "attitude_response.pitch_rate_max_rad_s": {"value": att.pitch_rate_max_rad_s, "se": att.se[2]},
@@ -122,17 +149,18 @@ def identify(log_dirs: list[Path], base: Path, mass_kg: float | None = None) -> 
         "fitted": fitted,
         "heave": {"delay_s": h.delay_s, "rms_m_s2": h.rms_m_s2, "samples": h.samples},
         "drag_u": {"rms_m_s2": du.rms_m_s2, "samples": du.samples, "speed_max_m_s": du.speed_max_m_s,
-                   "bias_n": du.bias_n},
+                   "bias_n": du.bias_n, "thrust_coeff_kg": du.thrust_coeff_kg},
         "drag_v": {"rms_m_s2": dv.rms_m_s2, "samples": dv.samples, "speed_max_m_s": dv.speed_max_m_s,
-                   "bias_n": dv.bias_n},
+                   "bias_n": dv.bias_n, "thrust_coeff_kg": dv.thrust_coeff_kg},
         "attitude": None if att is None else {
-            "written": not at_bound,
+            "written": good, "at_bound": at_bound, "rms_max_deg": ATTITUDE_RMS_MAX_DEG,
             "fit": {"gain_per_s": att.gain_per_s, "rate_lag_s": att.rate_lag_s,
                     "pitch_rate_max_rad_s": att.pitch_rate_max_rad_s, "delay_s": att.delay_s, "se": att.se},
             "rms_deg": math.degrees(att.rms_rad), "windows": att.windows, "window_s": WINDOW_S,
             "base_rms_deg": math.degrees(response_rms(segs, m0, window))},
-        "not_identified": ([] if att is not None and not at_bound else
-                           ["attitude_response (the fit reached a bound of its search: the base file's kept)"]) + ["name", "skid_depth_m", "tail_length_m", "rotor.*", "attitude_response.thrust_delay_s",
+        "not_identified": ([] if good else
+                           ["attitude_response (the fit reached a bound of its search or predicts the pitch worse "
+                            f"than {ATTITUDE_RMS_MAX_DEG} deg rms: the base file's kept)"]) + ["name", "skid_depth_m", "tail_length_m", "rotor.*", "attitude_response.thrust_delay_s",
                            "attitude_response.drag_per_s", "autopilot_*"] + ([] if mass_kg else ["mass_kg"]),
     }
 
