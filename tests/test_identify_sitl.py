@@ -11,10 +11,13 @@ speeds flown (the SITL's vertical damping is not purely linear); k_du, k_dv = 1/
 three standard errors too: the errors the sidecar states for them are honest."""
 from __future__ import annotations
 
+import fcntl
 import json
 import math
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -40,30 +43,49 @@ def truth(seed: int, vz_m_s: np.ndarray) -> dict:
             "drag.v_n_s2_m2": 0.5 * RHO * a.drag_area_frd_m2[1]}
 
 
+def _fly_and_fit(d: Path, seed: int) -> dict:
+    log = d / "log"
+    r = subprocess.run([sys.executable, "-m", "gcs", "run", "--mission", "missions/identify.yaml", "--lockstep",
+                        "--world", "worlds/lab.yaml", "--seed", str(seed), "--log-dir", str(log), "--quiet",
+                        "--max-sim-time", "120"], capture_output=True, text=True, timeout=600)
+    summary = json.loads((log / "summary.json").read_text())
+    assert summary["outcome"] == "landed", (r.stdout, r.stderr)
+    assert not summary["corridor"]["violated"]
+    mass = summary["sitl_truth"]["drawn"]["airframe.mass_kg"]
+    r = subprocess.run([sys.executable, "-m", "gcs", "identify", str(log), "--out", str(d / "v.yaml"),
+                        "--mass-kg", repr(mass)], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    side = json.loads((d / "v.identify.json").read_text())
+    from gcs.app.identify import read_ticks, record, with_steps
+    from gcs.estimation.identify import smooth
+    rec = record([with_steps(read_ticks(log))])
+    sm = smooth(rec)
+    slow = np.hypot(sm.vel[:, 0], sm.vel[:, 1]) < 0.5
+    return {"side": side, "truth": {k: float(v) for k, v in truth(seed, np.where(sm.valid & slow, sm.vel[:, 2],
+                                                                                   np.nan)).items()},
+            "vehicle": str(d / "v.yaml")}
+
+
 @pytest.fixture(scope="module")
 def fits(tmp_path_factory):
-    out = {}
-    for seed in SEEDS:
-        d = tmp_path_factory.mktemp(f"ident{seed}")
-        log = d / "log"
-        r = subprocess.run([sys.executable, "-m", "gcs", "run", "--mission", "missions/identify.yaml", "--lockstep",
-                            "--world", "worlds/lab.yaml", "--seed", str(seed), "--log-dir", str(log), "--quiet",
-                            "--max-sim-time", "120"], capture_output=True, text=True, timeout=600)
-        summary = json.loads((log / "summary.json").read_text())
-        assert summary["outcome"] == "landed", (r.stdout, r.stderr)
-        assert not summary["corridor"]["violated"]
-        mass = summary["sitl_truth"]["drawn"]["airframe.mass_kg"]
-        r = subprocess.run([sys.executable, "-m", "gcs", "identify", str(log), "--out", str(d / "v.yaml"),
-                            "--mass-kg", repr(mass)], capture_output=True, text=True, timeout=600)
-        assert r.returncode == 0, r.stderr
-        side = json.loads((d / "v.identify.json").read_text())
-        from gcs.app.identify import read_ticks, record, with_steps
-        from gcs.estimation.identify import smooth
-        rec = record([with_steps(read_ticks(log))])
-        sm = smooth(rec)
-        slow = np.hypot(sm.vel[:, 0], sm.vel[:, 1]) < 0.5
-        out[seed] = (side, truth(seed, np.where(sm.valid & slow, sm.vel[:, 2], np.nan)), d / "v.yaml")
-    return out
+    """The three identification flights and their fits, flown once per test run: the xdist
+    workers share them through a directory of the run and a lock (whichever comes first flies;
+    the other reads), so the suite pays for three flights, not six."""
+    root = tmp_path_factory.getbasetemp()
+    root = root.parent if os.environ.get("PYTEST_XDIST_WORKER") else root
+    shared = root / "identify-flights"
+    shared.mkdir(exist_ok=True)
+    with open(shared / "lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            done = shared / "fits.json"
+            if not done.exists():
+                data = {str(seed): _fly_and_fit(shared / f"ident{seed}", seed) for seed in SEEDS}
+                done.write_text(json.dumps(data))
+            data = json.loads(done.read_text())
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+    return {int(seed): (v["side"], v["truth"], Path(v["vehicle"])) for seed, v in data.items()}
 
 
 @pytest.mark.parametrize("key", ["collective.thrust_per_unit_n", "collective.zero_thrust",
