@@ -166,3 +166,60 @@ def test_a_57600_baud_line_is_refused_naming_the_rates_to_lower(tmp_path):
     never_armed(data)
     assert run.returncode == 2 and "57600 baud" in run.stderr and "nothing was armed" in run.stderr, run.stderr
     assert "SET_ATTITUDE_TARGET" in run.stderr and not (tmp_path / "log" / "summary.json").exists()
+
+
+class _Link:
+    vehicle_seen = True
+
+    def __init__(self):
+        self.interlock = []
+
+    def motor_interlock(self, high, now):
+        self.interlock.append((high, now))
+
+    def service(self, now):
+        pass
+
+
+class _Runner:
+    """Just what ``Check.tick`` reads and calls, around the real sequencer: a vehicle heard, its
+    parameters wrong and a stream missing, so that PREFLIGHT asks for both."""
+
+    def __init__(self, armed: bool):
+        from types import SimpleNamespace
+        from gcs.app.config import build_config
+        from gcs.mission.missionfile import load_mission
+        self.cfg = build_config(load_mission(SLOPE60)).seq
+        self.vehicle = SimpleNamespace(heartbeat_t_s=0.0, armed=armed, commands={})
+        self.link = _Link()
+        self.sent = []
+
+    def _follow_param_reads(self):
+        pass
+
+    def _inputs(self, now, dt, abort):
+        from gcs.mission.sequencer import Inputs
+        return Inputs(t_s=now, est=None, est_fresh=False, pad=None, link_ok=True, armed=self.vehicle.armed,
+                      guided=False, landed=True, params_ok=False, params_missing=("GUID_OPTIONS reads 0",),
+                      streams_missing=("ATTITUDE 0.0 Hz of 50 Hz",))
+
+    def _requests(self, reqs, now):
+        self.sent += list(reqs)
+
+
+@pytest.mark.parametrize("armed", [True, False])
+def test_check_only_listens_to_an_armed_vehicle(armed, monkeypatch):
+    """An armed vehicle (in the air, or flown by someone else) gets no parameter write and no
+    interlock command, which would stop its rotor: only stream requests. Disarmed, both go out."""
+    from gcs.app import check
+    from gcs.mission.sequencer import Request
+    monkeypatch.setattr(check, "checklist", lambda *a: ())
+    r = _Runner(armed)
+    c = check.Check(r, tap=None, timeout_s=60.0)
+    for k in range(300):
+        c.tick(0.01 * k, 0.01)
+    assert Request.REQUEST_STREAMS in r.sent
+    if armed:
+        assert Request.SET_PARAMS not in r.sent and r.link.interlock == []
+    else:
+        assert Request.SET_PARAMS in r.sent and r.link.interlock == [(False, 0.0)]

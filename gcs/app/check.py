@@ -25,6 +25,7 @@ from gcs.mission.params import problems as param_problems
 from gcs.mission.sequencer import Phase, Request, SeqState, pad_problem, step
 
 ALLOWED = frozenset({Request.SET_PARAMS, Request.REQUEST_STREAMS})   # what the check lets the sequencer ask
+LISTEN_ONLY = frozenset({Request.REQUEST_STREAMS})     # to a vehicle that is armed (or not heard yet)
 SETTLE_S = WINDOW_S + 0.5          # no verdict before the rate windows have filled once after the requests
 
 
@@ -40,14 +41,15 @@ class Item:
         return text if self.ok or not self.fix else f"{text}\n      fix: {self.fix}"
 
 
-def bandwidth_item(spec: LinkSpec, config, signing: bool, setpoint_hz: float | None) -> Item:
+def bandwidth_item(spec: LinkSpec, config, signing: bool) -> Item:
     """What the mission keeps on the link (setpoints, forwarded poses, heartbeats, the requested
-    streams: ``gcs.io.bandwidth``) against what the link carries; a network link always does."""
-    problem = bandwidth_problem(config, link_kind(spec), spec.baud, signing=signing,
-                                control_rate_hz=setpoint_hz or CONTROL_RATE_HZ)
+    streams: ``gcs.io.bandwidth``) against what the link carries; a network link always does.
+    The same rule and rates as ``gcs run``'s refusal (``CONTROL_RATE_HZ`` setpoints), so the two
+    never disagree on a link."""
+    problem = bandwidth_problem(config, link_kind(spec), spec.baud, signing=signing)
     if problem is not None:
         return Item("bandwidth", False, problem, "a faster link, or lower the rates named")
-    need = sum(f.bytes_per_s for f in flows(config.extnav, signing, setpoint_hz or CONTROL_RATE_HZ))
+    need = sum(f.bytes_per_s for f in flows(config.extnav, signing, CONTROL_RATE_HZ))
     where = f"{spec.baud} baud carries about {capacity_bytes_per_s('serial', spec.baud):.0f} B/s" if spec.baud \
         else f"a {spec.kind} link"
     return Item("bandwidth", True, f"{need:.0f} B/s needed; {where}")
@@ -159,8 +161,7 @@ def checklist(runner, tap: MocapTap, now: float, interlock) -> tuple[Item, ...]:
                           f"{v.battery_v:.2f} V (reserve {c.battery_reserve_v:g} V)"
                           + ("" if v.battery_pct is None or v.battery_pct < 0 else f", {v.battery_pct} %"),
                           "charge or change the battery"))
-    items.append(bandwidth_item(link.spec, runner.config, link.signing,
-                                1.0 / runner.pacer.PERIOD_S if hasattr(runner.pacer, "PERIOD_S") else None))
+    items.append(bandwidth_item(link.spec, runner.config, link.signing))
     return tuple(items)
 
 
@@ -202,10 +203,14 @@ class Check:
         seq, out = step(self.seq, inp, r.cfg)
         if seq.phase is Phase.PREFLIGHT:
             self.seq = seq
-        r._requests([q for q in out.requests if q in ALLOWED], now)
+        # An armed vehicle (a helicopter in the air, or one someone else is flying) is only
+        # listened to: no parameter write and no interlock command, which would stop its rotor.
+        # Only a heartbeat that says disarmed lets them out; the checklist fails "the vehicle is ARMED".
+        disarmed = r.vehicle.heartbeat_t_s is not None and not r.vehicle.armed
+        r._requests([q for q in out.requests if q in (ALLOWED if disarmed else LISTEN_ONLY)], now)
         if out.requests and self.t_asked is None:
             self.t_asked = now
-        if r.link.vehicle_seen and not self.interlock_sent:
+        if disarmed and r.link.vehicle_seen and not self.interlock_sent:
             r.link.motor_interlock(False, now)
             self.interlock_sent = True
         r.link.service(now)

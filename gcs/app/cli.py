@@ -175,9 +175,10 @@ def cmd_run(args) -> int:
     if link.spec.kind == "serial":
         # a radio that cannot carry the setpoints, the forwarded poses and the streams: refused
         # before anything is armed, naming the rates to lower (docs/architecture.md, "Bandwidth")
+        from gcs.app.check import bandwidth_item
         from gcs.app.config import build_config
-        from gcs.io.bandwidth import bandwidth_problem
-        problem = bandwidth_problem(build_config(mission), "serial", link.spec.baud, signing=key is not None)
+        item = bandwidth_item(link.spec, build_config(mission), signing=key is not None)   # gcs check's rule
+        problem = None if item.ok else item.detail
         if problem is not None:
             link.close()
             if mocap is not None:
@@ -300,11 +301,17 @@ def cmd_check(args) -> int:
         return EXIT_BAD_INPUT
     clock = WallClock()
     embedded = args.connect is None
+    uri = args.mocap or ("mavlink-udp://127.0.0.1:0" if embedded else CONNECT_MOCAP)
+    if embedded and not uri.startswith("mavlink-udp://") and "://" in uri:
+        print(f"gcs check: --mocap {uri}: the embedded SITL's check reads mavlink-udp:// (a lab system: "
+              f"--connect the vehicle)", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    from gcs.io.mocap import LabConfig
     try:
         link = VehicleLink(args.connect or "udpin:127.0.0.1:0", signing_key=key)
-        mocap = open_mocap(args.mocap or ("mavlink-udp://127.0.0.1:0" if embedded else CONNECT_MOCAP), clock,
-                           signing_key=key)
-    except (OSError, ValueError) as e:
+        # the mission's lab frame and body names, as gcs run reads them: the pad is checked in it
+        mocap = open_mocap(uri, clock, signing_key=key, lab=LabConfig.from_section(mission.section("mocap_lab")))
+    except (OSError, ValueError, RuntimeError) as e:
         print(f"gcs: cannot open link/mocap: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
     child, tmpdir = None, tempfile.mkdtemp(prefix=f"gcs-check-{Path(args.mission).stem}-")
