@@ -126,3 +126,41 @@ def test_a_dead_server_before_close_is_reported_not_hidden():
     src.close()
     assert src.leaked and src.health()["leaked"]
     os.fstat(src.fileno())                          # still open
+
+
+@pytest.mark.parametrize("realtime", [True, False])
+def test_a_lab_pose_is_stamped_at_its_arrival_in_real_time(realtime):
+    """In real time a pose's receive time is its frame's arrival at the reader thread, not the
+    poll that hands it over later (so a latency check can see the jitter); in lockstep the
+    poll's simulated time (a seed stays a flight)."""
+    from gcs.io.clock import monotonic_s
+
+    class Body:
+        position = (1.0, 2.0, 0.5)
+        rotation = type("Q", (), {"w": 1.0, "x": 0.0, "y": 0.0, "z": 0.0})()
+
+    class OneFrame:
+        def __init__(self):
+            self.sent = False
+            self.rigidBodies = {}
+
+        def waitForNextFrame(self):
+            if self.sent:
+                time.sleep(0.05)
+                return
+            self.sent, self.rigidBodies = True, {LAB.heli_body: Body()}
+
+    src = MotionCaptureSource("vicon", "127.0.0.1", None, LAB, mc_connect=lambda kind, cfg: OneFrame(),
+                              realtime=realtime)
+    try:
+        t_arrived = monotonic_s()
+        time.sleep(0.3)                             # the frame waits for its poll
+        now = monotonic_s()
+        (s,) = [p for p in src.poll(now) if p.body == "heli"]
+    finally:
+        src.close()
+    if realtime:
+        assert now - s.t_rx_s >= 0.25 and s.t_rx_s >= t_arrived - 0.05
+    else:
+        assert s.t_rx_s == now
+    assert s.t_s == pytest.approx(s.t_rx_s - LAB.latency_s)

@@ -167,7 +167,8 @@ def cmd_run(args) -> int:
     try:
         link = VehicleLink(args.connect or "udpin:127.0.0.1:0", signing_key=key)
         # a lab system's client connects to its server: the embedded SITL's once it is started
-        mocap = None if served else open_mocap(uri, signing_key=key, lab=lab, connect_wait_s=CONNECT_WAIT_S)
+        mocap = None if served else open_mocap(uri, signing_key=key, lab=lab, connect_wait_s=CONNECT_WAIT_S,
+                                               realtime=not args.lockstep)
         lockstep = LockstepPort("127.0.0.1", 0) if args.lockstep else None   # the SITL is told its port
     except (OSError, ValueError, RuntimeError) as e:
         print(f"gcs: cannot open link/mocap: {e}", file=sys.stderr)
@@ -201,7 +202,8 @@ def cmd_run(args) -> int:
     if mocap is None:
         try:
             mocap = open_mocap(f"{served.scheme}://127.0.0.1:{served.port}", lab=lab,
-                               connect_wait_s=SITL_SERVER_WAIT_S, alive=lambda: child.poll() is None)
+                               connect_wait_s=SITL_SERVER_WAIT_S, alive=lambda: child.poll() is None,
+                               realtime=not args.lockstep)
         except (OSError, ValueError, RuntimeError) as e:
             print(f"gcs: cannot connect to the SITL's {served.scheme} server: {e}", file=sys.stderr)
             _stop(child)
@@ -310,7 +312,7 @@ def cmd_check(args) -> int:
     try:
         link = VehicleLink(args.connect or "udpin:127.0.0.1:0", signing_key=key)
         # the mission's lab frame and body names, as gcs run reads them: the pad is checked in it
-        mocap = open_mocap(uri, clock, signing_key=key, lab=LabConfig.from_section(mission.section("mocap_lab")))
+        mocap = open_mocap(uri, signing_key=key, lab=LabConfig.from_section(mission.section("mocap_lab")))
     except (OSError, ValueError, RuntimeError) as e:
         print(f"gcs: cannot open link/mocap: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT

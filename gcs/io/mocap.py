@@ -137,7 +137,7 @@ class MotionCaptureSource:
     """
 
     def __init__(self, kind: str, host: str, port: int | None, lab: LabConfig = LabConfig(),
-                 connect_wait_s: float = 0.0, alive=None, mc_connect=None):
+                 connect_wait_s: float = 0.0, alive=None, mc_connect=None, realtime: bool = True):
         if mc_connect is None:
             import motioncapture  # optional dependency: pip install 'gcs[lab]' (the test extra has it)
             mc_connect = motioncapture.connect
@@ -147,6 +147,10 @@ class MotionCaptureSource:
         self.kind = kind
         self.port = port
         self.lab = lab
+        # In real time a pose's receive time is its frame's arrival at the reader thread, not the
+        # poll that hands it over (up to a tick later): the latency check and the estimator see
+        # the real jitter. In lockstep the poll's simulated time, so that a seed stays a flight.
+        self.realtime = realtime
         self._frame_lab = lab.frame(kind)
         self._roles = {lab.heli_body: "heli", lab.pad_body: "pad"}
         self._mc = _connect(mc_connect, kind, cfg, connect_wait_s, alive)
@@ -221,12 +225,14 @@ class MotionCaptureSource:
                 self._last[role] = key
                 if role in newest:
                     self.superseded += 1
-                newest[role] = pose
+                newest[role] = (pose, t_arrived)
         out = []
         for role in ("pad", "heli"):          # the pad first, as the SITL's MAVLink stream sends it
             if role in newest:
-                pos, q = to_ned(self._frame_lab, *newest[role])
-                out.append(PoseSample(role, now_s - self.lab.latency_s, pos, q, now_s))
+                (pos, q), t_arrived = newest[role]
+                pos, q = to_ned(self._frame_lab, pos, q)
+                t_rx = now_s - (t_wall - t_arrived) if self.realtime else now_s
+                out.append(PoseSample(role, t_rx - self.lab.latency_s, pos, q, t_rx))
         return out
 
     def health(self) -> dict:
@@ -262,17 +268,18 @@ class MotionCaptureSource:
 LAB_SCHEMES = ("vicon", "optitrack", "qualisys", "vrpn", "mock")
 
 
-def open_mocap(uri: str, clock=None, signing_key: bytes | None = None, lab: LabConfig = LabConfig(),
-               connect_wait_s: float = 0.0, alive=None) -> MocapSource:
+def open_mocap(uri: str, signing_key: bytes | None = None, lab: LabConfig = LabConfig(),
+               connect_wait_s: float = 0.0, alive=None, realtime: bool = True) -> MocapSource:
     """The source a URI names: ``mavlink-udp://HOST:PORT`` (or ``HOST:PORT``), or
     ``vicon://HOST``, ``optitrack://HOST``, ``qualisys://HOST[:BASE_PORT]``, ``vrpn://HOST``
-    (the ``motioncapture`` client; ``lab`` names its bodies and axes)."""
+    (the ``motioncapture`` client; ``lab`` names its bodies and axes; ``realtime``: False in
+    lockstep, where a pose is stamped with the poll's simulated time)."""
     u = urlparse(uri if "://" in uri else f"mavlink-udp://{uri}")
     if u.scheme == "mavlink-udp":
         return MavlinkMocapSource(u.hostname or "127.0.0.1", u.port if u.port is not None else 14570, signing_key)
     if u.scheme not in LAB_SCHEMES:
         raise ValueError(f"unknown mocap scheme {u.scheme!r} in {uri!r} (mavlink-udp, {', '.join(LAB_SCHEMES)})")
-    return MotionCaptureSource(u.scheme, u.hostname or "", u.port, lab, connect_wait_s, alive)
+    return MotionCaptureSource(u.scheme, u.hostname or "", u.port, lab, connect_wait_s, alive, realtime=realtime)
 
 
 def wait_readable(fds: list[int], timeout_s: float) -> list[int]:
