@@ -126,6 +126,26 @@ def test_origin_goes_once_before_the_first_pose_and_nothing_when_disabled():
     assert _flight(MOCAP_100HZ, ExtNavConfig(enabled=False))[1] == []
 
 
+def test_the_origin_is_sent_again_until_the_vehicle_reports_it():
+    """ArduPilot ignores an origin that comes before its EKF runs, and a radio can lose one: sent
+    every ORIGIN_RESEND_S until GPS_GLOBAL_ORIGIN says the vehicle holds one, then never again."""
+    from dataclasses import replace
+    from gcs.estimation.extnav import ORIGIN_RESEND_S
+    times = [k * 0.01 for k in range(350)]                       # 3.5 s of 100 Hz mocap
+    st, msgs = _flight(times)
+    origins = [k for k, m in enumerate(msgs) if isinstance(m, GlobalOrigin)]
+    assert len(origins) == 1 + int(3.5 // ORIGIN_RESEND_S)        # at 0, 1, 2, 3 s
+    assert all(isinstance(msgs[k + 1], VisionPose) for k in origins) and not st.origin_confirmed
+    est, st, out = None, ForwardState(), []
+    for t in times:                                               # confirmed after the first
+        est = estimate_step(est, PoseSample("heli", t, np.array([0.0, 0.0, -1.0]), Q0, t))
+        st, m = forward_step(st, est, ExtNavConfig())
+        out += m
+        if t >= 0.05:
+            st = replace(st, origin_confirmed=True)
+    assert sum(isinstance(m, GlobalOrigin) for m in out) == 1
+
+
 def test_the_link_encodes_them_as_ardupilot_decodes_them():
     link = VehicleLink("udpin:127.0.0.1:0")
     sent = []

@@ -101,7 +101,7 @@ def _extnav_fused(s):
     assert x["fused_rate_hz"] == pytest.approx(sent["rate_hz"], rel=0.03), x
     assert (x["rejected"], x["too_fast"], x["ignored"]) == (0, 0, 0), x
     assert x["fused"] + x["before_ekf"] == x["received"] and sent["sent"] - x["received"] <= 2, (x, sent)
-    assert x["origin_set"] and x["origin_messages"] == 1 and sent["origin_sent"]
+    assert x["origin_set"] and x["origin_messages"] == 1 and sent["origin_sent"] and sent["origin_confirmed"]
 
 
 def test_abort_demo_misses_and_recovers_inside_corridor(gcs):

@@ -19,6 +19,7 @@ import json
 import math
 import os
 from collections import deque
+from dataclasses import replace
 
 from contract.ids import GUIDED_NOGPS, LAND
 from gcs.app import report
@@ -225,6 +226,8 @@ class Runner:
         self.target, self.cs, self.ref = guide(out.guidance, self.est, self.cs, self.model, self.gains, dt)
         self.link.service(now)
         if self.link.vehicle_seen:              # before, a UDP link has nowhere to send
+            if self.vehicle.ekf_origin is not None and not self.extnav.origin_confirmed:
+                self.extnav = replace(self.extnav, origin_confirmed=True)
             self.extnav, msgs = forward_step(self.extnav, self.est, self.config.extnav)
             self.link.send_extnav(msgs)
         if self.target is not None:
@@ -354,7 +357,8 @@ class Runner:
         out["max_sim_time_s"] = self.max_sim_s
         x = self.config.extnav
         out["extnav"] = {"enabled": x.enabled, "rate_hz": x.rate_hz, "sent": self.extnav.sent,
-                         "resets": self.extnav.resets, "origin_sent": self.extnav.origin_sent}
+                         "resets": self.extnav.resets, "origin_sent": self.extnav.origin_sent,
+                         "origin_confirmed": self.extnav.origin_confirmed}
         return out
 
 

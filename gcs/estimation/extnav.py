@@ -20,7 +20,8 @@ What ArduPilot does with them (master, 2025; docs/autopilot.md has the emulated 
 * EKF3 drops a sample less than ``extNavIntervalMin_ms`` (20 ms) after the last one
   (``writeExtNavData``): 50 Hz is the most it fuses; faster is wasted link.
 * ``SET_GPS_GLOBAL_ORIGIN`` sets the EKF origin once (``GCS_MAVLINK::set_ekf_origin``: ignored
-  once one is set), the only origin a vehicle without GPS gets.
+  once one is set), the only origin a vehicle without GPS gets; sent again every
+  ``ORIGIN_RESEND_S`` until the vehicle reports its origin (``origin_confirmed``).
 
 Decimation: from the mocap's 100 Hz to ``rate_hz`` on the poses' capture times, with a schedule
 (so 30 Hz from 100 Hz alternates 30 and 40 ms) and never two closer than 20 ms. The reset counter
@@ -39,6 +40,11 @@ from dataclasses import dataclass, replace
 from gcs.estimation.estimator import RESTART_GAP_S, Estimate
 
 MIN_INTERVAL_S = 0.020      # EKF3 extNavIntervalMin_ms (AP_NavEKF3.h): closer samples are dropped
+# SET_GPS_GLOBAL_ORIGIN again this often until the vehicle reports GPS_GLOBAL_ORIGIN: ArduPilot
+# refuses one its AHRS cannot take yet, and a radio can lose it. ArduPilot answers only the one
+# that sets its origin (GCS_MAVLINK::set_ekf_origin sends MSG_ORIGIN then; a later one is ignored
+# unanswered), so if that answer is lost the resends go on, ignored, at 1 Hz (21 B/s).
+ORIGIN_RESEND_S = 1.0
 MAX_RATE_HZ = 1.0 / MIN_INTERVAL_S
 # A forwarded pose this far from the last one's prediction is a jump: ten times the worst position
 # error a flown manoeuvre leaves between two poses (3 m/s, filtered velocity, 40 ms apart: a few cm)
@@ -92,6 +98,8 @@ class ForwardState:
     sent: int = 0
     resets: int = 0
     origin_sent: bool = False
+    origin_sent_s: float | None = None   # capture time of the pose the origin last went with
+    origin_confirmed: bool = False       # the vehicle reported its EKF origin (GPS_GLOBAL_ORIGIN)
 
 
 def pose_covariance(position_sigma_m: float, attitude_sigma_rad: float) -> tuple[float, ...]:
@@ -124,13 +132,15 @@ def forward_step(st: ForwardState, est: Estimate | None, cfg: ExtNavConfig
     pose = VisionPose(int(round(t * 1e6)), pos, tuple(float(a) for a in est.euler),
                       pose_covariance(cfg.position_sigma_m, cfg.attitude_sigma_rad), counter)
     out: tuple[GlobalOrigin | VisionPose, ...] = (pose,)
-    if not st.origin_sent:
+    origin_due = not st.origin_confirmed and (st.origin_sent_s is None or t - st.origin_sent_s >= ORIGIN_RESEND_S)
+    if origin_due:
         out = (GlobalOrigin(cfg.origin_lat_deg, cfg.origin_lon_deg, cfg.origin_alt_m), pose)
     # after a reset the estimate's velocity is the jump's, not motion: predict the next from rest
     vel = (0.0, 0.0, 0.0) if reset else tuple(float(v) for v in est.vel_ned_m_s)
     return replace(st, last_t_s=t, last_pos_ned_m=pos, last_vel_ned_m_s=vel,
                    next_due_s=due, reset_counter=counter, sent=st.sent + 1,
-                   resets=st.resets + int(reset), origin_sent=True), out
+                   resets=st.resets + int(reset), origin_sent=True,
+                   origin_sent_s=t if origin_due else st.origin_sent_s), out
 
 
 

@@ -18,8 +18,8 @@ from gcs.estimation.extnav import GlobalOrigin, VisionPose
 from gcs.io.clock import unix_time_s
 from gcs.io.commands import CommandBook, Copy
 from gcs.io.streams import STREAMS, Stream, StreamMonitor
-from gcs.io.vehicle_events import (AttitudeTarget, Battery, CommandAck, CommandResult, Heartbeat, LandedState,
-                                   ParamValue, Rpm, StatusText, Telemetry, VehicleEvent)
+from gcs.io.vehicle_events import (AttitudeTarget, Battery, CommandAck, CommandResult, GlobalOrigin, Heartbeat,
+                                   LandedState, ParamValue, Rpm, StatusText, Telemetry, VehicleEvent)
 
 
 def _text(v) -> str:
@@ -47,6 +47,8 @@ def vehicle_event(m) -> VehicleEvent:
         return ParamValue(_text(m.param_id), float(m.param_value), int(m.param_type))
     if kind == "ATTITUDE_TARGET":
         return AttitudeTarget(tuple(float(v) for v in m.q), float(m.thrust))
+    if kind == "GPS_GLOBAL_ORIGIN":
+        return GlobalOrigin(int(m.latitude), int(m.longitude), int(m.altitude))
     return Telemetry(kind)
 
 

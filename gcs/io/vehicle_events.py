@@ -124,12 +124,21 @@ class AttitudeTarget:
 
 
 @dataclass(frozen=True, slots=True)
+class GlobalOrigin:
+    """GPS_GLOBAL_ORIGIN: the EKF origin the vehicle holds (degE7, degE7, mm AMSL)."""
+    lat_e7: int
+    lon_e7: int
+    alt_mm: int
+
+
+@dataclass(frozen=True, slots=True)
 class Telemetry:
     """Any other message from the vehicle: it only says the link is alive."""
     kind: str
 
 
-VehicleEvent = Heartbeat | CommandAck | CommandResult | StatusText | LandedState | Rpm | Battery | ParamValue | AttitudeTarget | Telemetry
+VehicleEvent = (Heartbeat | CommandAck | CommandResult | StatusText | LandedState | Rpm | Battery | ParamValue
+                | AttitudeTarget | GlobalOrigin | Telemetry)
 
 
 
@@ -144,6 +153,7 @@ class VehicleStatus:
     rpm: float = 0.0
     battery_v: float | None = None
     battery_pct: int | None = None
+    ekf_origin: GlobalOrigin | None = None           # the vehicle's report of its EKF origin, once it has one
     statustext: tuple[tuple[float, str], ...] = ()     # the last STATUSTEXT_KEPT (t_s, text)
     # the last settled instance of each command kind; an ACK is never the vehicle's state:
     # ``armed`` and ``mode`` change only with the vehicle's HEARTBEAT
@@ -208,6 +218,8 @@ def _changes(s: VehicleStatus, ev: VehicleEvent, t_s: float) -> dict:
                 "param_types": MappingProxyType({**s.param_types, ev.name: ev.param_type})}
     if isinstance(ev, AttitudeTarget):
         return {"attitude_target": ev}
+    if isinstance(ev, GlobalOrigin):
+        return {"ekf_origin": ev}
     return {}
 
 
