@@ -46,10 +46,11 @@ def test_check_passes_against_the_embedded_sitl(tmp_path):
     assert data["passed"] and not failing(data)
     names = [i["name"] for i in data["items"]]
     for want in ("link", "stream ATTITUDE", "stream SYS_STATUS", "stream EXTENDED_SYS_STATE", "parameters",
-                 "interlock", "mocap heli", "mocap latency", "mocap pad", "pad pose", "battery", "bandwidth"):
+                 "interlock", "mocap heli", "mocap latency", "mocap pad", "pad pose", "battery",
+                 "external navigation", "bandwidth"):
         assert want in names
     assert "B/s needed; a udpin link" in next(i for i in data["items"] if i["name"] == "bandwidth")["detail"]
-    assert "PASS  link" in out and "12/12 passed" in out
+    assert "PASS  link" in out and "13/13 passed" in out
     never_armed(data)
 
 
@@ -73,6 +74,19 @@ def test_a_parameter_the_vehicle_cannot_take_is_named_with_its_fix(tmp_path):
     bad = failing(data)
     assert set(bad) == {"parameter FS_OPTIONS"}, out
     assert bad["parameter FS_OPTIONS"]["fix"] == "set FS_OPTIONS to 16 on the autopilot"
+
+
+def test_a_vehicle_that_ignores_the_forwarded_poses_is_named(tmp_path):
+    """ArduPilot's default VISO_TYPE 0 ignores every VISION_POSITION_ESTIMATE: the check says so
+    and names the parameters to set (the emulator's own default is 1, docs/autopilot.md)."""
+    world = tmp_path / "w.yaml"
+    world.write_text("name: viso-off\nautopilot:\n  params: {VISO_TYPE: 0}\n")
+    code, data, out = gcs_check(tmp_path, SLOPE60, "--world", str(world), "--timeout", "6")
+    assert code == 2, out
+    bad = failing(data)
+    assert set(bad) == {"external navigation"}, out
+    assert "VISO_TYPE 0" in bad["external navigation"]["detail"] and "EK3_SRC1_POSXY" in bad["external navigation"]["fix"]
+    never_armed(data)
 
 
 def test_the_pad_away_from_its_survey_is_named(tmp_path):
@@ -180,6 +194,9 @@ class _Link:
     def service(self, now):
         pass
 
+    def param_read(self, name):
+        pass
+
 
 class _Runner:
     """Just what ``Check.tick`` reads and calls, around the real sequencer: a vehicle heard, its
@@ -190,7 +207,7 @@ class _Runner:
         from gcs.app.config import build_config
         from gcs.mission.missionfile import load_mission
         self.cfg = build_config(load_mission(SLOPE60)).seq
-        self.vehicle = SimpleNamespace(heartbeat_t_s=0.0, armed=armed, commands={})
+        self.vehicle = SimpleNamespace(heartbeat_t_s=0.0, armed=armed, commands={}, params={})
         self.link = _Link()
         self.sent = []
 

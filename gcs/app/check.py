@@ -55,6 +55,26 @@ def bandwidth_item(spec: LinkSpec, config, signing: bool) -> Item:
     return Item("bandwidth", True, f"{need:.0f} B/s needed; {where}")
 
 
+VISO_MAVLINK = 1     # AP_VisualOdom: VISO_TYPE 1 takes VISION_POSITION_ESTIMATE over MAVLink; 0 ignores them
+
+
+def extnav_item(extnav, params) -> Item:
+    """Whether the autopilot takes the poses the ground station forwards (mission ``extnav``):
+    with ArduPilot's default VISO_TYPE 0 every VISION_POSITION_ESTIMATE is ignored, silently. The
+    flight itself flies on the ground station's own estimate; the vehicle's EKF needs them for
+    what it does on its own (its GUID_TIMEOUT hold, a failsafe's descent)."""
+    if not extnav.enabled:
+        return Item("external navigation", True, "not forwarded (the mission's extnav.enabled is false)")
+    viso = params.get("VISO_TYPE")
+    if viso is None:
+        return Item("external navigation", False, "VISO_TYPE unread", "the link and the PARAM_VALUE answer first")
+    if int(viso) != VISO_MAVLINK:
+        return Item("external navigation", False, f"VISO_TYPE {int(viso)}: the autopilot ignores the forwarded poses",
+                    "set VISO_TYPE 1 (MAVLink) and EK3_SRC1_POSXY, EK3_SRC1_POSZ, EK3_SRC1_YAW 6 (ExternalNav), then "
+                    "reboot the autopilot (docs/real-lab.md)")
+    return Item("external navigation", True, f"VISO_TYPE {VISO_MAVLINK}: forwarded at {extnav.rate_hz:g} Hz")
+
+
 def link_kind(spec: LinkSpec) -> str:
     """The bandwidth model's kind of a parsed link: serial, or a network link (udp, tcp)."""
     return "serial" if spec.kind == "serial" else "tcp" if spec.kind.startswith("tcp") else "udp"
@@ -161,6 +181,7 @@ def checklist(runner, tap: MocapTap, now: float, interlock) -> tuple[Item, ...]:
                           f"{v.battery_v:.2f} V (reserve {c.battery_reserve_v:g} V)"
                           + ("" if v.battery_pct is None or v.battery_pct < 0 else f", {v.battery_pct} %"),
                           "charge or change the battery"))
+    items.append(extnav_item(runner.config.extnav, v.params))
     items.append(bandwidth_item(link.spec, runner.config, link.signing))
     return tuple(items)
 
@@ -189,6 +210,7 @@ class Check:
         self.items: tuple[Item, ...] = ()
         self.finished = False
         self.interlock_sent = False
+        self.t_viso: float | None = None
 
     def _interlock(self):
         r = self.runner.vehicle.commands.get("INTERLOCK_LOW")
@@ -213,6 +235,10 @@ class Check:
         if disarmed and r.link.vehicle_seen and not self.interlock_sent:
             r.link.motor_interlock(False, now)
             self.interlock_sent = True
+        if (r.link.vehicle_seen and "VISO_TYPE" not in r.vehicle.params
+                and (self.t_viso is None or now - self.t_viso >= 1.0)):
+            r.link.param_read("VISO_TYPE")             # a read only: asked again each second until answered
+            self.t_viso = now
         r.link.service(now)
         self.items = checklist(r, self.tap, now, self._interlock())
         settled = self.t_asked is not None and now - self.t_asked >= SETTLE_S
