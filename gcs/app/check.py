@@ -106,11 +106,11 @@ class MocapTap:
         return out
 
 
-def checklist(runner, tap: MocapTap, now: float, interlock) -> tuple[Item, ...]:
-    """Every item, from the runner's state now (``interlock``: the interlock-low command's
-    ``CommandResult``, or None while it is unanswered)."""
+def checklist(runner, tap: MocapTap, now: float, interlock, inp) -> tuple[Item, ...]:
+    """Every item, from the runner's state now and the tick's sequencer ``Inputs`` (built once a
+    tick: building them steps the impact detector); ``interlock``: the interlock-low command's
+    ``CommandResult``, or None while it is unanswered."""
     link, v, c, cfg = runner.link, runner.vehicle, runner.config, runner.cfg
-    inp = runner._inputs(now, 0.01, False)
     items = []
     where = f"{link.spec.kind} {link.peer}"
     if inp.link_ok:
@@ -240,7 +240,7 @@ class Check:
             r.link.param_read("VISO_TYPE")             # a read only: asked again each second until answered
             self.t_viso = now
         r.link.service(now)
-        self.items = checklist(r, self.tap, now, self._interlock())
+        self.items = checklist(r, self.tap, now, self._interlock(), inp)
         settled = self.t_asked is not None and now - self.t_asked >= SETTLE_S
         if (settled and all(i.ok for i in self.items)) or now - self.t0 >= self.timeout_s:
             self.finished = True

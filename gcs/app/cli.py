@@ -179,12 +179,11 @@ def cmd_run(args) -> int:
         from gcs.app.check import bandwidth_item
         from gcs.app.config import build_config
         item = bandwidth_item(link.spec, build_config(mission), signing=key is not None)   # gcs check's rule
-        problem = None if item.ok else item.detail
-        if problem is not None:
+        if not item.ok:
             link.close()
             if mocap is not None:
                 mocap.close()
-            print(f"gcs: --connect {args.connect}: {problem}; nothing was armed", file=sys.stderr)
+            print(f"gcs: --connect {args.connect}: {item.detail}; nothing was armed", file=sys.stderr)
             return EXIT_BAD_INPUT
     child = None
     tmpdir = tempfile.mkdtemp(prefix=f"gcs-{Path(args.mission).stem}-")   # names the SITL command line too
