@@ -33,7 +33,7 @@ def test_no_vehicle_constant_in_ground_station_code():
     """The Eolo Pro's numbers live in vehicles/eolo-pro.yaml (and, as the SITL's truth, in
     sitl/physics/airframe.py); the ground station's code must not repeat them."""
     constants = {"2600": "governed rpm", "0.16": "skid depth", "35.06": "thrust per collective",
-                 "12.5": "attitude gain", "0.012": "drag k_du", "0.036": "drag k_dv", "0.78": "heave damping"}
+                 "8.9": "attitude gain", "0.012": "drag k_du", "0.036": "drag k_dv", "0.78": "heave damping"}
     pattern = re.compile(r"(?<![\w.])(" + "|".join(re.escape(k) for k in constants) + r")(?![\w.])")
     found = []
     for path in sorted((ROOT / "gcs").rglob("*.py")) + sorted((ROOT / "contract").rglob("*.py")):

@@ -36,11 +36,9 @@ CASES = [
     pytest.param("mocap_freeze@liftoff+7.8s:0.5s", "failsafe", "mocap_lost", "landed",  # repeated timestamps
                  marks=pytest.mark.xfail(strict=True, reason=_NEAR_PAD_MOCAP)),
     ("mocap_jump@liftoff+7.6s", "bonded", "landing_sequence", "bonded"),       # one 1.5 m outlier, rejected
-    # short loss in the hover, ridden out; the flare then misses (first contact 1.07 m/s along the
-    # plate, the Velcro takes 1.0) and is recovered: since the emulated autopilot runs at
-    # ArduCopter's 400 Hz (issue 12) rather than 1 kHz, this marginal contact is the robust-landing
-    # issue's (it bonded at 1 kHz); without the fault the same flight bonds
-    ("link_loss@liftoff+5.1s:1s", "aborted", "missed", "landed"),
+    # short loss in the hover, ridden out, then the landing as without the fault (it missed by
+    # 0.07 m/s along the plate until the flare model was re-identified, issue 11's third session)
+    ("link_loss@liftoff+5.1s:1s", "bonded", "landing_sequence", "bonded"),
     ("link_loss@liftoff+5.1s:5s", "failsafe", "link_lost", "landed"),            # vehicle GUID_TIMEOUT lands it
     ("battery_low@liftoff+6.6s", "aborted", "low_battery", "landed"),          # no landing attempt below reserve
     ("battery_low@liftoff+7.4s", "aborted", "low_battery", "landed"),          # low battery during the approach

@@ -84,10 +84,16 @@ def t_to(path, level_rad, dt=0.01) -> float:
 
 
 def test_shaping_slows_the_predicted_pitch_up_and_more_with_a_longer_tc():
+    """A longer ATC_INPUT_TC slows the pitch-up. Against no shaping at all the comparison holds
+    for a unit rate feedforward (the shaped target is then a slowed command); the shipped
+    vehicle feeds 1.57 times the target's rate forward, which at TC 0.05 s outruns the plain law."""
     a = math.radians(60.0)
     t90 = {tc: t_to(pitch_path(0.0, 0.0, 0.0, a, model(AttitudeShaping(tc)), 150), 0.9 * a) for tc in (0.05, 0.15, 0.3)}
+    assert t90[0.05] < t90[0.15] < t90[0.3]
+    unit = {tc: t_to(pitch_path(0.0, 0.0, 0.0, a, dataclasses.replace(model(AttitudeShaping(tc)), rate_ff_gain=1.0), 150),
+                     0.9 * a) for tc in (0.05, 0.15, 0.3)}
     t90_off = t_to(pitch_path(0.0, 0.0, 0.0, a, model(OFF), 150), 0.9 * a)
-    assert t90_off < t90[0.05] < t90[0.15] < t90[0.3]
+    assert t90_off < unit[0.05] < unit[0.15] < unit[0.3]
     path = pitch_path(0.0, 0.0, 0.0, a, model(AttitudeShaping()), 300)
     assert max(path) < a + math.radians(2.0) and path[-1] == pytest.approx(a, abs=math.radians(0.5))
 

@@ -106,3 +106,24 @@ def test_the_threshold_stands_well_clear_of_the_fit_noise():
             v = m.vel_ned_m_s
             speeds.append(float(np.linalg.norm(v - (v @ n) * n)))
     assert max(speeds) < 0.5 * SLIDE_SPEED_M_S, max(speeds)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_vehicle_pivoting_onto_the_plate_is_not_read_as_sliding(seed):
+    """Touching 18 deg short of aligned, a held vehicle pivots onto the plate about its rear skid
+    ends at 3 rad/s: its CG swings across the plate at about the skid depth times that rate
+    (0.5 m/s), its skids stay where they are. The slide test judges the skid plane's point, so
+    the seating is not a slide; the CG's own motion would have read one (found in the default
+    world's slope45 flight and a slope60 fault flight once contacts came 15 to 19 deg short)."""
+    from gcs.estimation.bond import sliding
+    a, d, half_skid = math.radians(60.0), CFG.skid_depth_m, 0.2
+    frame = pad_frame(np.array([4.5, 0.0, -1.2]), a, d)
+    pose = lambda th: Rotation.from_euler("ZYX", [0.0, th, 0.0])       # noqa: E731
+    pivot = frame.touchdown_ned_m + pose(a).apply([-half_skid, 0.0, d])  # the rear skid ends, on the plate
+    rng = np.random.default_rng([seed, 45])
+    est = None
+    for k in range(11):
+        th = min(a, a - math.radians(18.0) + 3.0 * k * DT_S)
+        est = _sample(est, k * DT_S, pivot - pose(th).apply([-half_skid, 0.0, d]), th, rng)
+    assert not sliding(est, frame.normal_ned, d)
+    assert sliding(est, frame.normal_ned, 0.0)

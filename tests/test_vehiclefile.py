@@ -62,9 +62,9 @@ def test_every_vehicle_constant_reaches_the_configuration(tmp_path):
                "zero_thrust: 0.2": "zero_thrust: 0.25", "thrust_per_unit_n: 35.06": "thrust_per_unit_n: 40.0",
                "u_n_s2_m2: 0.012": "u_n_s2_m2: 0.02", "v_n_s2_m2: 0.036": "v_n_s2_m2: 0.04",
                "heave_damping_n_s_m: 0.78": "heave_damping_n_s_m: 0.9", "governed_rpm: 2600": "governed_rpm: 1500",
-               "gain_per_s: 37.0": "gain_per_s: 10.0", "rate_lag_s: 0.117": "rate_lag_s: 0.08",
-               "pitch_rate_max_rad_s: 4.2": "pitch_rate_max_rad_s: 3.0", "drag_per_s: 0.1": "drag_per_s: 0.2",
-               "delay_s: 0.04": "delay_s: 0.06", "thrust_delay_s: 0.12": "thrust_delay_s: 0.08",
+               "gain_per_s: 8.9": "gain_per_s: 10.0", "rate_lag_s: 0.005": "rate_lag_s: 0.08",
+               "pitch_rate_max_rad_s: 4.05": "pitch_rate_max_rad_s: 3.0", "drag_per_s: 0.1": "drag_per_s: 0.2",
+               "rate_ff_gain: 1.57": "rate_ff_gain: 1.0", "  delay_s: 0.10": "  delay_s: 0.06", "thrust_delay_s: 0.12": "thrust_delay_s: 0.08",
                "radius_m: 0.435": "radius_m: 0.5", "hub_height_m: 0.096": "hub_height_m: 0.12",
                "GUID_TIMEOUT: 0.5": "GUID_TIMEOUT: 1.0"}
     base = flown(text)

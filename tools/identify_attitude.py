@@ -18,6 +18,7 @@ import csv
 import json
 import math
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +26,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from gcs.control.flare import FlareModel  # noqa: E402
-from gcs.control.response_fit import fit_response, rms, segment as response_segment  # noqa: E402
+from gcs.control.response_fit import fit_response, rate_rms, rms, segment as response_segment  # noqa: E402
 from gcs.app.config import planner_shaping  # noqa: E402
 from gcs.mission.vehiclefile import load_vehicle  # noqa: E402
 
@@ -43,9 +44,9 @@ def segment(ticks: Path) -> dict[str, np.ndarray] | None:
     return response_segment(list(csv.DictReader(ticks.open())), ("APPROACH", "FLARE"), t_contact)
 
 
-def fit(segs, m0, window, stride, delays_s):
-    r = fit_response(segs, m0, window, stride, delays_s)
-    return r.rms_rad, r.delay_s, (r.gain_per_s, r.rate_lag_s, r.pitch_rate_max_rad_s)
+def fit(segs, m0, window, stride, delays_s, tail=None, rate_weight_s=0.0):
+    r = fit_response(segs, m0, window, stride, delays_s, fit_ff=True, tail=tail, rate_weight_s=rate_weight_s)
+    return r.rms_rad, r.delay_s, (r.gain_per_s, r.rate_lag_s, r.pitch_rate_max_rad_s, r.rate_ff_gain)
 
 
 def main(argv=None) -> int:
@@ -53,26 +54,39 @@ def main(argv=None) -> int:
     ap.add_argument("ticks", nargs="+", type=Path)
     ap.add_argument("--vehicle", type=Path, default=Path("vehicles/eolo-pro.yaml"))
     ap.add_argument("--window", type=float, default=0.4, help="prediction window, s")
+    ap.add_argument("--tail", type=float, default=None,
+                    help="fit only the windows starting in the last TAIL seconds before contact (the flare's end)")
+    ap.add_argument("--stride", type=int, default=5, help="ticks between window starts")
+    ap.add_argument("--rate-weight", type=float, default=0.0,
+                    help="fit the pitch rate too: its error times this weight (s) joins the pitch's")
     ap.add_argument("--per-log", action="store_true", help="fit each log on its own as well")
     a = ap.parse_args(argv)
     v = load_vehicle(a.vehicle)
     m0 = FlareModel(v.mass_kg, v.thrust_max_n, 0.05, v.attitude_gain_per_s, v.rate_lag_s, v.pitch_rate_max_rad_s,
-                    v.drag_per_s, shaping=planner_shaping(v.autopilot_params))
+                    v.drag_per_s, shaping=planner_shaping(v.autopilot_params), delay_s=v.response_delay_s,
+                    rate_ff_gain=v.rate_ff_gain)
     segs = [s for s in (segment(p) for p in a.ticks) if s is not None]
     if not segs:
         print("no usable log (an approach and flare before contact)", file=sys.stderr)
         return 2
-    window, stride = int(round(a.window / m0.dt_s)), 5
-    delays = [i * m0.dt_s for i in range(0, 13)]
-    base = rms(segs, m0, window, stride)
-    rms, d, x = fit(segs, m0, window, stride, delays)
-    print(f"{len(segs)} logs; vehicle file's model: pitch rms {math.degrees(base):.2f} deg over {a.window:.2f} s windows")
-    print(f"fit: gain_per_s {x[0]:.2f}, rate_lag_s {x[1]:.3f}, pitch_rate_max_rad_s {x[2]:.2f}, delay_s {d:.3f}: "
-          f"pitch rms {math.degrees(rms):.2f} deg")
+    window, stride = int(round(a.window / m0.dt_s)), a.stride
+    tail = None if a.tail is None else int(round(a.tail / m0.dt_s))
+    delays = [i * m0.dt_s for i in range(0, 16)]
+    base, base_q = rms(segs, m0, window, stride, tail), rate_rms(segs, m0, window, stride, tail)
+    err, d, x = fit(segs, m0, window, stride, delays, tail, a.rate_weight)
+    fitted = replace(m0, attitude_gain_per_s=x[0], rate_lag_s=x[1], pitch_rate_max_rad_s=x[2], rate_ff_gain=x[3],
+                     delay_s=d)
+    where = "" if tail is None else f", starting in the last {a.tail:.2f} s before contact"
+    print(f"{len(segs)} logs; vehicle file's model: pitch rms {math.degrees(base):.2f} deg, pitch rate rms "
+          f"{base_q:.2f} rad/s over {a.window:.2f} s windows{where}")
+    print(f"fit: gain_per_s {x[0]:.2f}, rate_lag_s {x[1]:.3f}, pitch_rate_max_rad_s {x[2]:.2f}, rate_ff_gain {x[3]:.2f}, "
+          f"delay_s {d:.3f}: pitch rms {math.degrees(rms(segs, fitted, window, stride, tail)):.2f} deg, pitch rate rms "
+          f"{rate_rms(segs, fitted, window, stride, tail):.2f} rad/s")
     if a.per_log:
         for p, s in zip(a.ticks, segs):
-            r1, d1, x1 = fit([s], m0, window, stride, delays)
-            print(f"  {p}: gain {x1[0]:.2f} lag {x1[1]:.3f} rate_max {x1[2]:.2f} delay {d1:.3f} rms {math.degrees(r1):.2f} deg")
+            r1, d1, x1 = fit([s], m0, window, stride, delays, tail)
+            print(f"  {p}: gain {x1[0]:.2f} lag {x1[1]:.3f} rate_max {x1[2]:.2f} ff {x1[3]:.2f} delay {d1:.3f} "
+                  f"rms {math.degrees(r1):.2f} deg")
     return 0
 
 

@@ -18,13 +18,15 @@ rotor:
   hub_height_m: 0.096         # rotor plane above the CG
 tail_length_m: 0.55           # CG to the tail end, along -x (paper: 725 mm long)
 attitude_response:            # what the flare planner assumes of the pitch response
-  # Identified from flight logs (tools/identify_attitude.py over 7 lab flights of slope60:
-  # pitch rms 2.1 deg over 0.4 s predictions, against 4.0 deg for the first round's
-  # 12.5 / 0.05 / 4.5 / no delay): docs/model.md, "The vehicle file".
-  gain_per_s: 37.0            # onboard loop seen from outside: rate demand per rad of error
-  rate_lag_s: 0.117           # servos, bar and flapping between rate demand and body rate
-  pitch_rate_max_rad_s: 4.2   # rotor + bar rate authority
-  delay_s: 0.04               # command sent -> measured response: link, servo, mocap latency
+  # Identified from flight logs: tools/identify_attitude.py --tail 0.8 --stride 3 over 20 lab
+  # slope60 flights (seeds 5000-5019, flown with the previous file), windows of 0.4 s started in
+  # the last 0.8 s before the first pad contact: pitch rms 2.8 deg against 5.8 deg for the
+  # previous 37 / 0.117 / 4.2 / 0.04 s with a unit feedforward. docs/model.md, "The vehicle file".
+  gain_per_s: 8.9             # onboard loop seen from outside: rate demand per rad of error
+  rate_lag_s: 0.005           # servos, bar and flapping between rate demand and body rate (the fit's floor)
+  pitch_rate_max_rad_s: 4.05  # rotor + bar rate authority
+  rate_ff_gain: 1.57          # body-rate demand per rad/s of the shaped target's rate
+  delay_s: 0.10               # command sent -> measured response: link, servo, bar, mocap and estimator lag
   thrust_delay_s: 0.12        # thrust command -> thrust, against the velocity estimate (its lag included)
   drag_per_s: 0.1             # linear drag in the flare prediction
 autopilot_params:

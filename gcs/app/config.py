@@ -71,6 +71,7 @@ def build_config(mission: Mission) -> StationConfig:
         flare_model=FlareModel(v.mass_kg, v.thrust_max_n, fl["pitch_time_constant_s"], v.attitude_gain_per_s,
                                v.rate_lag_s, v.pitch_rate_max_rad_s, v.drag_per_s,
                                shaping=planner_shaping(v.autopilot_params), delay_s=v.response_delay_s, thrust_delay_s=v.thrust_delay_s,
+                               rate_ff_gain=v.rate_ff_gain,
                                rotor_radius_m=v.rotor_radius_m,
                                hub_height_m=v.hub_height_m),
         skid_depth_m=v.skid_depth_m, zero_thrust_collective=v.collective_zero_thrust,

@@ -7,7 +7,7 @@ vertical plane from the current estimate and the *measured* pad pose:
 * the pitch command follows the paper's first-order filter towards the pad pitch; the vehicle
   shapes it into an attitude target (ArduPilot's input shaping, ``FlareModel.shaping``,
   gcs/control/shaping.py) and its pitch follows that target through the onboard proportional
-  loop with the target's rate fed forward (a rate demand ``k (theta_t - theta) + omega_t``,
+  loop with the target's rate fed forward (a rate demand ``k (theta_t - theta) + f omega_t``,
   saturated) and the rotor's first-order rate lag; with shaping off, ``k (theta_c - theta)``;
 * the rotor thrust acts along the body -z axis; gravity and a linear drag act on the CG;
 * a thrust law is chosen, from a grid, for the rest of the flare: constant thrusts, and
@@ -55,6 +55,9 @@ class FlareModel:
     # from a command leaving the ground station to the measured response starting: the link,
     # the servos' transport delay and the mocap latency (the vehicle file's attitude_response)
     delay_s: float = 0.0
+    # body rate demanded per rad/s of the shaped target's rate (1: the target's rate in full,
+    # as a rate loop with a unit feedforward flies it; the vehicle file's attitude_response)
+    rate_ff_gain: float = 1.0
     thrust_delay_s: float = 0.0         # from a thrust command to the thrust, as the estimate sees it
     response_margins_s: tuple[float, ...] = ()   # later responses every plan must also survive
     rotor_radius_m: float = 0.0         # for the pad's ground effect (0: none)
@@ -84,6 +87,7 @@ class FlarePlan:
     tangential_speed_m_s: float
     pitch_error_rad: float
     pitch_target_rad: float = math.nan   # the final pitch command this plan flies towards
+    pitch_rate_rad_s: float = math.nan   # |pitch rate| at contact
 
 
 def pitch_path(pitch_rad: float, pitch_rate_rad_s: float, pitch_cmd_rad: float, pad_pitch_rad: float,
@@ -123,7 +127,7 @@ def pitch_response(pitch_rad: float, pitch_rate_rad_s: float, pitch_cmd_rad: flo
 
 @numba.njit(cache=True, error_model="numpy")
 def _pitch_kernel(th, q, thc, tt, wt, a, af, queue, steps, dt, k, qmax, aq, shaped, tc, acc,
-                  rmax):   # pragma: no cover - compiled
+                  rmax, ff):   # pragma: no cover - compiled
     """:func:`pitch_response`'s loop: the command filter, the delay line (``queue``, oldest
     first: a command goes in, the one sent ``len(queue)`` steps before comes out), the response."""
     n = len(queue)
@@ -137,7 +141,7 @@ def _pitch_kernel(th, q, thc, tt, wt, a, af, queue, steps, dt, k, qmax, aq, shap
             cmd = buf[head]
             buf[head] = thc
             head = (head + 1) % n
-        th, q, tt, wt = _pitch_step(th, q, tt, wt, cmd, dt, k, qmax, aq, shaped, tc, acc, rmax)
+        th, q, tt, wt = _pitch_step(th, q, tt, wt, cmd, dt, k, qmax, aq, shaped, tc, acc, rmax, ff)
         out[i] = th
         rates[i] = q
     return out, rates
@@ -148,35 +152,24 @@ def delay_steps(m: FlareModel) -> int:
     return max(0, int(round(m.delay_s / m.dt_s)))
 
 
-def flare_cmd_history(pitch_cmd_rad: float, pitch_cmd_start_rad: float, pad_pitch_rad: float,
-                      steps_in_flare: int, m: FlareModel) -> list[float]:
-    """The pitch commands of the last ``delay_steps`` ticks, oldest first, the newest this
-    tick's ``pitch_cmd_rad``, rebuilt from the flare's first-order filter: the flare has sent
-    ``steps_in_flare`` commands (this one included); before them the approach held
-    ``pitch_cmd_start_rad`` (the attitude at the switch)."""
-    a, af = pad_pitch_rad, math.exp(-m.dt_s / m.pitch_filter_tau_s)
-    out = []
-    for k in range(delay_steps(m) - 1, -1, -1):     # k ticks ago
-        out.append(pitch_cmd_start_rad if k >= steps_in_flare else a + (pitch_cmd_rad - a) / af ** k)
-    return out
-
-
 def _response_args(m: FlareModel) -> tuple:
     """The model's pitch-response constants, as :func:`_pitch_step` takes them."""
     sh = m.shaping
     return (m.dt_s, m.attitude_gain_per_s, m.pitch_rate_max_rad_s, 1.0 - math.exp(-m.dt_s / m.rate_lag_s),
-            bool(sh.enabled), float(sh.input_tc_s), float(sh.accel_max_rad_s2), float(sh.rate_max_rad_s))
+            bool(sh.enabled), float(sh.input_tc_s), float(sh.accel_max_rad_s2), float(sh.rate_max_rad_s),
+            float(m.rate_ff_gain))
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _pitch_step(th, q, tt, wt, cmd, dt, k, qmax, aq, shaped, tc, acc, rmax):
+def _pitch_step(th, q, tt, wt, cmd, dt, k, qmax, aq, shaped, tc, acc, rmax, ff):
     """One ``dt`` step of the vehicle's pitch response to the command ``cmd``: pitch, pitch
     rate, shaped target and its rate (``_response_args``: the attitude gain ``k``, the rate
-    authority ``qmax``, the rate lag's factor ``aq``, and the vehicle's shaping)."""
+    authority ``qmax``, the rate lag's factor ``aq``, the vehicle's shaping and its rate
+    feedforward ``ff``)."""
     if shaped:
         tt += wt * dt                                             # update_attitude_target
         wt = input_shaping_angle(cmd - tt, tc, acc, wt, rmax, dt)   # the shaped target's rate
-        dem = k * (tt - th) + wt                  # angle correction + target-rate feedforward
+        dem = k * (tt - th) + ff * wt             # angle correction + target-rate feedforward
     else:
         tt, wt = cmd, 0.0
         dem = k * (cmd - th)                      # the paper's law on the command
@@ -294,13 +287,14 @@ def _fly_kernel(x0, z0, vx0, vz0, th, qs, path_of, thrust, pre, nd, sin_t, cos_t
 def plan_flare(pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, pitch_rad: float, pitch_cmd_rad: float,
                pad_center_ned_m: np.ndarray, pad_pitch_rad: float, skid_depth_m: float,
                m: FlareModel, pitch_rate_rad_s: float = 0.0, cmd_history_rad=None,
-               thrust_history_n=None) -> FlarePlan:
+               thrust_history_n=None, pitch_target_rad: float | None = None) -> FlarePlan:
     """Predict the flare for a grid of thrust laws and return the best one.
 
     One pitch path per final pitch target (:func:`pitch_response`), the thrust laws on each
     (:func:`thrust_laws`), every candidate integrated at once by :func:`_fly` until it crosses
     the touchdown plane; each judged by :func:`_judge`, under the nominal response and the
-    later ones of ``m.response_margins_s``."""
+    later ones of ``m.response_margins_s``. ``pitch_target_rad``: the final pitch already chosen
+    (the flare keeps the one chosen at the switch), else one of the pad's pitch and short of it."""
     a = pad_pitch_rad
     n = np.array([-math.sin(a), -math.cos(a)])      # (x, z) outward normal
     t_up = np.array([math.cos(a), -math.sin(a)])    # (x, z) upslope
@@ -309,7 +303,7 @@ def plan_flare(pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, pitch_rad: float,
     steps = int(m.horizon_s / m.dt_s)
     # One pitch path per final pitch target: the pad's pitch, or short of it (the disc still
     # tilted back from the pad at contact keeps pushing upslope against gravity's pull down it).
-    targets = [a - d for d in m.pitch_shortfalls_rad]
+    targets = [a - d for d in m.pitch_shortfalls_rad] if pitch_target_rad is None else [float(pitch_target_rad)]
     nominal = [pitch_response(pitch_rad, pitch_rate_rad_s, pitch_cmd_rad, tgt, m, steps, cmd_history_rad=cmd_history_rad)
                for tgt in targets]
     laws = thrust_laws(np.array([r[0] for r in nominal]).T, a, m)      # (steps, n_targets, n_laws)
@@ -335,9 +329,9 @@ def plan_flare(pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, pitch_rad: float,
             worst = (np.maximum(worst[0], out[0]), worst[1] & out[1])
     cost, ok = worst
     j = int(np.argmin(cost))
-    t_c, s_c, vn, vt, err = (nominal_out[2][q][j] for q in range(5))
+    t_c, s_c, vn, vt, err, q_c = (nominal_out[2][q][j] for q in range(6))
     return FlarePlan(bool(ok[j]), float(thrust[0, j]), float(t_c), float(s_c), float(vn), float(vt), float(err),
-                     float(targets[j // n_laws]))
+                     float(targets[j // n_laws]), float(q_c))
 
 
 def warm_up(m: FlareModel) -> None:
@@ -350,7 +344,7 @@ def warm_up(m: FlareModel) -> None:
 
 
 def _judge(x_c, v_c, t_c, th_c, q_c, n, t_up, a, m: FlareModel):
-    """Cost and feasibility of each candidate's contact, and its figures (t, s, vn, vt, err)."""
+    """Cost and feasibility of each candidate's contact, and its figures (t, s, vn, vt, err, |q|)."""
     done = np.isfinite(t_c)
     s = x_c @ t_up
     vn = -(v_c @ n)
@@ -360,7 +354,7 @@ def _judge(x_c, v_c, t_c, th_c, q_c, n, t_up, a, m: FlareModel):
                     + (err / m.align_tol_rad) ** 2 + (q_c / m.max_contact_rate_rad_s) ** 2, 1e6 + x_c @ n)
     ok = (done & (err <= m.align_tol_rad) & (q_c <= m.max_contact_rate_rad_s) & (np.abs(s) <= 0.35)
           & (vt <= m.max_tangential_speed_m_s) & (vn >= m.min_normal_speed_m_s) & (vn <= m.max_normal_speed_m_s))
-    return cost, ok, (t_c, s, vn, vt, err)
+    return cost, ok, (t_c, s, vn, vt, err, q_c)
 
 
 def _brake_final_speed(u0: float, th0: float, q0: float, brake: float, hold_s: float, m: FlareModel) -> float:

@@ -76,13 +76,18 @@ def looks_bonded(est: Estimate, height_m: float, alignment_rad: float, in_plane_
     return on_pad(height_m, alignment_rad, in_plane_m, half_size_m) and is_still(motion(est))
 
 
-def sliding(est: Estimate, normal_ned: np.ndarray) -> bool:
-    """Moving in the pad's plane faster than ``SLIDE_SPEED_M_S`` on a ``SLIDE_WINDOW_S`` fit: on
-    the pad, not held. False when there are too few samples to fit (a dropout): the other
-    tests and the phase limits still decide."""
+def sliding(est: Estimate, normal_ned: np.ndarray, skid_depth_m: float = 0.0) -> bool:
+    """The skids moving in the pad's plane faster than ``SLIDE_SPEED_M_S`` on a
+    ``SLIDE_WINDOW_S`` fit: on the pad, not held. The point judged is the skid plane's, below
+    the CG (``skid_depth_m`` along body +z): a vehicle that touched short of aligned pivots
+    onto the plate about its skid ends, which swings the CG across the plate at up to
+    ``skid_depth_m`` times the pitch rate (0.5 m/s at 3 rad/s) while the skids, held, barely move
+    along it. False when there are too few samples to fit (a dropout): the other tests and the
+    phase limits still decide."""
     m = fit_motion(est, SLIDE_WINDOW_S, SLIDE_MIN_SAMPLES, SLIDE_MIN_SPAN_S)
     if m is None:
         return False
     n = np.asarray(normal_ned, float)
-    v = m.vel_ned_m_s
+    w = m.omega_frd_rad_s
+    v = m.vel_ned_m_s + est.rot.apply([w[1] * skid_depth_m, -w[0] * skid_depth_m, 0.0])   # + R (w x (0, 0, d))
     return float(np.linalg.norm(v - (v @ n) * n)) > SLIDE_SPEED_M_S

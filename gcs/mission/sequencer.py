@@ -46,7 +46,7 @@ from gcs.control.brake import BrakePlan, brake_here, brake_plan
 from gcs.control.cascade import first_order
 from gcs.control.corridor import Corridor
 from gcs.control.excitation import Step as ExciteStep, duration_s as excite_duration_s, step_at
-from gcs.control.flare import FlareModel, FlarePlan, flare_cmd_history, plan_flare
+from gcs.control.flare import FlareModel, FlarePlan, plan_flare
 from gcs.control.guidance import (Approach, Brake, Excite, Flare, Guidance, Hover, Idle, Land,  # noqa: F401
                                   OpenLoopAttitude, Silent)
 from gcs.mission.checks import measured_pad_problem
@@ -158,6 +158,7 @@ class SequencerConfig:
     glide_rad: float | None = None
     switch_offset_tol_m: float = 0.15     # switch only when the predicted contact is this near the centre
     go_around_contact_s: float = 0.4      # no flare solution this close to the pad: the softest contact
+    off_plate_ticks: int = 3              # re-plans in a row missing the plate before the flare is called missed
     contact_h_m: float = 0.03             # CG this close to the touchdown plane counts as contact
     missed_speed_m_s: float = 0.2         # receding from the pad faster than this in the flare: missed
     brake_tilt_rad: float = math.radians(40.0)
@@ -246,8 +247,9 @@ class SeqState:
     flare_plan: FlarePlan | None = None
     flare_switch_x_m: float | None = None
     flare_t_contact_s: float | None = None
-    flare_start_pitch_rad: float = 0.0  # the pitch command at the switch: the flare's filter starts there
     flare_thrusts_n: tuple = ()         # the thrusts sent in the flare so far (the last second), oldest first
+    flare_cmds_rad: tuple = ()          # the pitch commands sent likewise (before the switch: the pitch there)
+    flare_off_plate_ticks: int = 0      # consecutive re-plans whose best contact misses the plate
     corridor_min_margin_m: float = math.inf
     preflight_failure: str | None = None
     ground_z_m: float | None = None    # TAKEOFF: the CG's NED z resting on the floor (mocap)
@@ -679,7 +681,7 @@ def _switch_online(st: SeqState, inp: Inputs, cfg: SequencerConfig, pad: PadFram
     if plan.feasible and abs(plan.offset_m) <= cfg.switch_offset_tol_m and at_speed:
         st = _go(st, Phase.FLARE, t, pitch_cmd_rad=est.euler[1], flare_plan=plan,
                  flare_switch_x_m=float(est.pos_ned_m[0]), flare_t_contact_s=plan.t_contact_s,
-                 flare_start_pitch_rad=est.euler[1], flare_thrusts_n=approach_thrusts)
+                 flare_thrusts_n=approach_thrusts, flare_cmds_rad=(est.euler[1],) * 20, flare_off_plate_ticks=0)
         return st, Output(g, (), (f"flare: online switch at x = {est.pos_ned_m[0]:.2f} m, "
                                   f"contact predicted in {plan.t_contact_s:.2f} s",))
     if plan.t_contact_s < cfg.go_around_contact_s and at_speed:
@@ -687,7 +689,7 @@ def _switch_online(st: SeqState, inp: Inputs, cfg: SequencerConfig, pad: PadFram
         # safest contact is the softest one the planner finds, then the pull-off decides.
         st = _go(st, Phase.FLARE, t, pitch_cmd_rad=est.euler[1], flare_plan=plan,
                  flare_switch_x_m=float(est.pos_ned_m[0]), flare_t_contact_s=plan.t_contact_s,
-                 flare_start_pitch_rad=est.euler[1], flare_thrusts_n=approach_thrusts)
+                 flare_thrusts_n=approach_thrusts, flare_cmds_rad=(est.euler[1],) * 20, flare_off_plate_ticks=0)
         return st, Output(g, (), (f"flare: no feasible plan {plan.t_contact_s:.2f} s from the pad, "
                                   f"the softest contact found ({plan.normal_speed_m_s:.2f} m/s normal, "
                                   f"{plan.tangential_speed_m_s:.2f} m/s tangential)",))
@@ -715,22 +717,35 @@ def _flare(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
     target = pad.pitch_rad     # at the pad: onto the plate, the skids pivot down to seat
     if (sit.height_m > cfg.contact_h_m and st.flare_plan is not None
             and math.isfinite(st.flare_plan.pitch_target_rad)):
-        target = st.flare_plan.pitch_target_rad      # the last plan's final pitch (at or short of the pad's)
+        # the final pitch chosen at the switch (at or short of the pad's), kept for the whole
+        # flare: each re-plan then predicts the pitch the vehicle is flying, and chooses the
+        # thrust for it (docs/control.md, "Switch, re-planning and contact")
+        target = st.flare_plan.pitch_target_rad
     theta_cmd = first_order(st.pitch_cmd_rad, target, cfg.flare_tau_s, inp.dt_s)
+    cmds = (st.flare_cmds_rad + (theta_cmd,))[-20:]
     thrust, plan = None, st.flare_plan
     if cfg.closed_loop_flare:
         if sit.height_m > cfg.contact_h_m:
-            sent = int(round((t - st.t_phase_s) / inp.dt_s)) + 1 if inp.dt_s > 0 else 1
-            history = flare_cmd_history(theta_cmd, st.flare_start_pitch_rad, target, sent, cfg.flare_model)
             plan = plan_flare(est.pos_ned_m, est.vel_ned_m_s, est.euler[1], theta_cmd, pad.center_ned_m,
-                              pad.pitch_rad, cfg.skid_depth_m, cfg.flare_model, pitch_rate(est), history,
-                              st.flare_thrusts_n)
+                              pad.pitch_rad, cfg.skid_depth_m, cfg.flare_model, pitch_rate(est), cmds,
+                              st.flare_thrusts_n, pitch_target_rad=target)
             thrust = plan.thrust_n
         else:
             thrust = 0.0   # at the pad: stop pushing away from it, let the Velcro take it
     g = Flare(theta_cmd, 0.0, float(pad.center_ned_m[1]), float(pad.touchdown_ned_m[2]), thrust)
-    st = replace(st, pitch_cmd_rad=theta_cmd, flare_plan=plan,
+    misses = (cfg.closed_loop_flare and plan is not None and sit.height_m > cfg.contact_h_m
+              and not (math.isfinite(plan.t_contact_s) and abs(plan.offset_m) <= cfg.pad_half_size_m))
+    st = replace(st, pitch_cmd_rad=theta_cmd, flare_plan=plan, flare_cmds_rad=cmds,
+                 flare_off_plate_ticks=st.flare_off_plate_ticks + 1 if misses else 0,
                  flare_thrusts_n=(st.flare_thrusts_n + (0.0 if thrust is None else thrust,))[-20:])
+    if st.flare_off_plate_ticks >= cfg.off_plate_ticks:
+        # Every thrust law the planner has now misses the plate (past its edge, or not reaching
+        # it within the horizon): flying on would drop the vehicle beside or below the pad.
+        where = ("not reaching the plate" if not math.isfinite(plan.t_contact_s)
+                 else f"{plan.offset_m:+.2f} m from the centre along the slope")
+        st = _to_recover(st, t, abort_reason=AbortReason.MISSED)
+        return st, Output(_stop_here(est, cfg), (), (f"missed: the flare's best plan misses the plate ({where}): "
+                                                      "recovering",))
     t_contact = st.flare_t_contact_s if st.flare_t_contact_s is not None else cfg.flare_max_s
     if float(-(est.vel_ned_m_s @ pad.normal_ned)) < -cfg.missed_speed_m_s and sit.height_m > 0.1:
         st = _go(st, Phase.ABORT, t, abort_reason=AbortReason.MISSED)
@@ -738,7 +753,7 @@ def _flare(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
     if _on_pad(cfg, sit) and sit.height_m <= cfg.contact_h_m:
         # from the first tick at the plane, so that the slide's fit sees no approach motion
         st = replace(st, at_plane_since_s=t if st.at_plane_since_s is None else st.at_plane_since_s)
-        if t - st.at_plane_since_s >= cfg.slide_check_after_s and sliding(est, pad.normal_ned):
+        if t - st.at_plane_since_s >= cfg.slide_check_after_s and sliding(est, pad.normal_ned, cfg.skid_depth_m):
             # Not held: an unbonded vehicle slides off a steep plate within half a second, so
             # no pull-off test (it would idle it there): thrust and fly away now.
             st = _to_recover(st, t, abort_reason=AbortReason.MISSED)
@@ -777,7 +792,7 @@ def _abort(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
         st = replace(st, pull_since_s=t)
     g, m = pull_off(est, pad, cfg), motion(est)
     pulled_s = t - st.pull_since_s
-    slid = at_pad and sliding(est, pad.normal_ned)
+    slid = at_pad and sliding(est, pad.normal_ned, cfg.skid_depth_m)
     if not at_pad or moving_away(m, pad.normal_ned) or slid:
         how = "slid along the pad" if slid else "followed it"
         return _to_recover(st, t), Output(_stop_here(est, cfg), (), (

@@ -49,6 +49,8 @@ SCHEMA = MappingProxyType({
                             doc="from a thrust command to the thrust, as the ground station's estimate sees it "
                                 "(link, collective servo, the velocity estimate's lag)"),
         "drag_per_s": F("float", lo=0.0, hi=10.0, unit="1/s", doc="linear drag the flare planner assumes"),
+        "rate_ff_gain": F("float", lo=0.0, hi=5.0,
+                          doc="body-rate demand per rad/s of the shaped attitude target's rate (the rate feedforward)"),
     },
     "autopilot_params": F("params", doc="parameters set on the autopilot and verified before arming ({} for none)"),
     "autopilot_bits": F("bits",
@@ -86,6 +88,7 @@ class Vehicle:
     drag_per_s: float
     response_delay_s: float
     thrust_delay_s: float
+    rate_ff_gain: float
     autopilot_params: Mapping[str, float]
     autopilot_bits: Mapping[str, int]
     autopilot_checks: Mapping[str, ParamCheck]
@@ -108,7 +111,7 @@ def load_vehicle(path: str | Path) -> Vehicle:
                 heave_damping_n_s_m=dr["heave_damping_n_s_m"], governed_rpm=d["rotor"]["governed_rpm"],
                 attitude_gain_per_s=ar["gain_per_s"], rate_lag_s=ar["rate_lag_s"],
                 pitch_rate_max_rad_s=ar["pitch_rate_max_rad_s"], drag_per_s=ar["drag_per_s"],
-                response_delay_s=ar["delay_s"], thrust_delay_s=ar["thrust_delay_s"],
+                response_delay_s=ar["delay_s"], thrust_delay_s=ar["thrust_delay_s"], rate_ff_gain=ar["rate_ff_gain"],
                 autopilot_params=d["autopilot_params"], autopilot_bits=d["autopilot_bits"],
                 autopilot_checks=d["autopilot_checks"])
     both = sorted(set(v.autopilot_params) & set(v.autopilot_bits))

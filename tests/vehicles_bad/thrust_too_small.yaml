@@ -21,6 +21,7 @@ attitude_response:
   delay_s: 0.04
   thrust_delay_s: 0.12
   drag_per_s: 0.1
+  rate_ff_gain: 1.57
 autopilot_params:
   GUID_TIMEOUT: 0.5
 autopilot_bits:
