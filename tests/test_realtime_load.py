@@ -1,8 +1,9 @@
 """Real time under load (issue 11, "Done when": 10 consecutive slope60 flights in real time while
 two CPU-bound processes run: all safe, at least 9 bonded).
 
-Each flight is ``gcs run`` free-running (no lockstep) with its embedded SITL, on the idealised
-helicopter (worlds/ideal.yaml) until the flare lands the truer default one, each with its own
+Each flight is ``gcs run`` free-running (no lockstep) with its embedded SITL, on the truer
+default helicopter (the mission's own world: the flare lands it since issue 11's third
+session; before, these flights used the idealised worlds/ideal.yaml), each with its own
 seed, while two ``python -c "while True: pass"`` processes compete for the machine's cores.
 It is a real-time test (``-m realtime``: the serial pass, alone on the machine) and long:
 ``GCS_RT_LOAD_FLIGHTS`` flights (default 10, about 40 s each). The table it prints (``-s`` or
@@ -26,7 +27,7 @@ import pytest
 
 from gcs.app.config import build_config
 from gcs.mission.missionfile import load_mission
-from procs import IDEAL, MISSIONS, run_gcs
+from procs import MISSIONS, run_gcs
 
 # `load`, not `realtime`: ten real-time flights beside two CPU hogs take minutes and need the
 # machine to itself; run them with `pytest -m load tests/test_realtime_load.py -rsP`.
@@ -67,7 +68,7 @@ def test_slope60_in_real_time_with_two_cpu_hogs(tmp_path):
         for k in range(FLIGHTS):
             d = tmp_path / f"run{k}"
             d.mkdir()
-            code, s, log = run_gcs(d, MISSIONS / "slope60.yaml", *IDEAL, "--seed", str(k), "--max-sim-time", "90",
+            code, s, log = run_gcs(d, MISSIONS / "slope60.yaml", "--seed", str(k), "--max-sim-time", "90",
                                    *EXTRA, timeout=300.0)
             rows.append(_row(k, code, s))
             logs[k] = log
@@ -81,7 +82,7 @@ def test_slope60_in_real_time_with_two_cpu_hogs(tmp_path):
         # rate the SITL could not keep up (exit 2, nothing armed)
         r["sitl_stalled"] = ((r.get("sitl_lag_s") is not None and r["sitl_lag_s"] >= 0.5 * timeout_s)
                              or (r.get("reason") == "preflight" and r["code"] == 2))
-    print(f"\nslope60, real time, worlds/ideal.yaml, {HOGS} CPU hogs, {FLIGHTS} flights {' '.join(EXTRA)}\n"
+    print(f"\nslope60, real time, the default world, {HOGS} CPU hogs, {FLIGHTS} flights {' '.join(EXTRA)}\n"
           + _table(rows))
     judged = [r for r in rows if not r["sitl_stalled"]]
     if len(judged) < FLIGHTS / 2:
