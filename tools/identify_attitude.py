@@ -25,9 +25,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from gcs.control.flare import FlareModel  # noqa: E402
 from gcs.control.response_fit import fit_response, rate_rms, rms, segment as response_segment  # noqa: E402
-from gcs.app.config import planner_shaping  # noqa: E402
+from gcs.app.config import flare_model  # noqa: E402
 from gcs.mission.vehiclefile import load_vehicle  # noqa: E402
 
 
@@ -62,9 +61,7 @@ def main(argv=None) -> int:
     ap.add_argument("--per-log", action="store_true", help="fit each log on its own as well")
     a = ap.parse_args(argv)
     v = load_vehicle(a.vehicle)
-    m0 = FlareModel(v.mass_kg, v.thrust_max_n, 0.05, v.attitude_gain_per_s, v.rate_lag_s, v.pitch_rate_max_rad_s,
-                    v.drag_per_s, shaping=planner_shaping(v.autopilot_params), delay_s=v.response_delay_s,
-                    rate_ff_gain=v.rate_ff_gain)
+    m0 = flare_model(v, 0.05)
     segs = [s for s in (segment(p) for p in a.ticks) if s is not None]
     if not segs:
         print("no usable log (an approach and flare before contact)", file=sys.stderr)
@@ -73,7 +70,7 @@ def main(argv=None) -> int:
     tail = None if a.tail is None else int(round(a.tail / m0.dt_s))
     delays = [i * m0.dt_s for i in range(0, 16)]
     base, base_q = rms(segs, m0, window, stride, tail), rate_rms(segs, m0, window, stride, tail)
-    err, d, x = fit(segs, m0, window, stride, delays, tail, a.rate_weight)
+    _, d, x = fit(segs, m0, window, stride, delays, tail, a.rate_weight)
     fitted = replace(m0, attitude_gain_per_s=x[0], rate_lag_s=x[1], pitch_rate_max_rad_s=x[2], rate_ff_gain=x[3],
                      delay_s=d)
     where = "" if tail is None else f", starting in the last {a.tail:.2f} s before contact"

@@ -16,6 +16,7 @@ from gcs.estimation.impact import ImpactConfig
 from gcs.control.shaping import AttitudeShaping
 from gcs.mission.missionfile import SURVEY_TOL_DEG, SURVEY_TOL_M, Mission, excite_params, vec
 from gcs.mission.sequencer import SequencerConfig
+from gcs.mission.vehiclefile import Vehicle
 
 LINK_STALE_S = 0.3            # no vehicle telemetry for this long: do not start or continue a landing
 
@@ -47,6 +48,16 @@ def planner_shaping(known_params: Mapping[str, float]) -> AttitudeShaping:
     return AttitudeShaping.from_params(known_params)
 
 
+def flare_model(v: Vehicle, pitch_filter_tau_s: float) -> FlareModel:
+    """The flare planner's model of vehicle ``v`` (its file's constants and the shaping its
+    parameters give), with the mission's pitch filter: the one place the vehicle file becomes a
+    FlareModel (the flare, gcs identify and tools/identify_attitude.py start from it)."""
+    return FlareModel(v.mass_kg, v.thrust_max_n, pitch_filter_tau_s, v.attitude_gain_per_s, v.rate_lag_s,
+                      v.pitch_rate_max_rad_s, v.drag_per_s, shaping=planner_shaping(v.autopilot_params),
+                      delay_s=v.response_delay_s, thrust_delay_s=v.thrust_delay_s, rate_ff_gain=v.rate_ff_gain,
+                      rotor_radius_m=v.rotor_radius_m, hub_height_m=v.hub_height_m)
+
+
 def build_config(mission: Mission) -> StationConfig:
     v, g, lim = mission.vehicle, mission.section("gains"), mission.section("limits")
     model = VehicleModel(v.mass_kg, v.collective_zero_thrust, v.thrust_per_collective_n,
@@ -68,12 +79,7 @@ def build_config(mission: Mission) -> StationConfig:
         approach_speed_m_s=ap["speed_m_s"], x_switch_m=ap["x_switch_m"],
         closed_loop_flare=fl["mode"] == "closed_loop", flare_tau_s=fl["pitch_time_constant_s"],
         flare_max_s=fl["max_duration_s"],
-        flare_model=FlareModel(v.mass_kg, v.thrust_max_n, fl["pitch_time_constant_s"], v.attitude_gain_per_s,
-                               v.rate_lag_s, v.pitch_rate_max_rad_s, v.drag_per_s,
-                               shaping=planner_shaping(v.autopilot_params), delay_s=v.response_delay_s, thrust_delay_s=v.thrust_delay_s,
-                               rate_ff_gain=v.rate_ff_gain,
-                               rotor_radius_m=v.rotor_radius_m,
-                               hub_height_m=v.hub_height_m),
+        flare_model=flare_model(v, fl["pitch_time_constant_s"]),
         skid_depth_m=v.skid_depth_m, zero_thrust_collective=v.collective_zero_thrust,
         takeoff_timeout_s=lim["takeoff_timeout_s"],
         preflight_timeout_s=lim["preflight_timeout_s"],

@@ -19,8 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from contract.schema import parse_yaml
-from gcs.app.config import planner_shaping
-from gcs.control.flare import FlareModel
+from gcs.app.config import flare_model
 from gcs.control.response_fit import fit_response, rms as response_rms, segment as response_segment
 from gcs.estimation.identify import Record, fit_drag, fit_heave, resample, smooth
 from gcs.mission.vehiclefile import load_vehicle
@@ -121,12 +120,11 @@ def identify(log_dirs: list[Path], base: Path, mass_kg: float | None = None) -> 
     sm = smooth(rec)
     h = fit_heave(rec, m, sm)
     du, dv = fit_drag(rec, m, 0, sm), fit_drag(rec, m, 1, sm)
-    m0 = FlareModel(v.mass_kg, v.thrust_max_n, 0.05, v.attitude_gain_per_s, v.rate_lag_s, v.pitch_rate_max_rad_s,
-                    v.drag_per_s, shaping=planner_shaping(v.autopilot_params))
+    m0 = flare_model(v, 0.05)
     segs = [s for s in (response_segment([r for r in rr if r["step"] in ATTITUDE_STEPS], (PHASE,)) for rr in rows)
             if s is not None]
     window = int(round(WINDOW_S / m0.dt_s))
-    att = fit_response(segs, m0, window) if segs else None
+    att = fit_response(segs, m0, window, fit_ff=True) if segs else None
     fitted = {
         "collective.thrust_per_unit_n": h.k_coll_n.as_dict(),
         "collective.zero_thrust": h.zero_thrust.as_dict(),
@@ -135,12 +133,14 @@ def identify(log_dirs: list[Path], base: Path, mass_kg: float | None = None) -> 
         "drag.v_n_s2_m2": dv.k.as_dict(),
     }
     at_bound = att is not None and (att.gain_per_s >= 59.9 or att.gain_per_s <= 1.01 or att.rate_lag_s <= 0.0051
-                                    or att.rate_lag_s >= 0.499 or att.pitch_rate_max_rad_s >= 19.9)
+                                    or att.rate_lag_s >= 0.499 or att.pitch_rate_max_rad_s >= 19.9
+                                    or att.rate_ff_gain <= 0.001 or att.rate_ff_gain >= 2.999)
     good = att is not None and not at_bound and math.degrees(att.rms_rad) <= ATTITUDE_RMS_MAX_DEG
     if good:
         fitted |= {"attitude_response.gain_per_s": {"value": att.gain_per_s, "se": att.se[0]},
                    "attitude_response.rate_lag_s": {"value": att.rate_lag_s, "se": att.se[1]},
                    "attitude_response.pitch_rate_max_rad_s": {"value": att.pitch_rate_max_rad_s, "se": att.se[2]},
+                   "attitude_response.rate_ff_gain": {"value": att.rate_ff_gain, "se": att.se[3]},
                    "attitude_response.delay_s": {"value": att.delay_s, "se": 0.5 * m0.dt_s}}
     return {
         "logs": [str(d) for d in log_dirs], "base": str(base),
@@ -155,7 +155,8 @@ def identify(log_dirs: list[Path], base: Path, mass_kg: float | None = None) -> 
         "attitude": None if att is None else {
             "written": good, "at_bound": at_bound, "rms_max_deg": ATTITUDE_RMS_MAX_DEG,
             "fit": {"gain_per_s": att.gain_per_s, "rate_lag_s": att.rate_lag_s,
-                    "pitch_rate_max_rad_s": att.pitch_rate_max_rad_s, "delay_s": att.delay_s, "se": att.se},
+                    "pitch_rate_max_rad_s": att.pitch_rate_max_rad_s, "rate_ff_gain": att.rate_ff_gain,
+                    "delay_s": att.delay_s, "se": att.se},
             "rms_deg": math.degrees(att.rms_rad), "windows": att.windows, "window_s": WINDOW_S,
             "base_rms_deg": math.degrees(response_rms(segs, m0, window))},
         "not_identified": ([] if good else
