@@ -190,7 +190,7 @@ def test_values_grammar():
 def test_derived_world_adds_the_survey_only_where_the_world_has_none():
     m = load_mission(SLOPE10)
     w = campaign.derived_world({"mocap": LAB_MOCAP}, m)
-    assert w["pad"] == {"center_ned_m": [4.5, 0.0, -0.5], "pitch_deg": 10.0, "size_m": 1.2}
+    assert w["pad"] == {"center_ned_m": [4.5, 0.0, -0.5], "pitch_deg": 10.0, "size_m": 1.2, "yaw_deg": 0.0}
     assert w["start_ned_m"] == [0.0, 0.0, 0.0] and w["mocap"] == LAB_MOCAP
     own = {"pad": {"center_ned_m": [6.5, 0.0, -0.5], "pitch_deg": 10}, "start_ned_m": [0.1, 0, 0]}
     w = campaign.derived_world(own, m)

@@ -67,10 +67,11 @@ def test_every_shipped_landing_is_flyable_and_its_start_on_the_floor():
         m = load_mission(path)
         c = m.section("corridor")
         corr = Corridor(c["x_min_m"], c["x_max_m"], c["half_width_start_m"], c["half_width_end_m"], c["ceiling_m"])
-        assert start_problem(corr, m.data["start_ned_m"]) is None
+        f = m.frame                  # the checks ask in the approach frame
+        assert start_problem(corr, f.vec_in(m.data["start_ned_m"])) is None
         if m.has_pad:
             pad, glide = m.section("pad"), m.get("approach", "glide_deg")
-            assert approach_problem(corr, m.get("hover", "position_ned_m"), pad["center_ned_m"],
+            assert approach_problem(corr, f.vec_in(m.get("hover", "position_ned_m")), f.vec_in(pad["center_ned_m"]),
                                     math.radians(pad["pitch_deg"]), m.vehicle.skid_depth_m,
                                     None if glide is None else math.radians(glide)) is None, path.name
 
@@ -118,8 +119,8 @@ def test_the_surveyed_pad_and_lab_errors_are_accepted():
 
 
 @pytest.mark.parametrize("offset, words", [
-    ((2.0, 0.0, 0.0), "2.00 m from its survey (north +2.00"),         # issue 11: 2 m farther north
-    ((0.0, 1.0, 0.0), "1.00 m from its survey (north +0.00, east +1.00"),   # 1 m sideways
+    ((2.0, 0.0, 0.0), "2.00 m from its survey (ahead +2.00"),         # issue 11: 2 m farther north
+    ((0.0, 1.0, 0.0), "1.00 m from its survey (ahead +0.00, right +1.00"),   # 1 m sideways
     ((-2.0, 0.0, 0.0), "2.00 m from its survey"),
     ((0.0, 0.0, 0.31), "0.31 m from its survey"),
 ])

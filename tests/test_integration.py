@@ -50,6 +50,16 @@ def test_slope_missions_bond(gcs, name, pitch):
     _bonds_on_first_contact(*gcs(MISSIONS / f"{name}.yaml", "--lockstep"), pitch)
 
 
+def test_a_pad_facing_south_east_bonds(gcs):
+    """slope60 turned by 135 deg (issue 11, "pads anywhere, facing any way"): the SITL's pad and
+    the helicopter's start face the approach heading; the ground station flies in its approach
+    frame and turns only mocap in and the attitude target and forwarded poses out."""
+    code, s, log = gcs(MISSIONS / "slope60_yaw135.yaml", "--lockstep")
+    _bonds_on_first_contact(code, s, log, 60)
+    assert s["approach_heading_deg"] == 135.0
+    assert "pos x " in log and "pos N " not in log             # the status line names its frame
+
+
 def test_slope60_bonds_through_the_qualisys_protocol(gcs, qualisys_client_turn):
     """The embedded SITL serves its poses in QTM's RT protocol and the ground station reads them
     through the motioncapture client a lab flight uses (issue 13): it bonds as it does on

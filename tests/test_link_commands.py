@@ -10,6 +10,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from contract.ids import FORCE_DISARM_MAGIC, GUIDED_NOGPS, LAND
+from gcs.estimation.approach_frame import ApproachFrame
 from gcs.app.runner import Runner
 from gcs.io import vehicle_events as ve
 from gcs.io.commands import CommandBook, kind_of
@@ -311,7 +312,7 @@ def test_an_accepted_disarm_is_not_the_disarmed_state():
 def test_the_runner_prints_each_failure_and_the_vehicles_text(wire):
     lines = []
     r = object.__new__(Runner)
-    r.mocap = SimpleNamespace(poll=lambda now: [])
+    r.mocap, r.config = SimpleNamespace(poll=lambda now: []), SimpleNamespace(frame=ApproachFrame())
     r.link, r.vehicle, r.display, r.out, r._events = wire.link, ve.VehicleStatus(), None, lines.append, []
     wire.link.arm(True, 0.0)
     wire.frames += [VEHICLE.statustext_encode(2, b"PreArm: Motor Interlock Enabled").pack(VEHICLE),

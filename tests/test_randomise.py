@@ -211,8 +211,11 @@ def test_gcs_run_with_a_world_hands_the_survey_as_the_default_pad():
     with_world = _world_args(argparse.Namespace(world="worlds/lab.yaml"), mission)
     without = _world_args(argparse.Namespace(world=None), mission)
     assert with_world[:2] == ["--world", "worlds/lab.yaml"]
-    assert with_world[2::2] == ["--pad-default", "--start-default"] and without[::2] == ["--pad", "--start"]
-    assert with_world[3::2] == without[1::2]
+    opts = [a.partition("=") for a in with_world[2:]], [a.partition("=") for a in without]
+    assert [o[0] for o in opts[0]] == ["--pad-default", "--start-default"] and [o[0] for o in opts[1]] == ["--pad", "--start"]
+    assert [o[2] for o in opts[0]] == [o[2] for o in opts[1]]
+    # a value that starts with '-' (a pad south or west of the origin) must not read as an option
+    assert opts[1][0][2] == "4.5,0.0,-1.2,60.0,1.2,0.0"
 
 
 @pytest.mark.integration

@@ -23,7 +23,7 @@ from gcs.mission.sequencer import Phase, SeqState
 from gcs.view.dashboard import Snapshot, plain_line, render_text
 
 SUMMARY_KEYS = {"mission", "outcome", "abort_reason", "sim_time_s", "wall_time_s", "real_time_factor", "hover_error_m", "touchdown",
-                "pad_pitch_deg", "corridor", "phases", "flare", "link", "mocap", "preflight_failure", "sitl_truth",
+                "pad_pitch_deg", "approach_heading_deg", "corridor", "phases", "flare", "link", "mocap", "preflight_failure", "sitl_truth",
                 "tick_wall_ms", "realtime", "lockstep", "commands"}     # docs/architecture.md "Summary JSON"
 
 

@@ -165,10 +165,10 @@ def derived_world(world: Mapping | None, mission: Mission) -> dict:
     if mission.has_pad and not out.get("pad"):
         pad = mission.section("pad")
         out["pad"] = {"center_ned_m": [float(v) for v in pad["center_ned_m"]], "pitch_deg": float(pad["pitch_deg"]),
-                      "size_m": float(pad["size_m"])}
+                      "size_m": float(pad["size_m"]), "yaw_deg": float(pad["yaw_deg"])}
     if "start_ned_m" not in out:
         out["start_ned_m"] = [float(v) for v in mission.data["start_ned_m"]]
-        out.setdefault("start_yaw_deg", float(mission.get("hover", "yaw_deg")))
+        out.setdefault("start_yaw_deg", math.degrees(mission.hover_yaw_rad))
     return out
 
 
@@ -233,7 +233,7 @@ def _corridor(mission: Mission):
 
 
 def report_for(records: Sequence[Mapping], mission: Mission, wall_time_s: float) -> tuple[dict, list[dict]]:
-    rows = [judge.judge_run(r, _corridor(mission), mission.has_pad) for r in records]
+    rows = [judge.judge_run(r, _corridor(mission), mission.has_pad, mission.frame) for r in records]
     return judge.aggregate(rows, has_pad=mission.has_pad, wall_time_s=wall_time_s), rows
 
 
@@ -348,7 +348,7 @@ def run_campaign(*, mission: str, world: str | None, runs: int, seed: int, out: 
     t0 = WallClock.wall()
     try:
         records = execute(specs, workers, scheduler,
-                          lambda rec: progress.done(judge.judge_run(rec, corridor, m.has_pad)))
+                          lambda rec: progress.done(judge.judge_run(rec, corridor, m.has_pad, m.frame)))
     finally:
         progress.close()
     wall = WallClock.wall() - t0
@@ -418,7 +418,7 @@ def run_sweep(*, mission: str, world: str | None, param: str, values: Sequence[f
     t0 = WallClock.wall()
     try:
         records = execute(specs, workers, scheduler, lambda rec: progress.done(
-            judge.judge_run(rec, _corridor(missions[rec["group"]]), m.has_pad)))
+            judge.judge_run(rec, _corridor(missions[rec["group"]]), m.has_pad, missions[rec["group"]].frame)))
     finally:
         progress.close()
     wall = WallClock.wall() - t0

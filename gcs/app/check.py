@@ -166,8 +166,10 @@ def checklist(runner, tap: MocapTap, now: float, interlock, inp) -> tuple[Item, 
                           "check the mocap system tracks rigid body 'pad' (id 2)"))
         if runner.pad is not None:
             why = pad_problem(runner.pad, cfg)
-            p = runner.pad.center_ned_m
-            at = f"at N {p[0]:.2f} E {p[1]:.2f} D {p[2]:.2f} m, pitch {_deg(runner.pad.pitch_rad):.1f} deg"
+            frame = runner.config.frame            # the runner measures in the approach frame
+            p = frame.vec_out(runner.pad.center_ned_m)
+            at = (f"at N {p[0]:.2f} E {p[1]:.2f} D {p[2]:.2f} m, pitch {_deg(runner.pad.pitch_rad):.1f} deg, "
+                  f"heading {_deg(frame.yaw_out(runner.pad.heading_rad)):.1f} deg")
             items.append(Item("pad pose", why is None, at + ("" if why is None else f": {why}"),
                               "move the pad to its survey, or survey it again (the mission's pad section)"))
         else:

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import signal
 import subprocess
@@ -36,9 +37,10 @@ def _world_args(args, mission) -> list[str]:
     out = ["--world", args.world] if args.world else []
     if mission.has_pad:
         pad = mission.section("pad")
-        out += [pad_opt, ",".join(repr(float(v)) for v in (*pad["center_ned_m"], pad["pitch_deg"], pad["size_m"]))]
-    start = (*mission.data["start_ned_m"], mission.get("hover", "yaw_deg"))
-    return out + [start_opt, ",".join(repr(float(v)) for v in start)]
+        values = (*pad["center_ned_m"], pad["pitch_deg"], pad["size_m"], pad["yaw_deg"])
+        out.append(f"{pad_opt}={','.join(repr(float(v)) for v in values)}")    # '=': a value may start with '-'
+    start = (*mission.data["start_ned_m"], math.degrees(mission.hover_yaw_rad))
+    return out + [f"{start_opt}={','.join(repr(float(v)) for v in start)}"]
 
 
 CONNECT_WAIT_S = 10.0        # --connect: how long a lab system's client tries to connect

@@ -11,6 +11,7 @@ from gcs.control.cascade import Gains, VehicleModel
 from gcs.control.corridor import Corridor
 from gcs.control.excitation import schedule as excite_schedule
 from gcs.control.flare import FlareModel
+from gcs.estimation.approach_frame import ApproachFrame
 from gcs.estimation.extnav import ExtNavConfig
 from gcs.estimation.impact import ImpactConfig
 from gcs.control.shaping import AttitudeShaping
@@ -25,7 +26,8 @@ LINK_STALE_S = 0.3            # no vehicle telemetry for this long: do not start
 class StationConfig:
     mission_name: str
     mission_text: str                  # the file as flown (written to the log)
-    seq: SequencerConfig
+    seq: SequencerConfig               # in the approach frame
+    frame: ApproachFrame               # the approach frame: the runner turns mocap in and commands out
     model: VehicleModel
     gains: Gains
     vehicle_params: Mapping[str, float]   # set on the vehicle and verified before arming
@@ -67,13 +69,18 @@ def build_config(mission: Mission) -> StationConfig:
                   lim["integrator_max_m_s"])
     hv, c, ap, fl, ab = (mission.section(k) for k in ("hover", "corridor", "approach", "flare", "abort"))
     pad = mission.section("pad")
-    hover = vec(hv["position_ned_m"])
+    # the sequencer and everything below it fly in the approach frame (gcs.estimation.approach_frame):
+    # the mission's lab positions and headings are turned into it here, once
+    frame = mission.frame
+    hover = frame.vec_in(vec(hv["position_ned_m"]))
+    hover_yaw = frame.yaw_in(mission.hover_yaw_rad)
     cfg = SequencerConfig(
-        hover_pos_ned_m=hover, hover_yaw_rad=math.radians(hv["yaw_deg"]), hold_s=hv["hold_s"],
+        hover_pos_ned_m=hover, hover_yaw_rad=hover_yaw, hold_s=hv["hold_s"],
         tolerance_m=hv["tolerance_m"],
-        recover_pos_ned_m=vec(ab["recover_position_ned_m"]) if ab["recover_position_ned_m"] is not None else hover,
+        recover_pos_ned_m=(frame.vec_in(vec(ab["recover_position_ned_m"])) if ab["recover_position_ned_m"] is not None
+                           else hover),
         corridor=Corridor(c["x_min_m"], c["x_max_m"], c["half_width_start_m"], c["half_width_end_m"], c["ceiling_m"]),
-        pad_nominal_center_ned_m=None if pad is None else vec(pad["center_ned_m"]),
+        pad_nominal_center_ned_m=None if pad is None else frame.vec_in(vec(pad["center_ned_m"])),
         pad_nominal_pitch_rad=None if pad is None else math.radians(pad["pitch_deg"]),
         pad_half_size_m=0.6 if pad is None else 0.5 * pad["size_m"],
         approach_speed_m_s=ap["speed_m_s"], x_switch_m=ap["x_switch_m"],
@@ -88,9 +95,10 @@ def build_config(mission: Mission) -> StationConfig:
         survey_tolerance_m=SURVEY_TOL_M if pad is None else pad["survey_tolerance_m"],
         survey_tolerance_rad=math.radians(SURVEY_TOL_DEG if pad is None else pad["survey_tolerance_deg"]),
         excitation=() if not mission.has_excite else excite_schedule(
-            hover, math.radians(hv["yaw_deg"]), excite_params(mission.section("excite"))),
+            hover, hover_yaw, excite_params(mission.section("excite"))),
     )
-    return StationConfig(mission_name=mission.name, mission_text=mission.raw_text, seq=cfg, model=model, gains=gains,
+    return StationConfig(mission_name=mission.name, mission_text=mission.raw_text, seq=cfg, frame=frame,
+                         model=model, gains=gains,
                          vehicle_params=v.autopilot_params,
                          vehicle_bits=v.autopilot_bits, vehicle_checks=v.autopilot_checks,
                          impact=ImpactConfig.for_vehicle(v, 0.0 if pad is None else pad["size_m"]),

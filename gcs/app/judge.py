@@ -24,6 +24,7 @@ from collections.abc import Iterable, Mapping, Sequence
 import numpy as np
 
 from gcs.control.corridor import Corridor
+from gcs.estimation.approach_frame import ApproachFrame
 
 Z95 = 1.959963984540054          # the standard normal's 97.5 % quantile
 
@@ -100,25 +101,28 @@ def _num(v) -> float | None:
     return None if v is None else float(v)
 
 
-def corridor_excursion_m(points_ned_m: Iterable[Sequence[float]], corridor: Corridor) -> float | None:
-    """How far (m) the points leave the corridor at worst, by the ground station's own margin
-    (ends and ceiling included); 0 if they stay inside; None for no points."""
+def corridor_excursion_m(points_ned_m: Iterable[Sequence[float]], corridor: Corridor,
+                         frame: ApproachFrame = ApproachFrame()) -> float | None:
+    """How far (m) the points (lab NED) leave the corridor (given in the approach ``frame``) at
+    worst, by the ground station's own margin (ends and ceiling included); 0 if they stay
+    inside; None for no points."""
     worst = math.inf
     for p in points_ned_m:
-        worst = min(worst, corridor.margin_m(np.asarray(p, dtype=float)))
+        worst = min(worst, corridor.margin_m(frame.vec_in(p)))
     return None if worst == math.inf else max(0.0, -worst)
 
 
-def judge_corridor(truth: Mapping | None, corridor: Corridor) -> tuple[float | None, str | None]:
+def judge_corridor(truth: Mapping | None, corridor: Corridor,
+                   frame: ApproachFrame = ApproachFrame()) -> tuple[float | None, str | None]:
     """(excursion in m, source): from the true track (``track``), else from the final position
     only (``final_position``), else (None, None)."""
     if not truth:
         return None, None
     track = truth.get("track_ned_m")
     if track:
-        return corridor_excursion_m((row[1:4] for row in track), corridor), "track"
+        return corridor_excursion_m((row[1:4] for row in track), corridor, frame), "track"
     if truth.get("final_pos_ned_m") is not None:
-        return corridor_excursion_m([truth["final_pos_ned_m"]], corridor), "final_position"
+        return corridor_excursion_m([truth["final_pos_ned_m"]], corridor, frame), "final_position"
     return None, None
 
 
@@ -143,7 +147,7 @@ def finished(record: Mapping) -> bool:
     return record["status"] == "ok" and s.get("outcome") not in (None, "timeout")
 
 
-def judge_run(record: Mapping, corridor: Corridor, has_pad: bool) -> dict:
+def judge_run(record: Mapping, corridor: Corridor, has_pad: bool, frame: ApproachFrame = ApproachFrame()) -> dict:
     """One run's row: its seed, status, the ground station's outcome, the SITL's verdict,
     success, the first contact's figures, bounces, the corridor excursion from truth, the drawn
     values. ``record["status"]``: ``ok`` (the process ended by itself), ``hang`` (killed at the
@@ -153,7 +157,7 @@ def judge_run(record: Mapping, corridor: Corridor, has_pad: bool) -> dict:
     outcome = s.get("outcome") if record["status"] != "hang" else "hang"
     verdict = None if truth is None else truth.get("verdict")
     contact, source = first_contact(truth)
-    excursion, corridor_from = judge_corridor(truth, corridor)
+    excursion, corridor_from = judge_corridor(truth, corridor, frame)
     bounces = None if truth is None or truth.get("bounces") is None else int(truth["bounces"])
     row = {"run": record["index"], "seed": record["seed"], "status": record["status"],
            "exit": record.get("exit"), "outcome": outcome, "abort_reason": s.get("abort_reason"),

@@ -190,8 +190,11 @@ def summary(*, mission: str, st: SeqState, rec: FlightRecord, sim_time_s: float,
             straggler_timeouts: int, mocap_received: int | None, mocap_bad: int | None,
             mocap_rejected: int | None, tick_wall_s: Sequence[float], sitl_truth: dict | None,
             pad_rejected: int | None = None, mocap_gaps: int = 0,
-            lockstep: dict | None = None, commands: dict | None = None, realtime: dict | None = None) -> dict:
-    """The flight summary (``summary.json``); ``log_dir`` is added by the command line."""
+            lockstep: dict | None = None, commands: dict | None = None, realtime: dict | None = None,
+            approach_heading_rad: float = 0.0) -> dict:
+    """The flight summary (``summary.json``); ``log_dir`` is added by the command line. Its
+    positions are in the approach frame of heading ``approach_heading_rad``
+    (gcs.estimation.approach_frame: the lab's NED for 0)."""
     margin = st.corridor_min_margin_m
     return {
         "mission": mission,
@@ -204,6 +207,7 @@ def summary(*, mission: str, st: SeqState, rec: FlightRecord, sim_time_s: float,
         "hover_error_m": {"rms": rec.hover_rms_m, "max": rec.hover_max_m if rec.hover_n else None},
         "touchdown": None if rec.touchdown is None else rec.touchdown.as_dict(),
         "pad_pitch_deg": None if pad_nominal_pitch_rad is None else round(math.degrees(pad_nominal_pitch_rad), 3),
+        "approach_heading_deg": round(math.degrees(approach_heading_rad), 3),
         "corridor": {"max_excursion_m": max(0.0, -margin) if math.isfinite(margin) else 0.0,
                      "min_margin_m": margin if math.isfinite(margin) else None,
                      "violated": bool(math.isfinite(margin) and margin < 0.0)},
@@ -254,7 +258,7 @@ def snapshot(*, now_s: float, mission: str, st: SeqState, est: Estimate | None, 
              tilt_max_rad: float, runup_s: float | None, rpm: float | None, rates_hz: tuple[float, float, float],
              link_rtt_s: float | None, link_bad: int, mocap_rate_hz: float, mocap_bad: int, mocap_gaps: int,
              trend: Sequence[tuple[float, float, float, float, float]], events: Sequence[str],
-             ref: Reference | None = None) -> Snapshot:
+             ref: Reference | None = None, approach_heading_rad: float = 0.0) -> Snapshot:
     """The dashboard's plain values (gcs/view/dashboard.py). ``rates_hz``: link rx, link tx, mocap;
     ``trend``: (altitude, north speed, pitch, collective, corridor margin) samples, oldest first;
     ``ref``: what the loops tracked this tick (an axis without a command stays NaN: a dash)."""
@@ -287,7 +291,7 @@ def snapshot(*, now_s: float, mission: str, st: SeqState, est: Estimate | None, 
         trend_alt_m=tuple(x[0] for x in trend), trend_speed_m_s=tuple(x[1] for x in trend),
         trend_pitch_rad=tuple(x[2] for x in trend), trend_collective=tuple(x[3] for x in trend),
         trend_margin_m=tuple(x[4] for x in trend),
-        abort_reason=st.abort_reason.value, outcome=st.outcome)
+        abort_reason=st.abort_reason.value, outcome=st.outcome, approach_heading_deg=math.degrees(approach_heading_rad))
 
 
 # ground-station aborts that are failsafes (a fault took the decision), as opposed to the landing

@@ -109,7 +109,9 @@ class Runner:
         first, then the link: the SITL sends a step's telemetry before its mocap, so a tick has
         seen all telemetry up to its pose. Returns True if a new helicopter pose arrived."""
         heli_new = False
+        frame = self.config.frame
         for s in self.mocap.poll(now):
+            s = frame.sample_in(s)       # the ground station flies in the approach frame
             if s.body == "heli":
                 self.est = estimate_step(self.est, s, self.est_cfg)
                 self._heli_rate.received(s.t_rx_s)
@@ -228,10 +230,10 @@ class Runner:
         if self.link.vehicle_seen:              # before, a UDP link has nowhere to send
             if self.vehicle.ekf_origin is not None and not self.extnav.origin_confirmed:
                 self.extnav = replace(self.extnav, origin_confirmed=True)
-            self.extnav, msgs = forward_step(self.extnav, self.est, self.config.extnav)
+            self.extnav, msgs = forward_step(self.extnav, self.config.frame.estimate_out(self.est), self.config.extnav)
             self.link.send_extnav(msgs)
         if self.target is not None:
-            self.link.attitude_target(int(round(now * 1000)), self.target.q_wxyz,
+            self.link.attitude_target(int(round(now * 1000)), self.config.frame.q_out(self.target.q_wxyz),
                                       self.target.collective)
         self.rec = report.record(self.rec, self.seq, self.est, self.pad, now, self.cfg)
         if self.recorder is not None:
@@ -329,7 +331,7 @@ class Runner:
             rpm=self.vehicle.rpm if self.link.streams.rate_hz("RPM", now) > 0.0 else None, rates_hz=self._rates, link_rtt_s=self.link.rtt_s,
             link_bad=self.link.bad_packets, mocap_rate_hz=self._heli_rate.rate_hz(now),
             mocap_bad=getattr(self.mocap, "bad", 0) or 0, mocap_gaps=self.mocap_gaps, trend=tuple(self._trend),
-            events=tuple(self._events), ref=self.ref)
+            events=tuple(self._events), ref=self.ref, approach_heading_rad=self.config.frame.yaw_rad)
 
     # --------------------------------------------------------------- summary
     @property
@@ -342,6 +344,7 @@ class Runner:
         out = report.summary(
             mission=self.config.mission_name, st=self.seq, rec=self.rec, sim_time_s=self.clock.now(),
             wall_time_s=self.clock.wall() - self.wall_start, pad_nominal_pitch_rad=self.cfg.pad_nominal_pitch_rad,
+            approach_heading_rad=self.config.frame.yaw_rad,
             link_rx=self.link.rx_count, link_tx=self.link.tx_count, link_bad=self.link.bad_packets,
             link_foreign=self.link.foreign, straggler_timeouts=0 if lock is None else lock["straggler_timeouts"],
             mocap_received=getattr(self.mocap, "received", None), mocap_bad=getattr(self.mocap, "bad", None),

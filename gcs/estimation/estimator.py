@@ -142,6 +142,15 @@ class PadEstimate:
         return euler_from_q_wxyz(self.q_wxyz)[1]
 
     @property
+    def heading_rad(self) -> float:
+        """The pad's heading (the approach's: the way a vehicle sitting on it faces), from north.
+        Not the Euler yaw, which is undefined for a vertical pad: the heading of the body x axis
+        plus the body z axis, whose horizontal part has length cos(pitch) + sin(pitch) >= 1
+        for pitch 0..90 deg."""
+        r = self.dcm
+        return math.atan2(float(r[1, 0] + r[1, 2]), float(r[0, 0] + r[0, 2]))
+
+    @property
     def normal_ned(self) -> np.ndarray:
         """Outward surface normal: minus the body z axis of a vehicle sitting on it."""
         return -self.dcm[:, 2]

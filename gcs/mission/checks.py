@@ -1,4 +1,5 @@
-"""Can this mission be flown from where it starts, to the pad where it is? Pure geometry (NED, SI).
+"""Can this mission be flown from where it starts, to the pad where it is? Pure geometry (SI, in
+the approach frame: gcs.estimation.approach_frame; x along the approach).
 
 The same rules judge the mission's survey when the mission file is loaded
 (``gcs.mission.missionfile``: a refused file, exit 2, nothing armed) and the pad that mocap
@@ -9,7 +10,7 @@ change of which would fix it and the reason, in the words of an error message.
 The geometry is the approach as the sequencer flies it (``gcs.mission.sequencer._approach``):
 from the hover point the vehicle moves onto the pad's approach line, at the pad's y and at the
 glide line's altitude (``gcs.control.approach.glide_z``, through the touchdown point
-``gcs.estimation.pad_frame.touchdown_point``), and follows it north to the touchdown point.
+``gcs.estimation.pad_frame.touchdown_point``), and follows it along x to the touchdown point.
 The corridor is convex (x between its ends, \\|y\\| under a half width linear in x, altitude
 between the floor and the ceiling), so a straight segment whose two ends are inside it is
 inside it all the way: the glide line is checked at its two ends, the point where the approach
@@ -70,7 +71,7 @@ def start_problem(corridor: Corridor, start_ned_m, floor_tol_m: float = START_FL
 def approach_problem(corridor: Corridor, hover_ned_m, pad_center_ned_m, pad_pitch_rad: float, skid_depth_m: float,
                      glide_rad: float | None = None, glide_key: str = "approach.glide_deg") -> Problem | None:
     """Can the approach fly from the hover point to this pad inside the corridor? The pad centre
-    inside the corridor; its touchdown point inside it and ahead (north) of the hover point; the
+    inside the corridor; its touchdown point inside it and ahead of the hover point; the
     approach line, at the pad's y and the glide line's altitude above the hover point, inside
     it (hence the whole glide line down to the touchdown point). ``glide_rad``: the mission's
     glide angle, None for the default (``gcs.control.approach.glide_angle_rad``)."""
@@ -84,8 +85,8 @@ def approach_problem(corridor: Corridor, hover_ned_m, pad_center_ned_m, pad_pitc
     if why is not None:
         return Problem("pad.center_ned_m", why)
     if p_td[0] <= hover[0]:
-        return Problem("pad.center_ned_m", f"the touchdown point x = {p_td[0]:.3g} m must be ahead (north) of the "
-                                           f"hover point x = {hover[0]:g} m: the approach flies north")
+        return Problem("pad.center_ned_m", f"the touchdown point x = {p_td[0]:.3g} m must be ahead of the hover point "
+                                           f"x = {hover[0]:g} m along the approach (x: along pad.yaw_deg)")
     gamma = glide_angle_rad(pad_pitch_rad, glide_rad)
     join = np.array([hover[0], center[1], glide_z(float(hover[0]), p_td, gamma)])
     why = outside_reason(corridor, join)
@@ -98,21 +99,27 @@ def approach_problem(corridor: Corridor, hover_ned_m, pad_center_ned_m, pad_pitc
 
 def measured_pad_problem(measured_center_ned_m, measured_pitch_rad: float, *, survey_center_ned_m,
                          survey_pitch_rad: float, tolerance_m: float, tolerance_rad: float, corridor: Corridor,
-                         hover_ned_m, skid_depth_m: float, glide_rad: float | None = None) -> str | None:
+                         hover_ned_m, skid_depth_m: float, glide_rad: float | None = None,
+                         measured_heading_rad: float = 0.0, survey_heading_rad: float = 0.0) -> str | None:
     """Before the approach: the pad mocap measures against its survey and the corridor. None if
     the approach may fly to it; else why not (the sequencer refuses the approach with this
-    reason). Refused: a centre farther than ``tolerance_m`` from the survey, a pitch farther than
-    ``tolerance_rad``, or a measured pad the approach cannot reach inside the corridor
-    (``approach_problem`` on the measured pose)."""
+    reason). Refused: a centre farther than ``tolerance_m`` from the survey, a pitch or a heading
+    farther than ``tolerance_rad``, or a measured pad the approach cannot reach inside the
+    corridor (``approach_problem`` on the measured pose). The ground station asks in its
+    approach frame (gcs.estimation.approach_frame), where the surveyed heading is 0."""
     measured = np.asarray(measured_center_ned_m, dtype=float)
     off = measured - np.asarray(survey_center_ned_m, dtype=float)
     dist = float(np.linalg.norm(off))
     if dist > tolerance_m:
-        return (f"the measured pad is {dist:.2f} m from its survey (north {off[0]:+.2f}, east {off[1]:+.2f}, "
-                f"down {off[2]:+.2f} m; tolerance {tolerance_m:g} m)")
+        return (f"the measured pad is {dist:.2f} m from its survey (ahead {off[0]:+.2f}, right {off[1]:+.2f}, "
+                f"down {off[2]:+.2f} m along the approach; tolerance {tolerance_m:g} m)")
     dpitch = measured_pitch_rad - survey_pitch_rad
     if abs(dpitch) > tolerance_rad:
         return (f"the measured pad pitch {math.degrees(measured_pitch_rad):.1f} deg is {math.degrees(dpitch):+.1f} deg "
                 f"from its survey (tolerance {math.degrees(tolerance_rad):g} deg)")
+    dyaw = math.remainder(measured_heading_rad - survey_heading_rad, 2.0 * math.pi)
+    if abs(dyaw) > tolerance_rad and math.cos(measured_pitch_rad) < 0.999:    # a flat pad has no heading to miss
+        return (f"the measured pad heading is {math.degrees(dyaw):+.1f} deg from its survey "
+                f"(tolerance {math.degrees(tolerance_rad):g} deg)")
     p = approach_problem(corridor, hover_ned_m, measured, measured_pitch_rad, skid_depth_m, glide_rad)
     return None if p is None else f"the measured pad: {p.reason}"

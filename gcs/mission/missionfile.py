@@ -22,6 +22,7 @@ import numpy as np
 
 from contract.schema import WORLD_KEYS, F, FileError, check_section, freeze, load_yaml
 from gcs.control.corridor import Corridor
+from gcs.estimation.approach_frame import ApproachFrame
 from gcs.estimation.extnav import DEFAULT_ORIGIN
 from gcs.control.excitation import ExciteParams, reach_ned_m
 from gcs.mission.checks import SURVEY_TOL_DEG, SURVEY_TOL_M, approach_problem, outside_reason, start_problem
@@ -38,22 +39,26 @@ SCHEMA: dict[str, Any] = {
     "vehicle": F("str", doc="path of the vehicle file (vehicles/*.yaml), relative to the mission file"),
     "hover": {
         "position_ned_m": F("vec3", unit="m", doc="hover point, NED; z negative is up"),
-        "yaw_deg": F("float", 0.0, -180.0, 180.0, "deg", "heading while hovering"),
+        "yaw_deg": F("float", None, -180.0, 180.0, "deg",
+                     "heading while hovering; with a pad, its heading (the approach faces the pad), else 0"),
         "hold_s": F("float", 5.0, 0.0, 600.0, "s", "time to hold the hover point before the next phase"),
         "tolerance_m": F("float", 0.15, 0.01, 2.0, "m", "distance that counts as arrived"),
     },
     "pad": {
         "center_ned_m": F("vec3", unit="m", doc="nominal pad centre, NED (mocap measures the real one)"),
         "pitch_deg": F("float", lo=0.0, hi=90.0, unit="deg", doc="pad pitch, facing the approach"),
+        "yaw_deg": F("float", 0.0, -180.0, 180.0, "deg",
+                     "pad heading: the approach's, the way a vehicle sitting on the pad faces (0: the approach flies north)"),
         "size_m": F("float", 1.2, 0.3, 5.0, "m", "side of the square plate"),
         "survey_tolerance_m": F("float", SURVEY_TOL_M, 0.01, 10.0, "m",
                                 "before the approach: a measured pad centre farther than this from the survey is refused"),
         "survey_tolerance_deg": F("float", SURVEY_TOL_DEG, 0.1, 90.0, "deg",
-                                  "before the approach: a measured pad pitch farther than this from the survey is refused"),
+                                  "before the approach: a measured pad pitch or heading farther than this from the survey is refused"),
     },
     "corridor": {
-        "x_min_m": F("float", -1.0, -100.0, 100.0, "m", "corridor start (north)"),
-        "x_max_m": F("float", 5.0, -100.0, 100.0, "m", "corridor end (north)"),
+        "x_min_m": F("float", -1.0, -100.0, 100.0, "m",
+                     "corridor start: along the pad heading from the origin (north for heading 0)"),
+        "x_max_m": F("float", 5.0, -100.0, 100.0, "m", "corridor end, along the pad heading"),
         "half_width_start_m": F("float", 0.5, 0.05, 50.0, "m", "half width at x_min (paper: 1 m wide)"),
         "half_width_end_m": F("float", 1.5, 0.05, 50.0, "m", "half width at x_max (paper: > 3 m wide)"),
         "ceiling_m": F("float", 3.0, 0.5, 100.0, "m", "maximum altitude above the ground"),
@@ -165,6 +170,29 @@ class Mission:
     def has_excite(self) -> bool:
         return self.data["excite"] is not None
 
+    @property
+    def frame(self) -> ApproachFrame:
+        """The approach frame the ground station flies this mission in (``approach_frame_of``)."""
+        return approach_frame_of(self.data)
+
+    @property
+    def hover_yaw_rad(self) -> float:
+        """The hover heading, lab NED (``hover_yaw_rad``)."""
+        return hover_yaw_rad(self.data)
+
+
+def approach_frame_of(d) -> ApproachFrame:
+    """The frame the mission's corridor is given in and the ground station flies in
+    (gcs.estimation.approach_frame): turned by the pad's surveyed heading; the lab's NED
+    without a pad."""
+    return ApproachFrame(0.0 if d["pad"] is None else math.radians(d["pad"]["yaw_deg"]))
+
+
+def hover_yaw_rad(d) -> float:
+    """The hover heading, lab NED: the mission's, else the pad's, else 0."""
+    y = d["hover"]["yaw_deg"]
+    return math.radians(y if y is not None else 0.0 if d["pad"] is None else d["pad"]["yaw_deg"])
+
 
 def corridor_of(d: dict) -> Corridor:
     c = d["corridor"]
@@ -182,16 +210,21 @@ def _physics(file: str, d: dict) -> None:
     c = d["corridor"]
     if c["x_max_m"] <= c["x_min_m"]:
         raise MissionError(file, "corridor.x_max_m", "must be greater than corridor.x_min_m")
-    corridor = corridor_of(d)
+    corridor, frame = corridor_of(d), approach_frame_of(d)
 
     def inside(p, key):
-        why = outside_reason(corridor, p)
+        why = outside_reason(corridor, frame.vec_in(p))
         if why is not None:
             raise MissionError(file, key, why)
 
-    p = start_problem(corridor, d["start_ned_m"])
+    p = start_problem(corridor, frame.vec_in(d["start_ned_m"]))
     if p is not None:
         raise MissionError(file, p.key, p.reason)
+    if d["pad"] is not None and d["hover"]["yaw_deg"] is not None:
+        off = math.degrees(frame.yaw_in(math.radians(d["hover"]["yaw_deg"])))
+        if abs(off) > 5.0:
+            raise MissionError(file, "hover.yaw_deg", f"is {off:+.1f} deg from pad.yaw_deg: the approach flies facing "
+                                                      "the pad (omit hover.yaw_deg to use the pad's heading)")
     inside(d["hover"]["position_ned_m"], "hover.position_ned_m")
     if d["abort"]["recover_position_ned_m"] is not None:
         inside(d["abort"]["recover_position_ned_m"], "abort.recover_position_ned_m")
@@ -201,7 +234,7 @@ def _physics(file: str, d: dict) -> None:
         if d["pad"] is not None:
             raise MissionError(file, "excite", "an identification mission has no pad: fly the excitation, then land")
         hv = d["hover"]
-        for point in reach_ned_m(np.array(hv["position_ned_m"]), math.radians(hv["yaw_deg"]), excite_params(d["excite"])):
+        for point in reach_ned_m(np.array(hv["position_ned_m"]), hover_yaw_rad(d), excite_params(d["excite"])):
             why = outside_reason(corridor, point)
             if why is not None:
                 raise MissionError(file, "excite.leg_m", f"the excitation flies to {np.round(point, 2).tolist()}: {why}")
@@ -213,8 +246,9 @@ def _physics(file: str, d: dict) -> None:
         if low_edge_alt < 0.0:
             raise MissionError(file, "pad.center_ned_m",
                                f"the pad's lower edge would be {-low_edge_alt:.2f} m below the ground")
-        if p["center_ned_m"][0] <= d["hover"]["position_ned_m"][0]:
-            raise MissionError(file, "pad.center_ned_m", "the pad must be ahead (north) of the hover point")
+        if frame.vec_in(p["center_ned_m"])[0] <= frame.vec_in(d["hover"]["position_ned_m"])[0]:
+            raise MissionError(file, "pad.center_ned_m", "the pad must be ahead of the hover point along the approach "
+                                                         "(pad.yaw_deg: its heading)")
     x = d["extnav"]
     if x["origin_lat_deg"] == 0.0 and x["origin_lon_deg"] == 0.0:
         # 0, 0 is what an unset origin reads (ArduPilot refuses an all-zero location, Location::is_zero)
@@ -228,7 +262,8 @@ def _reach(file: str, d: dict, vehicle: Vehicle) -> None:
     if d["pad"] is None:
         return
     glide = d["approach"]["glide_deg"]
-    p = approach_problem(corridor_of(d), d["hover"]["position_ned_m"], d["pad"]["center_ned_m"],
+    frame = approach_frame_of(d)
+    p = approach_problem(corridor_of(d), frame.vec_in(d["hover"]["position_ned_m"]), frame.vec_in(d["pad"]["center_ned_m"]),
                          math.radians(d["pad"]["pitch_deg"]), vehicle.skid_depth_m,
                          None if glide is None else math.radians(glide))
     if p is not None:

@@ -644,7 +644,8 @@ def pad_problem(pad: PadEstimate, cfg: SequencerConfig) -> str | None:
                                 survey_center_ned_m=cfg.pad_nominal_center_ned_m,
                                 survey_pitch_rad=cfg.pad_nominal_pitch_rad, tolerance_m=cfg.survey_tolerance_m,
                                 tolerance_rad=cfg.survey_tolerance_rad, corridor=cfg.corridor,
-                                hover_ned_m=cfg.hover_pos_ned_m, skid_depth_m=cfg.skid_depth_m, glide_rad=cfg.glide_rad)
+                                hover_ned_m=cfg.hover_pos_ned_m, skid_depth_m=cfg.skid_depth_m, glide_rad=cfg.glide_rad,
+                                measured_heading_rad=pad.heading_rad)
 
 
 def _approach(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:

@@ -98,6 +98,9 @@ class Snapshot:
     trend_collective: tuple[float, ...] = ()
     trend_margin_m: tuple[float, ...] = ()
     rpm: float | None = None    # the rotor speed, when an RPM sensor streams one
+    # the frame of the positions, velocities and yaw: the approach frame's heading from north
+    # (gcs.estimation.approach_frame); 0 is the lab's NED
+    approach_heading_deg: float = 0.0
 
 
 # ------------------------------------------------------------------ pure helpers
@@ -236,6 +239,13 @@ def _header(s: Snapshot) -> Panel:
 
 
 STATE_ROWS = ("pos NED m", "vel NED m/s", "att rpy deg", "rate pqr deg/s")
+# a pad not facing south: the ground station's approach frame (x along the approach, y right, down)
+APPROACH_ROWS = ("pos xyD m", "vel xyD m/s", "att rpy deg", "rate pqr deg/s")
+
+
+def _axes(s: Snapshot) -> tuple[str, str]:
+    """The horizontal axes' names: north and east, or along and across the approach."""
+    return ("N", "E") if s.approach_heading_deg == 0.0 else ("x", "y")
 
 
 def _state_rows(s: Snapshot) -> list[tuple[str, Text, Text]]:
@@ -243,10 +253,11 @@ def _state_rows(s: Snapshot) -> list[tuple[str, Text, Text]]:
     position axis the guidance does not hold (e.g. the approach's along-track axis, flown on
     speed) is a dash; body rates are the onboard loop's, never commanded from here."""
     d = math.degrees(1.0)
-    return [(STATE_ROWS[0], _vec(s.pos_ned_m), _vec(s.pos_cmd_ned_m)),
-            (STATE_ROWS[1], _vec(s.vel_ned_m_s), _vec(s.vel_cmd_ned_m_s)),
-            (STATE_ROWS[2], _vec(s.euler_rad, "+6.1f", d), _vec(s.cmd_euler_rad, "+6.1f", d)),
-            (STATE_ROWS[3], _vec(s.omega_frd_rad_s, "+6.1f", d), Text("onboard loop", "dim"))]
+    rows = STATE_ROWS if s.approach_heading_deg == 0.0 else APPROACH_ROWS
+    return [(rows[0], _vec(s.pos_ned_m), _vec(s.pos_cmd_ned_m)),
+            (rows[1], _vec(s.vel_ned_m_s), _vec(s.vel_cmd_ned_m_s)),
+            (rows[2], _vec(s.euler_rad, "+6.1f", d), _vec(s.cmd_euler_rad, "+6.1f", d)),
+            (rows[3], _vec(s.omega_frd_rad_s, "+6.1f", d), Text("onboard loop", "dim"))]
 
 
 def _state(s: Snapshot) -> Panel:
@@ -591,7 +602,8 @@ def plain_line(s: Snapshot) -> str:
         parts.append("no pose")
     else:
         n, e, d = s.pos_ned_m
-        parts.append(f"pos N {_num(n, '+6.2f')} E {_num(e, '+6.2f')} alt {_num(-d, '5.2f')} m")
+        a, b = _axes(s)
+        parts.append(f"pos {a} {_num(n, '+6.2f')} {b} {_num(e, '+6.2f')} alt {_num(-d, '5.2f')} m")
     if s.euler_rad is not None:
         parts.append("att " + " ".join(_num(_deg(a), "+6.1f") for a in s.euler_rad) + " deg")
     if s.collective is not None:

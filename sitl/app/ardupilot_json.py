@@ -221,7 +221,7 @@ def add_parser(sub, formatter_class, pad_arg, start_arg) -> None:
                "  2  bad input: a world file refused, a usage error, the port cannot be bound\n")
     r.add_argument("--world", metavar="FILE", help="world file (worlds/*.yaml): airframe, pad, start, mocap noise, "
                    "wind (its faults are not applied) (default: the nominal airframe, no pad, start at the origin)")
-    r.add_argument("--pad", type=pad_arg, metavar="N,E,D,PITCH_DEG[,SIZE_M]",
+    r.add_argument("--pad", type=pad_arg, metavar="N,E,D,PITCH_DEG[,SIZE_M[,YAW_DEG]]",
                    help="put the pad here instead of where the world file says (default: the world's pad)")
     r.add_argument("--start", type=start_arg, metavar="N,E,D[,YAW_DEG]",
                    help="start the helicopter here instead of where the world file says (default: the world's start)")

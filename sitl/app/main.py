@@ -110,7 +110,7 @@ def run(args) -> int:
     perf = {"physics_s": 0.0, "autopilot_s": 0.0, "handshake_s": 0.0}   # wall time per part (bench/)
     clock = time.perf_counter
     log(f"sitl start: lockstep={args.lockstep} speedup={args.speedup} seed={args.seed} "
-        f"pad={'none' if world.pad is None else f'{math.degrees(world.pad.pitch_rad):.0f} deg'}")
+        f"pad={'none' if world.pad is None else f'{math.degrees(world.pad.pitch_rad):.0f} deg heading {math.degrees(world.pad.yaw_rad):.0f} deg'}")
     loop_wall0 = clock()
     try:
         if lock is not None:
@@ -285,10 +285,14 @@ def _floats(text: str, n_min: int, n_max: int, form: str) -> list[float]:
 
 
 def _pad_arg(text: str) -> PadGeometry:
-    v = _floats(text, 4, 5, "N,E,D,PITCH_DEG[,SIZE_M]")
+    v = _floats(text, 4, 6, "N,E,D,PITCH_DEG[,SIZE_M[,YAW_DEG]]")
     if not 0.0 <= v[3] <= 90.0:
         raise argparse.ArgumentTypeError(f"pad pitch {v[3]:g} deg is outside [0, 90]")
-    return PadGeometry(np.array(v[:3]), math.radians(v[3]), *v[4:5])
+    if len(v) > 4 and not 0.3 <= v[4] <= 5.0:
+        raise argparse.ArgumentTypeError(f"pad size {v[4]:g} m is outside [0.3, 5]")
+    if len(v) > 5 and not -180.0 <= v[5] <= 180.0:
+        raise argparse.ArgumentTypeError(f"pad heading {v[5]:g} deg is outside [-180, 180]")
+    return PadGeometry(np.array(v[:3]), math.radians(v[3]), *v[4:5], *(math.radians(y) for y in v[5:6]))
 
 
 def _start_arg(text: str) -> tuple[float, float, float, float]:
@@ -355,13 +359,14 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--world", metavar="FILE",
                    help="world file (worlds/*.yaml): true airframe, pad, start, mocap noise, faults "
                         "(default: the nominal airframe, no pad, start at the origin)")
-    r.add_argument("--pad", type=_pad_arg, metavar="N,E,D,PITCH_DEG[,SIZE_M]",
-                   help="put the pad here instead of where the world file says (NED m, pitch deg, size m) "
+    r.add_argument("--pad", type=_pad_arg, metavar="N,E,D,PITCH_DEG[,SIZE_M[,YAW_DEG]]",
+                   help="put the pad here instead of where the world file says (NED m, pitch deg, size m, "
+                        "heading deg: the approach's) "
                         "(default: the world's pad)")
     r.add_argument("--start", type=_start_arg, metavar="N,E,D[,YAW_DEG]",
                    help="start the helicopter here instead of where the world file says (NED m, yaw deg, 0 if "
                         "left out) (default: the world's start)")
-    r.add_argument("--pad-default", type=_pad_arg, metavar="N,E,D,PITCH_DEG[,SIZE_M]",
+    r.add_argument("--pad-default", type=_pad_arg, metavar="N,E,D,PITCH_DEG[,SIZE_M[,YAW_DEG]]",
                    help="the pad if the world file has none (gcs run --world: the mission's survey); "
                         "the world's pad errors are added to it (default: none)")
     r.add_argument("--start-default", type=_start_arg, metavar="N,E,D[,YAW_DEG]",

@@ -46,6 +46,7 @@ DISTRIBUTIONS = ("sigma", "rel_sigma", "uniform", "rel_uniform")
 POSE_ERRORS = MappingProxyType({
     "pad.position_error_m": F("vec3", [0.0, 0.0, 0.0], unit="m", doc="true pad centre minus the surveyed one, NED"),
     "pad.pitch_error_deg": F("float", 0.0, unit="deg", doc="true pad pitch minus the surveyed one"),
+    "pad.yaw_error_deg": F("float", 0.0, unit="deg", doc="true pad heading minus the surveyed one"),
     "start.position_error_m": F("vec3", [0.0, 0.0, 0.0], unit="m", doc="true start minus the intended one, NED"),
     "start.yaw_error_deg": F("float", 0.0, unit="deg", doc="true start heading minus the intended one"),
 })
@@ -56,6 +57,7 @@ class PoseErrors:
     """The drawn pose errors, applied after the command line's overrides (``worldfile.with_overrides``)."""
     pad_pos_ned_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
     pad_pitch_rad: float = 0.0
+    pad_yaw_rad: float = 0.0
     start_pos_ned_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
     start_yaw_rad: float = 0.0
 
@@ -154,7 +156,7 @@ def randomise(file: str, raw: dict, schema, seed: int) -> tuple[dict, dict, Pose
                     raise FileError(file, part, f"must be a mapping (got {section[part]!r})")
                 if part == "pad" and "pad" not in section:
                     raise FileError(file, f"randomise.{key}", "the world has no pad section to draw around: "
-                                    "the true pad's error from its survey is pad.position_error_m and pad.pitch_error_deg")
+                                    "the true pad's error from its survey is pad.position_error_m, pad.pitch_error_deg and pad.yaw_error_deg")
                 section[part] = dict(section.get(part) or {})
                 section = section[part]
         if pose_error or parts[-1] not in section:
@@ -177,6 +179,7 @@ def randomise(file: str, raw: dict, schema, seed: int) -> tuple[dict, dict, Pose
     pose = PoseErrors(
         pad_pos_ned_m=errors.get("pad.position_error_m", np.zeros(3)),
         pad_pitch_rad=math.radians(float(errors.get("pad.pitch_error_deg", [0.0])[0])),
+        pad_yaw_rad=math.radians(float(errors.get("pad.yaw_error_deg", [0.0])[0])),
         start_pos_ned_m=errors.get("start.position_error_m", np.zeros(3)),
         start_yaw_rad=math.radians(float(errors.get("start.yaw_error_deg", [0.0])[0])))
     return out, drawn, pose

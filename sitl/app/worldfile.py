@@ -71,8 +71,10 @@ SCHEMA = MappingProxyType({
     "start_yaw_deg": F("float", 0.0, -180.0, 180.0, "deg", "its heading at start"),
     "pad": {
         "center_ned_m": F("vec3", unit="m", doc="where the pad's centre really is, NED"),
-        "pitch_deg": F("float", lo=0.0, hi=90.0, unit="deg", doc="its real pitch, facing south (the approach flies north)"),
+        "pitch_deg": F("float", lo=0.0, hi=90.0, unit="deg", doc="its real pitch, facing the approach"),
         "size_m": F("float", 1.2, 0.3, 5.0, "m", "side of the square plate"),
+        "yaw_deg": F("float", 0.0, -180.0, 180.0, "deg",
+                     "its real heading: the approach's, the way a vehicle sitting on it faces (0: a wall faces south)"),
     },
     "airframe": _airframe_schema(),
     "mocap": {
@@ -156,7 +158,8 @@ def parse_world(file: str, raw: dict, seed: int = 0) -> WorldSpec:
     except FileError as e:
         raise WorldError(e.file, e.key, e.reason) from None
     pd = d["pad"]
-    pad = None if pd is None else PadGeometry(np.array(pd["center_ned_m"]), math.radians(pd["pitch_deg"]), pd["size_m"])
+    pad = None if pd is None else PadGeometry(np.array(pd["center_ned_m"]), math.radians(pd["pitch_deg"]), pd["size_m"],
+                                          math.radians(pd["yaw_deg"]))
     for key, value in d["airframe"].items():
         if isinstance(value, tuple) and key not in _SIGNED and min(value) <= 0.0:
             raise WorldError(file, f"airframe.{key}", f"every element must be > 0 (got {list(value)})")
@@ -204,7 +207,8 @@ def with_overrides(w: WorldSpec, pad: PadGeometry | None = None, start_ned_m=Non
     e = w.errors
     if pad is not None:
         pad = dataclasses.replace(pad, center_ned_m=np.asarray(pad.center_ned_m, dtype=float) + e.pad_pos_ned_m,
-                                  pitch_rad=min(max(pad.pitch_rad + e.pad_pitch_rad, 0.0), math.pi / 2))
+                                  pitch_rad=min(max(pad.pitch_rad + e.pad_pitch_rad, 0.0), math.pi / 2),
+                                  yaw_rad=math.remainder(pad.yaw_rad + e.pad_yaw_rad, 2.0 * math.pi))
     if e.start_yaw_rad:
         yaw = math.remainder(yaw + e.start_yaw_rad, 2.0 * math.pi)
     return dataclasses.replace(w, pad=pad, start_ned_m=start + e.start_pos_ned_m, start_yaw_rad=yaw)

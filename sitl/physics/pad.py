@@ -1,10 +1,11 @@
 """The inclined Velcro landing pad: geometry, penalty contact and the bond rule. Pure functions.
 
 Pad frame: the plate is square (``size_m``), centred at ``center_ned_m``, pitched by
-``pitch_rad`` about the east axis so that its surface faces an aircraft approaching
-from the south (flying north, +x). Its outward normal is
-``n = (-sin a, 0, -cos a)`` (NED): straight up for a flat pad, facing south for a wall.
-A vehicle sits on it with body pitch ``+a`` (nose up) and its body z axis along ``-n``.
+``pitch_rad`` and turned to heading ``yaw_rad`` so that its surface faces an aircraft
+approaching along that heading: a vehicle sitting on it has attitude (roll 0, pitch ``a``,
+yaw ``psi``), its body z axis along ``-n``. Its outward normal is
+``n = (-sin a cos psi, -sin a sin psi, -cos a)`` (NED): straight up for a flat pad; for
+``psi = 0`` (the paper's pad) a wall faces south and the approach flies north (+x).
 """
 from __future__ import annotations
 
@@ -25,31 +26,33 @@ class PadGeometry:
     center_ned_m: np.ndarray
     pitch_rad: float
     size_m: float = 1.2
+    yaw_rad: float = 0.0     # the approach's heading: a vehicle sitting on the pad faces this way
 
     @property
     def normal_ned(self) -> np.ndarray:
-        a = self.pitch_rad
-        return np.array([-math.sin(a), 0.0, -math.cos(a)])
+        a, psi = self.pitch_rad, self.yaw_rad
+        return np.array([-math.sin(a) * math.cos(psi), -math.sin(a) * math.sin(psi), -math.cos(a)])
 
     @property
     def upslope_ned(self) -> np.ndarray:
         """Unit vector in the plate, pointing up the slope (away from the approach for a wall)."""
-        a = self.pitch_rad
-        return np.array([math.cos(a), 0.0, -math.sin(a)])
+        a, psi = self.pitch_rad, self.yaw_rad
+        return np.array([math.cos(a) * math.cos(psi), math.cos(a) * math.sin(psi), -math.sin(a)])
 
     @property
     def lateral_ned(self) -> np.ndarray:
-        return np.array([0.0, 1.0, 0.0])
+        """Unit vector in the plate, level, to the right of a vehicle sitting on it."""
+        return np.array([-math.sin(self.yaw_rad), math.cos(self.yaw_rad), 0.0])
 
     @property
     def rotation(self) -> Rotation:
-        """Attitude of a vehicle sitting on the pad with heading north: R_ned_from_frd."""
-        return rotation_from_euler(0.0, self.pitch_rad, 0.0)
+        """Attitude of a vehicle sitting on the pad, facing along it: R_ned_from_frd."""
+        return rotation_from_euler(0.0, self.pitch_rad, self.yaw_rad)
 
     @property
     def q_wxyz(self) -> np.ndarray:
         """The same attitude as a (w, x, y, z) quaternion, in float arithmetic (the mocap's pad pose)."""
-        return q_wxyz_from_euler(0.0, self.pitch_rad, 0.0)
+        return q_wxyz_from_euler(0.0, self.pitch_rad, self.yaw_rad)
 
     def to_pad(self, p_ned: np.ndarray) -> np.ndarray:
         """(upslope, lateral, height above surface) of a point, metres."""

@@ -99,7 +99,8 @@ class World:
         self._hub_frd_t = tuple(params.hub_frd_m.tolist())     # the rotor hub from the CG, FRD
         # the pad as float triples (centre, normal, upslope) and half its size, for the per-step tests
         self._pad_frame = None if pad is None else (tuple(pad.center_ned_m.tolist()), tuple(pad.normal_ned.tolist()),
-                                                    tuple(pad.upslope_ned.tolist()), 0.5 * pad.size_m)
+                                                    tuple(pad.upslope_ned.tolist()), tuple(pad.lateral_ned.tolist()),
+                                                    0.5 * pad.size_m)
         self._reach_m = max(float(np.linalg.norm(r)) for r in self.points.values())   # the farthest body point
         self._on_ground = True
         self.disturbance_ned_n: np.ndarray | None = None   # injected gusts
@@ -131,14 +132,14 @@ class World:
             dist = -hz / zz
         pad = self._pad_frame
         if pad is not None:
-            (cx, cy, cz), (nx, ny, nz), (ux, uy, uz), half = pad
+            (cx, cy, cz), (nx, ny, nz), (ux, uy, uz), (lx, ly, lz), half = pad
             closing = -(nx * zx + ny * zy + nz * zz)
             if closing > 0.1:
                 dx, dy, dz = hx - cx, hy - cy, hz - cz
                 s = (dx * nx + dy * ny + dz * nz) / closing
                 if 0.0 < s < dist:
                     ax, ay, az = dx + s * zx, dy + s * zy, dz + s * zz       # where the axis meets the plane
-                    if abs(ax * ux + ay * uy + az * uz) <= half and abs(ay) <= half:
+                    if abs(ax * ux + ay * uy + az * uz) <= half and abs(ax * lx + ay * ly + az * lz) <= half:
                         dist = s
         if not dist > 0.0:
             return 1.0
@@ -148,13 +149,13 @@ class World:
         """Could any body point touch the plate? False when the CG is farther from the plate's
         plane, or from its square, than the body's reach (``_reach_m``): then ``pad_contacts``
         would find nothing, and is not called."""
-        (cx, cy, cz), (nx, ny, nz), (ux, uy, uz), half = self._pad_frame
+        (cx, cy, cz), (nx, ny, nz), (ux, uy, uz), (lx, ly, lz), half = self._pad_frame
         px, py, pz = tr.pos_ned_m.tolist()
         dx, dy, dz = px - cx, py - cy, pz - cz
         reach = self._reach_m
         h = dx * nx + dy * ny + dz * nz
         return (-reach - PAD_DEPTH_M < h < reach and abs(dx * ux + dy * uy + dz * uz) < half + reach
-                and abs(dy) < half + reach)
+                and abs(dx * lx + dy * ly + dz * lz) < half + reach)
 
     def step(self, controls: RotorControls, rotor_running: bool) -> Truth:
         tr = self.truth
