@@ -175,9 +175,11 @@ def test_vectorised_integrator_equals_the_step_loop(extra):
         laws = thrust_laws(np.array(th)[:, None], a, m)[:, 0, :]
         cols = rng.choice(laws.shape[1], 12, replace=False)
         hist = list(rng.uniform(5.0, 20.0, 15)) if rng.random() < 0.5 else None
-        thp = np.repeat(np.array(th)[:, None], cols.size, axis=1)
-        qp = np.repeat(np.array(q)[:, None], cols.size, axis=1)
-        got = _fly(rel, v0, thp, qp, laws[:, cols], n, a, CFG.skid_depth_m, m, hist)
+        # the compiled laws (laws_of, evaluated in the kernel) against thrust_laws' arrays
+        thp, qp = np.array(th)[:, None], np.array(q)[:, None]
+        sin_null = np.maximum(np.sin(a - thp), 0.05)
+        got = _fly(rel, v0, thp, qp, sin_null, np.zeros(cols.size, int), cols, n, a, CFG.skid_depth_m, m, hist)
+        assert list(got[5]) == list(laws[0, cols])                      # each candidate's first command
         for c in range(cols.size):
             want = reference_fly(rel, v0, th, q, list(laws[:, cols[c]]), n, a, CFG.skid_depth_m, m, hist)
             assert got[2][c] == want[2]

@@ -26,6 +26,7 @@ Derivation and figures: docs/control.md, "Closed-loop flare".
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 
@@ -213,49 +214,97 @@ def ground_effect_ratio(dist_m: np.ndarray, radius_m: float) -> np.ndarray:
     return np.where(dist_m < 8.0 * radius_m, 1.0 / (1.0 - k * k), 1.0)
 
 
-def _fly(rel, vel_ned_m_s, th, qs, thrust, n, a, skid_depth_m, m: FlareModel, thrust_history_n, path_of=None):
+@functools.lru_cache(maxsize=16)
+def law_table(n_thrust: int, thrust_max_n: float, n_step_levels: int, step_times_s: tuple[float, ...]) -> tuple:
+    """:func:`thrust_laws` as parameters, one row per law in its order: (kind, v1, v2, t_s) with
+    kind 0 a constant thrust v1, 1 a tangential-null law of gain v1, 2 a two-step law v1 until
+    t_s then v2. The compiled integrator evaluates them step by step (:func:`_law`), in the
+    same arithmetic; they do not depend on the state, so they are made once per model."""
+    const = np.linspace(0.0, thrust_max_n, n_thrust)
+    kappa = np.linspace(0.6, 1.6, n_thrust)
+    lv = np.linspace(0.0, thrust_max_n, n_step_levels)
+    t1, t2, ts = np.meshgrid(lv, lv, np.asarray(step_times_s, dtype=float), indexing="ij")
+    n_two = t1.size
+    kind = np.concatenate([np.zeros(n_thrust, np.int64), np.ones(n_thrust, np.int64), np.full(n_two, 2, np.int64)])
+    v1 = np.concatenate([const, kappa, t1.ravel()])
+    v2 = np.concatenate([np.zeros(2 * n_thrust), t2.ravel()])
+    t_s = np.concatenate([np.zeros(2 * n_thrust), ts.ravel()])
+    for arr in (kind, v1, v2, t_s):
+        arr.setflags(write=False)
+    return kind, v1, v2, t_s
+
+
+def laws_of(m: FlareModel) -> tuple:
+    """The model's thrust laws (:func:`law_table`)."""
+    return law_table(m.n_thrust, float(m.thrust_max_n), m.n_step_levels, tuple(float(t) for t in m.step_times_s))
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _law(kind, v1, v2, t_s, c, dt, sin_null, w_null, tmax):   # pragma: no cover - compiled
+    """Command ``c`` (the ``c``-th step's) of one law of :func:`law_table`, clipped to [0, tmax];
+    ``sin_null``: max(sin(a - theta_c), 0.05) on the law's pitch path, for the null law."""
+    if kind == 0:
+        v = v1
+    elif kind == 1:
+        v = v1 * w_null / sin_null
+    else:
+        v = v1 if (c + 1) * dt < t_s else v2
+    return min(max(v, 0.0), tmax)
+
+
+def _fly(rel, vel_ned_m_s, th, qs, sin_null, path_of, law_of, n, a, skid_depth_m, m: FlareModel, thrust_history_n):
     """Integrate every candidate in the pad's vertical plane until its CG crosses the
-    touchdown plane: semi-implicit Euler at ``m.dt_s``. The rotor's thrust is the commanded
-    thrust ``m.thrust_delay_s`` late (before that, ``thrust_history_n``: the thrusts already sent,
-    oldest first, one per step; by default each candidate's own first value), times the pad's
-    ground effect on the hub's distance to the plate along the rotor axis. Returns, per candidate, the contact position
-    and velocity (x, z), time (inf: none within the horizon; then the last state), pitch and
-    pitch rate. ``th``, ``qs``: the pitch paths (steps, n_paths); ``path_of``: each candidate's
-    path (default: one path per candidate). The integration itself is :func:`_fly_kernel`, compiled."""
-    steps, k = th.shape[0], thrust.shape[1]
-    path_of = np.arange(k) if path_of is None else np.asarray(path_of, dtype=np.int64)
+    touchdown plane: semi-implicit Euler at ``m.dt_s``. A candidate is a pitch path
+    (``path_of``, a column of ``th``/``qs``, (steps, n_paths)) and a thrust law of
+    :func:`laws_of` (``law_of``), the law evaluated on ``sin_null`` (max(sin(a - theta), 0.05)
+    on the *nominal* path the law was made for, (steps, n_paths)). The rotor's thrust is the
+    commanded thrust ``m.thrust_delay_s`` late (before that, ``thrust_history_n``: the thrusts
+    already sent, oldest first, one per step; by default each candidate's own first value),
+    times the pad's ground effect on the hub's distance to the plate along the rotor axis.
+    Returns, per candidate, the contact position and velocity (x, z), time (inf: none within
+    the horizon; then the last state), pitch, pitch rate and first thrust command. The
+    integration itself is :func:`_fly_kernel`, compiled."""
     dt = m.dt_s
     nd = max(0, int(round(m.thrust_delay_s / dt)))
-    hist = [] if thrust_history_n is None or not nd else list(thrust_history_n)[-nd:]
-    # the thrusts acting in the first nd steps: the candidate's own first value, then those sent
-    pre = np.concatenate([np.repeat(thrust[:1], nd - len(hist), axis=0),
-                          np.repeat(np.asarray(hist, float)[:, None], k, axis=1).reshape(len(hist), k)], axis=0)
-    sin_t, cos_t = np.sin(th), np.cos(th)
+    hist = np.asarray([] if thrust_history_n is None or not nd else list(thrust_history_n)[-nd:], dtype=float)
+    kind, v1, v2, t_s = laws_of(m)
+    th, qs = np.ascontiguousarray(th, dtype=float), np.ascontiguousarray(qs, dtype=float)   # C order: the
+    sin_t, cos_t = np.sin(th), np.cos(th)                  # kernel is compiled for it (any other is 3x slower)
     axis_cos = np.maximum(np.cos(th - a), 0.1)          # rotor axis against the pad normal
-    x_c, v_c, t_c, th_c, q_c = _fly_kernel(
-        float(rel[0]), float(rel[1]), float(vel_ned_m_s[0]), float(vel_ned_m_s[2]), np.ascontiguousarray(th),
-        np.ascontiguousarray(qs), path_of, np.ascontiguousarray(thrust, dtype=float), pre, nd, sin_t, cos_t,
-        axis_cos, float(n[0]), float(n[1]), float(skid_depth_m), float(m.hub_height_m), float(m.rotor_radius_m), dt,
-        GRAVITY_M_S2, float(m.mass_kg), 1.0 - m.drag_per_s * dt)
-    return x_c, v_c, t_c, th_c, np.abs(q_c)
+    x_c, v_c, t_c, th_c, q_c, thrust0 = _fly_kernel(
+        float(rel[0]), float(rel[1]), float(vel_ned_m_s[0]), float(vel_ned_m_s[2]), th, qs, sin_t, cos_t, axis_cos,
+        np.ascontiguousarray(sin_null, dtype=float),
+        np.asarray(path_of, dtype=np.int64), np.asarray(law_of, dtype=np.int64), kind, v1, v2, t_s,
+        float(m.mass_kg * GRAVITY_M_S2 * math.sin(a)), float(m.thrust_max_n), hist, nd, float(n[0]), float(n[1]),
+        float(skid_depth_m), float(m.hub_height_m), float(m.rotor_radius_m), dt, GRAVITY_M_S2, float(m.mass_kg),
+        1.0 - m.drag_per_s * dt)
+    return x_c, v_c, t_c, th_c, np.abs(q_c), thrust0
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _fly_kernel(x0, z0, vx0, vz0, th, qs, path_of, thrust, pre, nd, sin_t, cos_t, axis_cos, n0, n1, skid_depth_m,
-                hub_height_m, radius_m, dt, g, mass, drag):   # pragma: no cover - compiled (its Python is the same code)
-    """A step of every live candidate at a time, as the vectorised form does, and in the same
-    arithmetic (tests/test_flare_shaping.py checks it against a step loop): h, the ground effect
-    (:func:`ground_effect_ratio`), the thrust (``pre[i]`` for the first ``nd`` steps, then
-    ``thrust[i - nd]``: the delay), velocity then position, and the crossing from above. The
-    candidates are the inner loop, so each step reads one contiguous row of ``thrust``; rows:
-    ``th``, ``qs``, ``sin_t``, ``cos_t``, ``axis_cos`` ``steps`` each, ``thrust`` at least
-    ``steps - nd`` and ``pre`` at least ``min(nd, steps)`` (no bounds checks)."""
-    steps, k = th.shape[0], thrust.shape[1]
+def _fly_kernel(x0, z0, vx0, vz0, th, qs, sin_t, cos_t, axis_cos, sin_null, path_of, law_of, kind, v1, v2, t_s,
+                w_null, tmax, hist, nd, n0, n1, skid_depth_m, hub_height_m, radius_m, dt, g, mass,
+                drag):   # pragma: no cover - compiled (tests/test_flare_shaping.py checks it against a step loop)
+    """A step of every live candidate at a time: h, the ground effect
+    (:func:`ground_effect_ratio`), the thrust (for the first ``nd`` steps the candidate's own
+    first command, then ``hist``, the last ``len(hist) <= nd`` sent; then its law's command
+    ``i - nd``: the delay), velocity then position, and the crossing from above. The
+    candidates are the inner loop: their steps are independent, so the processor overlaps
+    them (one candidate at a time, each step waits on the last one's two divisions, 2.5x
+    slower). ``th``, ``qs``, ``sin_t``, ``cos_t``, ``axis_cos``, ``sin_null``: (steps, n_paths),
+    C order, no bounds checks."""
+    steps, k, n_hist = th.shape[0], path_of.shape[0], hist.shape[0]
     x, z, vx, vz = np.full(k, x0), np.full(k, z0), np.full(k, vx0), np.full(k, vz0)
+    first = np.empty(k)
+    for j in range(k):
+        ll = law_of[j]
+        first[j] = _law(kind[ll], v1[ll], v2[ll], t_s[ll], 0, dt, sin_null[0, path_of[j]], w_null, tmax)
     live = np.ones(k, np.bool_)
     n_live = k
     t_c, th_c, q_c = np.full(k, np.inf), np.zeros(k), np.zeros(k)
     for i in range(steps):
+        c = i - nd
+        held = i - (nd - n_hist)                            # the sent thrust acting now, if >= 0
         for j in range(k):
             if not live[j]:
                 continue
@@ -267,7 +316,11 @@ def _fly_kernel(x0, z0, vx0, vz0, th, qs, path_of, thrust, pre, nd, sin_t, cos_t
             if radius_m > 0.0 and d < 8.0 * radius_m:
                 kk = radius_m / (4.0 * max(d, 0.5 * radius_m))
                 ge = 1.0 / (1.0 - kk * kk)
-            thrust_n = pre[i, j] if i < nd else thrust[i - nd, j]
+            if c >= 0:
+                ll = law_of[j]
+                thrust_n = _law(kind[ll], v1[ll], v2[ll], t_s[ll], c, dt, sin_null[c, p], w_null, tmax)
+            else:
+                thrust_n = hist[held] if held >= 0 else first[j]
             t_eff = max(thrust_n * ge, 0.0) / mass
             vx[j] = drag * vx[j] - dt * t_eff * sin_t[i, p]
             vz[j] = drag * vz[j] + dt * (g - t_eff * cos_t[i, p])
@@ -281,7 +334,7 @@ def _fly_kernel(x0, z0, vx0, vz0, th, qs, path_of, thrust, pre, nd, sin_t, cos_t
             break
     x_c, v_c = np.empty((k, 2)), np.empty((k, 2))
     x_c[:, 0], x_c[:, 1], v_c[:, 0], v_c[:, 1] = x, z, vx, vz
-    return x_c, v_c, t_c, th_c, q_c
+    return x_c, v_c, t_c, th_c, q_c, first
 
 
 def plan_flare(pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, pitch_rad: float, pitch_cmd_rad: float,
@@ -291,7 +344,7 @@ def plan_flare(pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, pitch_rad: float,
     """Predict the flare for a grid of thrust laws and return the best one.
 
     One pitch path per final pitch target (:func:`pitch_response`), the thrust laws on each
-    (:func:`thrust_laws`), every candidate integrated at once by :func:`_fly` until it crosses
+    (:func:`thrust_laws`, evaluated as :func:`laws_of`), every candidate integrated by :func:`_fly` until it crosses
     the touchdown plane; each judged by :func:`_judge`, under the nominal response and the
     later ones of ``m.response_margins_s``. ``pitch_target_rad``: the final pitch already chosen
     (the flare keeps the one chosen at the switch), else one of the pad's pitch and short of it."""
@@ -306,10 +359,11 @@ def plan_flare(pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, pitch_rad: float,
     targets = [a - d for d in m.pitch_shortfalls_rad] if pitch_target_rad is None else [float(pitch_target_rad)]
     nominal = [pitch_response(pitch_rad, pitch_rate_rad_s, pitch_cmd_rad, tgt, m, steps, cmd_history_rad=cmd_history_rad)
                for tgt in targets]
-    laws = thrust_laws(np.array([r[0] for r in nominal]).T, a, m)      # (steps, n_targets, n_laws)
-    n_laws = laws.shape[2]
-    thrust = laws.reshape(steps, -1)                                    # (steps, k): target-major
-    path_of = np.arange(thrust.shape[1]) // n_laws                      # each candidate's pitch path
+    # the thrust laws (thrust_laws, as parameters: laws_of) on each nominal path, target-major
+    sin_null = np.maximum(np.sin(a - np.array([r[0] for r in nominal]).T), 0.05)     # (steps, n_targets)
+    n_laws = len(laws_of(m)[0])
+    path_of = np.repeat(np.arange(len(targets)), n_laws)               # each candidate's pitch path
+    law_of = np.tile(np.arange(n_laws), len(targets))
     # Each law is flown under the nominal response and under each scenario of the vehicle
     # responding later (``m.response_margins_s``: the servo delay, CG offset and lags the world
     # draws, docs/control.md): its cost is the worst, and it is feasible only if feasible in all.
@@ -321,8 +375,9 @@ def plan_flare(pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, pitch_rad: float,
             for tgt in targets]
         th = np.array([r[0] for r in resp]).T                          # (steps, n_targets)
         qs = np.array([r[1] for r in resp]).T
-        out = _judge(*_fly(rel, vel_ned_m_s, th, qs, thrust, n, a, skid_depth_m, mm, thrust_history_n, path_of),
-                     n, t_up, a, m)
+        *flown, thrust0 = _fly(rel, vel_ned_m_s, th, qs, sin_null, path_of, law_of, n, a, skid_depth_m, mm,
+                               thrust_history_n)
+        out = _judge(*flown, n, t_up, a, m)
         if worst is None:
             worst, nominal_out = (out[0], out[1]), out
         else:
@@ -330,7 +385,7 @@ def plan_flare(pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, pitch_rad: float,
     cost, ok = worst
     j = int(np.argmin(cost))
     t_c, s_c, vn, vt, err, q_c = (nominal_out[2][q][j] for q in range(6))
-    return FlarePlan(bool(ok[j]), float(thrust[0, j]), float(t_c), float(s_c), float(vn), float(vt), float(err),
+    return FlarePlan(bool(ok[j]), float(thrust0[j]), float(t_c), float(s_c), float(vn), float(vt), float(err),
                      float(targets[j // n_laws]), float(q_c))
 
 
