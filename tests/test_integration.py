@@ -125,23 +125,51 @@ def test_abort_demo_misses_and_recovers_inside_corridor(gcs):
     assert "RECOVER" in names and names[-1] == "DONE" and "BONDED" not in names
 
 
-@pytest.mark.parametrize("offset", [[0.2, 0.0, 0.0], [0.0, 0.2, 0.0], [0.0, 0.0, -0.2]])
-@pytest.mark.xfail(strict=True, reason=(
-    "issue 11: a pad 0.2 m from its survey still defeats the flare on the default helicopter "
-    "(first contact 1.83 m/s normal, 2.12 m/s tangential, tail strike)"))
-def test_displaced_pad_is_still_hit_at_60_degrees(gcs, tmp_path, offset):
-    """The mission says one place, mocap sees another: the closed-loop flare follows mocap."""
-    w = yaml.safe_load((ROOT / "worlds" / "ideal.yaml").read_text())       # docs: procs.IDEAL
+def _displaced_world(tmp_path, offset):
+    """worlds/slope60.yaml (the mission's true helicopter, lab mocap) with its pad moved by
+    ``offset`` (NED m) from where the mission's survey says, unannounced."""
+    w = yaml.safe_load((ROOT / "worlds" / "slope60.yaml").read_text())
     w["name"] = "slope60_displaced"
-    w["pad"] = yaml.safe_load((ROOT / "worlds" / "slope60.yaml").read_text())["pad"]
     w["pad"]["center_ned_m"] = [c + d for c, d in zip(w["pad"]["center_ned_m"], offset)]
     world = tmp_path / "displaced.yaml"
     world.write_text(yaml.safe_dump(w))
-    code, s, log = gcs(MISSIONS / "slope60.yaml", "--lockstep", "--world", str(world))
+    return world
+
+
+@pytest.mark.parametrize("offset", [[0.2, 0.0, 0.0], [0.0, 0.2, 0.0], [0.0, -0.2, 0.0], [0.0, 0.0, -0.2]])
+def test_displaced_pad_is_still_hit_at_60_degrees(gcs, tmp_path, offset):
+    """The mission says one place, mocap sees another, 0.2 m away (inside the survey
+    tolerance): the closed-loop flare follows mocap and bonds on its first touch, on the real
+    pad's centre line (not the surveyed one's, 0.2 m to the side in the lateral cases)."""
+    code, s, log = gcs(MISSIONS / "slope60.yaml", "--lockstep", "--world", str(_displaced_world(tmp_path, offset)))
+    _bonds_on_first_contact(code, s, log, 60)
+    up, lateral, _ = s["sitl_truth"]["touchdown"]["pos_pad_m"]       # from the real pad's centre
+    assert abs(lateral) < 0.08 and abs(up) < 0.3
+
+
+def test_a_pad_nearer_than_surveyed_is_missed_safely(gcs, tmp_path):
+    """0.2 m towards the approach: the first touch slides over the Velcro's limit (1.02 m/s along
+    the plate, 1.0 allowed), the pull-off finds it loose and the vehicle lands: a miss, safe,
+    and the ground station says so (issue 11: bonded, or aborted safely)."""
+    code, s, log = gcs(MISSIONS / "slope60.yaml", "--lockstep", "--world", str(_displaced_world(tmp_path, [-0.2, 0, 0])))
     assert code == 0, log
-    assert s["outcome"] == "bonded", log
-    pos = s["sitl_truth"]["touchdown"]["pos_pad_m"]
-    assert math.hypot(pos[0], pos[1]) < 0.15      # near the real pad's centre, not the nominal one
+    assert s["sitl_truth"]["verdict"] == "landed" and s["outcome"] == "aborted", log
+    assert not s["corridor"]["violated"]
+
+
+@pytest.mark.parametrize("offset", [[2.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+def test_a_pad_far_from_its_survey_is_refused_before_the_approach(gcs, tmp_path, offset):
+    """Issue 11's unannounced displacements (2 m along the approach, 1 m sideways): the measured
+    pad is refused against its survey before the approach, the vehicle lands where it is, and
+    nothing touches the pad."""
+    code, s, log = gcs(MISSIONS / "slope60.yaml", "--lockstep", "--world", str(_displaced_world(tmp_path, offset)))
+    assert code == 0, log
+    assert s["outcome"] == "aborted" and s["abort_reason"] == "pad_check", log
+    assert "from its survey" in log
+    truth = s["sitl_truth"]
+    assert truth["verdict"] == "landed" and truth.get("first_contact") is None, truth
+    names = [p["name"] for p in s["phases"]]
+    assert "APPROACH" not in names and "FLARE" not in names
 
 
 def _stall_both(proc) -> None:
