@@ -145,3 +145,32 @@ def test_a_pad_glitch_is_refused_but_a_pad_that_moved_is_followed():
         moved = pad_step(moved, sample(1.02 + 0.01 * k, PAD_CENTER + [0.3, 0.0, 0.0], PAD_ROT, body="pad"))
     assert moved.moves == 1
     np.testing.assert_allclose(moved.center_ned_m, PAD_CENTER + [0.3, 0.0, 0.0])
+
+
+def _flying(pitch_rad: float, roll_rad: float = 0.0, v=(2.0, 0.0, 0.5)):
+    """An estimate of a vehicle moving at ``v`` (NED) with that attitude, last pose at t = 1 s."""
+    from contract.frames import q_wxyz_from_euler
+    est = None
+    for k in range(30):
+        t = 0.71 + 0.01 * k
+        est = estimate_step(est, PoseSample("heli", t, np.array(v) * t, q_wxyz_from_euler(roll_rad, pitch_rad, 0.0), t))
+    return est
+
+
+def test_a_late_pose_is_dead_reckoned_with_the_attitudes_acceleration():
+    """Issue 11: mocap silent 0.2 s in the approach, the vehicle pitched 20 deg nose down keeps
+    accelerating (g tan 20 deg = 3.57 m/s^2 forward); the coasted estimate says so, in speed
+    and in position, and holds its altitude rate; a level vehicle coasts at constant velocity."""
+    from gcs.estimation.estimator import coasted
+    est = _flying(math.radians(-20.0))
+    assert coasted(est, est.t_rx_s + 0.01, 0.015) is est                  # not late: the estimate itself
+    c = coasted(est, est.t_rx_s + 0.2, 0.015)
+    a = 9.80665 * math.tan(math.radians(20.0))
+    np.testing.assert_allclose(c.vel_ned_m_s - est.vel_ned_m_s, [0.2 * a, 0.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(c.pos_ned_m - est.pos_ned_m, est.vel_ned_m_s * 0.2 + [0.5 * a * 0.04, 0.0, 0.0],
+                               atol=1e-9)
+    assert c.t_s == est.t_s and c.age_s(est.t_rx_s + 0.2) == pytest.approx(0.2)   # its age still says how late
+    level = _flying(0.0)
+    np.testing.assert_allclose(coasted(level, level.t_rx_s + 0.2, 0.015).vel_ned_m_s, level.vel_ned_m_s, atol=1e-9)
+    rolled = coasted(_flying(0.0, math.radians(10.0)), 1.2, 0.015)       # rolled right: accelerates east
+    assert rolled.vel_ned_m_s[1] == pytest.approx(0.2 * 9.80665 * math.tan(math.radians(10.0)), abs=1e-6)

@@ -22,19 +22,14 @@ pytestmark = pytest.mark.integration
 SLOPE60 = MISSIONS / "slope60.yaml"
 
 # fault, expected outcome, expected abort reason, SITL verdict
-# Issue 11, open: these fault times were set on the first round's helicopter; on the default one
-# the same moment is 0.1 to 0.2 s before the flare, and the open-loop brake (planned with the
-# identified, slower pitch response, after 0.25 s of dead-reckoned coasting) no longer stops
-# short of the pad.
-_NEAR_PAD_MOCAP = ("issue 11: mocap lost 0.1 s before the flare on the default helicopter: the dead-reckoned "
-                   "brake comes too late, rotor strike on the pad at 2.8 to 3.3 m/s")
-
 CASES = [
     ("mocap_dropout@liftoff+5.1s:1s", "failsafe", "mocap_lost", "landed"),       # in the hover
-    pytest.param("mocap_dropout@liftoff+7.9s:1s", "failsafe", "mocap_lost", "landed",   # in the approach, near the pad
-                 marks=pytest.mark.xfail(strict=True, reason=_NEAR_PAD_MOCAP)),
-    pytest.param("mocap_freeze@liftoff+7.8s:0.5s", "failsafe", "mocap_lost", "landed",  # repeated timestamps
-                 marks=pytest.mark.xfail(strict=True, reason=_NEAR_PAD_MOCAP)),
+    # in the approach, 0.1 s before the flare: the switch comes on the dead-reckoned estimate
+    # (its velocity carried by the attitude's acceleration), the loss is declared in the flare
+    # and the brake from the flare's pitch-up stops the vehicle (issue 11; a rotor strike on the
+    # pad at 2.8 to 3.3 m/s while the dead reckoning held the velocity constant)
+    ("mocap_dropout@liftoff+7.9s:1s", "failsafe", "mocap_lost", "landed"),
+    ("mocap_freeze@liftoff+7.8s:0.5s", "failsafe", "mocap_lost", "landed"),   # repeated timestamps
     ("mocap_jump@liftoff+7.6s", "bonded", "landing_sequence", "bonded"),       # one 1.5 m outlier, rejected
     # short loss in the hover, ridden out, then the landing as without the fault (it missed by
     # 0.07 m/s along the plate until the flare model was re-identified, issue 11's third session)

@@ -217,7 +217,8 @@ class Runner:
         prev_phase = self.seq.phase
         if prev_phase is Phase.PREFLIGHT:
             self._follow_param_reads()
-        self.seq, out = step(self.seq, self._inputs(now, dt, abort), self.cfg)
+        inp = self._inputs(now, dt, abort)
+        self.seq, out = step(self.seq, inp, self.cfg)
         events = out.events if miss_line is None else (*out.events, miss_line)
         for e in events:
             self.out(f"[{now:8.2f}] {e}")
@@ -225,7 +226,8 @@ class Runner:
         if self.seq.phase is not prev_phase:
             self.out(f"[{now:8.2f}] phase {prev_phase.value} -> {self.seq.phase.value}")
         self._requests(out.requests, now)
-        self.target, self.cs, self.ref = guide(out.guidance, self.est, self.cs, self.model, self.gains, dt)
+        # the loops fly the estimate the sequencer decided on: dead-reckoned when a pose is late
+        self.target, self.cs, self.ref = guide(out.guidance, inp.est, self.cs, self.model, self.gains, dt)
         self.link.service(now)
         if self.link.vehicle_seen:              # before, a UDP link has nowhere to send
             if self.vehicle.ekf_origin is not None and not self.extnav.origin_confirmed:

@@ -17,7 +17,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from contract.frames import (dcm_from_q_wxyz, euler_from_q_wxyz, euler_from_rotation, q_mul_wxyz, q_wxyz_from_rotation, q_wxyz_from_rotvec,
+from contract.frames import (GRAVITY_M_S2, dcm_from_q_wxyz, euler_from_q_wxyz, euler_from_rotation, q_mul_wxyz, q_wxyz_from_rotation, q_wxyz_from_rotvec,
                             rotation_from_q_wxyz, rotvec_between_q)
 
 
@@ -58,15 +58,23 @@ class Estimate:
 
 def coasted(est: Estimate | None, now_s: float, after_s: float) -> Estimate | None:
     """The estimate dead-reckoned to ``now_s`` once no pose has arrived for ``after_s``:
-    position advanced by the velocity, attitude by the body rates, over the pose's age. Its
-    timestamps stay the last pose's, so its age still says how long mocap has been silent
-    (a lab's tracker drops out for 50 to 200 ms now and then: docs/worlds.md)."""
+    velocity advanced by the acceleration the attitude implies for level flight (the thrust
+    along the body's -z holding the weight: g (e_z - z_body / z_body_down), horizontal; a
+    vehicle pitched 20 deg nose down gains 3.6 m/s^2 forward), position by that velocity,
+    attitude by the body rates, over the pose's age. Its timestamps stay the last pose's, so
+    its age still says how long mocap has been silent (a lab's tracker drops out for 50 to 200
+    ms now and then: docs/worlds.md)."""
     if est is None:
         return None
     age = est.age_s(now_s)
     if not age > after_s:
         return est
-    return replace(est, pos_ned_m=est.pos_ned_m + est.vel_ned_m_s * age,
+    q = est.history[-1][2] if est.history else q_wxyz_from_rotation(est.rot)
+    z_body = dcm_from_q_wxyz(q)[:, 2]
+    k = GRAVITY_M_S2 / max(float(z_body[2]), 0.5)         # thrust per mass holding the weight, tilt <= 60 deg
+    accel = np.array((-k * float(z_body[0]), -k * float(z_body[1]), 0.0))
+    return replace(est, pos_ned_m=est.pos_ned_m + est.vel_ned_m_s * age + 0.5 * age * age * accel,
+                   vel_ned_m_s=est.vel_ned_m_s + accel * age,
                    rot=est.rot * Rotation.from_rotvec(est.omega_frd_rad_s * age), euler_rad=None)
 
 
