@@ -37,10 +37,11 @@ CASES = [
     ("link_loss@liftoff+5.1s:5s", "failsafe", "link_lost", "landed"),            # vehicle GUID_TIMEOUT lands it
     ("battery_low@liftoff+6.6s", "aborted", "low_battery", "landed"),          # no landing attempt below reserve
     ("battery_low@liftoff+7.4s", "aborted", "low_battery", "landed"),          # low battery during the approach
-    pytest.param("gust@liftoff+7.3s:1s", "aborted", "corridor", "landed",              # predicted breach in the approach
-                 marks=pytest.mark.xfail(strict=True, reason=(
-                     "issue 11: on the default helicopter the gust's corridor abort comes too late to brake: "
-                     "rotor strike at 2.2 m/s on the pad"))),
+    # a gust in the approach pushes the vehicle across the pad's centre line: no flare off the line
+    # (the switch requires it, issue 11); the abort brakes, the recovery's corridor look-ahead
+    # is the reason recorded. Before, the flare started 0.62 m off the line and the rotor struck
+    # the plate's side edge.
+    ("gust@liftoff+7.3s:1s", "aborted", "corridor", "landed"),
 ]
 
 

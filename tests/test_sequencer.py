@@ -344,6 +344,20 @@ def test_approach_switches_to_flare_online():
     assert s.pitch_cmd_rad == pytest.approx(e.euler[1])
 
 
+@pytest.mark.parametrize("dy, vy", [(0.3, 0.0), (-0.3, 0.0), (0.0, 0.8), (0.1, -0.8)])
+def test_no_flare_off_the_pads_centre_line(dy, vy):
+    """Issue 11: the flare is planned in the approach's vertical plane, so the switch requires
+    the vehicle near the centre line and not drifting across it; still off it near the pad, the
+    approach aborts while the brake can stop (a gust pushed one 0.62 m aside into the flare)."""
+    e0 = glide(1.1)
+    e = replace(e0, pos_ned_m=e0.pos_ned_m + [0.0, dy, 0.0], vel_ned_m_s=e0.vel_ned_m_s + [0.0, vy, 0.0])
+    s, out = step(state(Phase.APPROACH, 0.0, approach_vx_m_s=VX_TARGET), inp(1.0, e), CFG)
+    assert s.phase is Phase.ABORT and s.abort_reason is AbortReason.NO_FLARE_SOLUTION
+    assert any("off the pad's centre line" in ev for ev in out.events)
+    on_line = replace(e0, pos_ned_m=e0.pos_ned_m + [0.0, 0.1, 0.0], vel_ned_m_s=e0.vel_ned_m_s + [0.0, 0.3, 0.0])
+    assert step(state(Phase.APPROACH, 0.0, approach_vx_m_s=VX_TARGET), inp(1.0, on_line), CFG)[0].phase is Phase.FLARE
+
+
 def test_approach_does_not_switch_before_reaching_approach_speed():
     s, out = step(state(Phase.APPROACH, 0.0, approach_vx_m_s=0.0), inp(1.0, glide(1.1)), CFG)
     assert s.phase is Phase.APPROACH

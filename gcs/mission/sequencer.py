@@ -157,6 +157,12 @@ class SequencerConfig:
     takeoff_climb_m_s: float = 0.8        # the altitude target rises at this rate after lift-off (vz_max)
     glide_rad: float | None = None
     switch_offset_tol_m: float = 0.15     # switch only when the predicted contact is this near the centre
+    # .. and the vehicle this near the pad's centre line, drifting across it no faster than this
+    # (the flare is planned in the approach's vertical plane: a lateral error flies into the flare
+    # unchanged, and a rotor over the plate's side edge strikes it)
+    switch_lateral_tol_m: float = 0.2
+    switch_lateral_speed_m_s: float = 0.5
+    off_line_abort_contact_s: float = 0.9   # still off the line this near the pad: abort while the brake can stop
     go_around_contact_s: float = 0.4      # no flare solution this close to the pad: the softest contact
     off_plate_ticks: int = 3              # re-plans in a row missing the plate before the flare is called missed
     contact_h_m: float = 0.03             # CG this close to the touchdown plane counts as contact
@@ -679,7 +685,13 @@ def _switch_online(st: SeqState, inp: Inputs, cfg: SequencerConfig, pad: PadFram
     approach_thrusts = (approach_thrust_n(est, cfg.flare_model),) * 20
     plan = plan_flare(est.pos_ned_m, est.vel_ned_m_s, est.euler[1], est.euler[1], pad.center_ned_m, pad.pitch_rad,
                       cfg.skid_depth_m, cfg.flare_model, pitch_rate(est), thrust_history_n=approach_thrusts)
-    if plan.feasible and abs(plan.offset_m) <= cfg.switch_offset_tol_m and at_speed:
+    lateral_m, lateral_m_s = float(est.pos_ned_m[1] - pad.center_ned_m[1]), float(est.vel_ned_m_s[1])
+    on_line = abs(lateral_m) <= cfg.switch_lateral_tol_m and abs(lateral_m_s) <= cfg.switch_lateral_speed_m_s
+    if plan.t_contact_s < cfg.off_line_abort_contact_s and not on_line:
+        st = _go(st, Phase.ABORT, t, abort_reason=AbortReason.NO_FLARE_SOLUTION)
+        return st, Output(g, (), (f"abort: {lateral_m:+.2f} m off the pad's centre line, drifting {lateral_m_s:+.2f} m/s "
+                                  f"(the flare needs {cfg.switch_lateral_tol_m:g} m, {cfg.switch_lateral_speed_m_s:g} m/s)",))
+    if plan.feasible and abs(plan.offset_m) <= cfg.switch_offset_tol_m and at_speed and on_line:
         st = _go(st, Phase.FLARE, t, pitch_cmd_rad=est.euler[1], flare_plan=plan,
                  flare_switch_x_m=float(est.pos_ned_m[0]), flare_t_contact_s=plan.t_contact_s,
                  flare_thrusts_n=approach_thrusts, flare_cmds_rad=(est.euler[1],) * 20, flare_off_plate_ticks=0)
