@@ -148,6 +148,32 @@ def _pitch_kernel(th, q, thc, tt, wt, a, af, queue, steps, dt, k, qmax, aq, shap
     return out, rates
 
 
+def _pitch_paths(pitch_rad: float, pitch_rate_rad_s: float, pitch_cmd_rad: float, targets, m: FlareModel,
+                 steps: int, cmd_history_rad=None) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`pitch_response` towards each final pitch of ``targets`` at once: (pitch, pitch
+    rate), each (steps, n_targets), C order, in one compiled call (the same loop)."""
+    th, q, thc = float(pitch_rad), float(pitch_rate_rad_s), float(pitch_cmd_rad)
+    n = delay_steps(m)
+    queue = list(cmd_history_rad)[-n:] if cmd_history_rad is not None and n else []
+    queue = [thc] * (n - len(queue)) + queue
+    return _pitch_paths_kernel(th, q, thc, th, q, np.asarray(targets, dtype=float),
+                               math.exp(-m.dt_s / m.pitch_filter_tau_s), np.array(queue, dtype=float), steps,
+                               *_response_args(m))
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _pitch_paths_kernel(th, q, thc, tt, wt, targets, af, queue, steps, dt, k, qmax, aq, shaped, tc, acc,
+                        rmax, ff):   # pragma: no cover - compiled
+    n_t = targets.shape[0]
+    ths, qs = np.empty((steps, n_t)), np.empty((steps, n_t))
+    for c in range(n_t):
+        out, rates = _pitch_kernel(th, q, thc, tt, wt, targets[c], af, queue, steps, dt, k, qmax, aq, shaped, tc,
+                                   acc, rmax, ff)
+        ths[:, c] = out
+        qs[:, c] = rates
+    return ths, qs
+
+
 def delay_steps(m: FlareModel) -> int:
     """The command delay in planner steps."""
     return max(0, int(round(m.delay_s / m.dt_s)))
@@ -343,7 +369,7 @@ def plan_flare(pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, pitch_rad: float,
                thrust_history_n=None, pitch_target_rad: float | None = None) -> FlarePlan:
     """Predict the flare for a grid of thrust laws and return the best one.
 
-    One pitch path per final pitch target (:func:`pitch_response`), the thrust laws on each
+    One pitch path per final pitch target (:func:`pitch_response`, all at once: :func:`_pitch_paths`), the thrust laws on each
     (:func:`thrust_laws`, evaluated as :func:`laws_of`), every candidate integrated by :func:`_fly` until it crosses
     the touchdown plane; each judged by :func:`_judge`, under the nominal response and the
     later ones of ``m.response_margins_s``. ``pitch_target_rad``: the final pitch already chosen
@@ -357,10 +383,9 @@ def plan_flare(pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, pitch_rad: float,
     # One pitch path per final pitch target: the pad's pitch, or short of it (the disc still
     # tilted back from the pad at contact keeps pushing upslope against gravity's pull down it).
     targets = [a - d for d in m.pitch_shortfalls_rad] if pitch_target_rad is None else [float(pitch_target_rad)]
-    nominal = [pitch_response(pitch_rad, pitch_rate_rad_s, pitch_cmd_rad, tgt, m, steps, cmd_history_rad=cmd_history_rad)
-               for tgt in targets]
+    nominal = _pitch_paths(pitch_rad, pitch_rate_rad_s, pitch_cmd_rad, targets, m, steps, cmd_history_rad)
     # the thrust laws (thrust_laws, as parameters: laws_of) on each nominal path, target-major
-    sin_null = np.maximum(np.sin(a - np.array([r[0] for r in nominal]).T), 0.05)     # (steps, n_targets)
+    sin_null = np.maximum(np.sin(a - nominal[0]), 0.05)                # (steps, n_targets)
     n_laws = len(laws_of(m)[0])
     path_of = np.repeat(np.arange(len(targets)), n_laws)               # each candidate's pitch path
     law_of = np.tile(np.arange(n_laws), len(targets))
@@ -370,11 +395,8 @@ def plan_flare(pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, pitch_rad: float,
     worst = None
     for extra in (0.0,) + tuple(m.response_margins_s):
         mm = replace(m, delay_s=m.delay_s + extra, thrust_delay_s=m.thrust_delay_s + extra) if extra else m
-        resp = nominal if not extra else [
-            pitch_response(pitch_rad, pitch_rate_rad_s, pitch_cmd_rad, tgt, mm, steps, cmd_history_rad=cmd_history_rad)
-            for tgt in targets]
-        th = np.array([r[0] for r in resp]).T                          # (steps, n_targets)
-        qs = np.array([r[1] for r in resp]).T
+        th, qs = nominal if not extra else _pitch_paths(pitch_rad, pitch_rate_rad_s, pitch_cmd_rad, targets, mm, steps,
+                                                        cmd_history_rad)
         *flown, thrust0 = _fly(rel, vel_ned_m_s, th, qs, sin_null, path_of, law_of, n, a, skid_depth_m, mm,
                                thrust_history_n)
         out = _judge(*flown, n, t_up, a, m)
@@ -399,17 +421,40 @@ def warm_up(m: FlareModel) -> None:
 
 
 def _judge(x_c, v_c, t_c, th_c, q_c, n, t_up, a, m: FlareModel):
-    """Cost and feasibility of each candidate's contact, and its figures (t, s, vn, vt, err, |q|)."""
-    done = np.isfinite(t_c)
+    """Cost and feasibility of each candidate's contact, and its figures (t, s, vn, vt, err, |q|).
+    The projections are NumPy's (its products sum as the planner always has); the cost and the
+    feasibility, :func:`_judge_kernel`, compiled."""
     s = x_c @ t_up
     vn = -(v_c @ n)
     vt = np.abs(v_c @ t_up)
     err = np.abs(th_c - a)
-    cost = np.where(done, (s / 0.1) ** 2 + (vt / 0.3) ** 2 + ((vn - m.target_normal_speed_m_s) / 0.25) ** 2
-                    + (err / m.align_tol_rad) ** 2 + (q_c / m.max_contact_rate_rad_s) ** 2, 1e6 + x_c @ n)
-    ok = (done & (err <= m.align_tol_rad) & (q_c <= m.max_contact_rate_rad_s) & (np.abs(s) <= 0.35)
-          & (vt <= m.max_tangential_speed_m_s) & (vn >= m.min_normal_speed_m_s) & (vn <= m.max_normal_speed_m_s))
+    h = x_c @ n
+    cost, ok = _judge_kernel(t_c, s, vn, vt, err, q_c, h, float(m.target_normal_speed_m_s), float(m.align_tol_rad),
+                             float(m.max_contact_rate_rad_s), float(m.max_tangential_speed_m_s),
+                             float(m.min_normal_speed_m_s), float(m.max_normal_speed_m_s))
     return cost, ok, (t_c, s, vn, vt, err, q_c)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _judge_kernel(t_c, s, vn, vt, err, q_c, h, vn_target, align_tol, rate_max, vt_max, vn_min,
+                  vn_max):   # pragma: no cover - compiled
+    """Per candidate, from its contact's upslope offset ``s``, closing speed ``vn``, speed along
+    the plate ``vt``, misalignment ``err``, pitch rate ``q_c``: the cost, a sum of squares each
+    scaled by its tolerance (1e6 plus the final height ``h`` for one that never reaches the
+    plane), and feasibility."""
+    k = t_c.shape[0]
+    cost, ok = np.empty(k), np.empty(k, np.bool_)
+    for j in range(k):
+        done = t_c[j] < np.inf
+        if done:
+            c1, c2, c3 = s[j] / 0.1, vt[j] / 0.3, (vn[j] - vn_target) / 0.25
+            c4, c5 = err[j] / align_tol, q_c[j] / rate_max
+            cost[j] = c1 * c1 + c2 * c2 + c3 * c3 + c4 * c4 + c5 * c5
+        else:
+            cost[j] = 1e6 + h[j]
+        ok[j] = (done and err[j] <= align_tol and q_c[j] <= rate_max and abs(s[j]) <= 0.35 and vt[j] <= vt_max
+                 and vn[j] >= vn_min and vn[j] <= vn_max)
+    return cost, ok
 
 
 def _brake_final_speed(u0: float, th0: float, q0: float, brake: float, hold_s: float, m: FlareModel) -> float:
