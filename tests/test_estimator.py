@@ -163,14 +163,26 @@ def test_a_late_pose_is_dead_reckoned_with_the_attitudes_acceleration():
     and in position, and holds its altitude rate; a level vehicle coasts at constant velocity."""
     from gcs.estimation.estimator import coasted
     est = _flying(math.radians(-20.0))
-    assert coasted(est, est.t_rx_s + 0.01, 0.015) is est                  # not late: the estimate itself
-    c = coasted(est, est.t_rx_s + 0.2, 0.015)
+    assert coasted(est, est.t_rx_s + 0.01, 0.015, level_flight=True) is est      # not late: the estimate itself
+    c = coasted(est, est.t_rx_s + 0.2, 0.015, level_flight=True)
     a = 9.80665 * math.tan(math.radians(20.0))
     np.testing.assert_allclose(c.vel_ned_m_s - est.vel_ned_m_s, [0.2 * a, 0.0, 0.0], atol=1e-9)
     np.testing.assert_allclose(c.pos_ned_m - est.pos_ned_m, est.vel_ned_m_s * 0.2 + [0.5 * a * 0.04, 0.0, 0.0],
                                atol=1e-9)
     assert c.t_s == est.t_s and c.age_s(est.t_rx_s + 0.2) == pytest.approx(0.2)   # its age still says how late
     level = _flying(0.0)
-    np.testing.assert_allclose(coasted(level, level.t_rx_s + 0.2, 0.015).vel_ned_m_s, level.vel_ned_m_s, atol=1e-9)
-    rolled = coasted(_flying(0.0, math.radians(10.0)), 1.2, 0.015)       # rolled right: accelerates east
+    np.testing.assert_allclose(coasted(level, level.t_rx_s + 0.2, 0.015, level_flight=True).vel_ned_m_s,
+                               level.vel_ned_m_s, atol=1e-9)
+    rolled = coasted(_flying(0.0, math.radians(10.0)), 1.2, 0.015, level_flight=True)   # rolled right: accelerates east
     assert rolled.vel_ned_m_s[1] == pytest.approx(0.2 * 9.80665 * math.tan(math.radians(10.0)), abs=1e-6)
+
+
+def test_a_vehicle_on_the_pad_coasts_in_place():
+    """Out of level flight (on the 60 deg pad, in the pull-off) no acceleration is assumed: a
+    still vehicle pitched 60 deg stays where it was through a 0.25 s dropout (the level-flight
+    rule would have sent it 0.53 m off at 4.25 m/s, and the pull-off would read it as loose)."""
+    from gcs.estimation.estimator import coasted
+    still = _flying(math.radians(60.0), v=(0.0, 0.0, 0.0))
+    c = coasted(still, still.t_rx_s + 0.25, 0.015)
+    np.testing.assert_allclose(c.pos_ned_m, still.pos_ned_m, atol=1e-12)
+    np.testing.assert_allclose(c.vel_ned_m_s, still.vel_ned_m_s, atol=1e-12)

@@ -41,6 +41,8 @@ from gcs.view.dashboard import plain_line
 
 
 MOCAP_GAP_S = 0.1      # no helicopter pose for longer than this: one mocap gap (the dashboard's count)
+# the phases whose dead reckoning may assume the thrust holds the weight (gcs.estimation.estimator.coasted)
+LEVEL_FLIGHT = frozenset({Phase.HOVER, Phase.APPROACH})
 MISS_BURST_S = 1.0     # deadline misses closer together than this are one burst, logged once
 
 
@@ -69,6 +71,7 @@ class Runner:
         else:
             self.pacer = FreeRunning(clock, link, data_fds, self._read)
         self.est: Estimate | None = None
+        self._pose_phase: Phase | None = None      # the sequencer's phase when the newest accepted heli pose arrived
         self.pad: PadEstimate | None = None
         self.vehicle = VehicleStatus()
         self.impact = ImpactState()
@@ -113,7 +116,10 @@ class Runner:
         for s in self.mocap.poll(now):
             s = frame.sample_in(s)       # the ground station flies in the approach frame
             if s.body == "heli":
+                before = self.est
                 self.est = estimate_step(self.est, s, self.est_cfg)
+                if self.est is not None and (before is None or self.est.t_s != before.t_s):   # accepted
+                    self._pose_phase = self.seq.phase
                 self._heli_rate.received(s.t_rx_s)
                 if self._last_heli_rx_s is not None and s.t_rx_s - self._last_heli_rx_s > MOCAP_GAP_S:
                     self.mocap_gaps += 1
@@ -148,7 +154,8 @@ class Runner:
         link_ok = s.heartbeat_t_s is not None and now - s.heartbeat_t_s <= self.cfg.link_timeout_s and not self.child_died
         # a pose late by more than a frame and a half: the controller flies the dead-reckoned
         # state until mocap is back or mocap_timeout_s has passed
-        est = coasted(self.est, now, 1.5 / c.mocap_min_rate_hz)
+        # the last pose's phase says how the vehicle flew while mocap has been silent since
+        est = coasted(self.est, now, 1.5 / c.mocap_min_rate_hz, level_flight=self._pose_phase in LEVEL_FLIGHT)
         return Inputs(t_s=now, est=est, est_fresh=fresh, pad=self.pad, link_ok=link_ok, armed=s.armed,
                       guided=s.mode == GUIDED_NOGPS, runup_s=runup_estimate_s(s.params), rpm_ok=rpm_ok,
                       landed=s.on_ground, operator_abort=operator_abort, crash=self.crash.reason if self.crash else None,

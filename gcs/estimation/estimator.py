@@ -56,23 +56,29 @@ class Estimate:
         return now_s - self.t_rx_s
 
 
-def coasted(est: Estimate | None, now_s: float, after_s: float) -> Estimate | None:
+def coasted(est: Estimate | None, now_s: float, after_s: float, level_flight: bool = False) -> Estimate | None:
     """The estimate dead-reckoned to ``now_s`` once no pose has arrived for ``after_s``:
-    velocity advanced by the acceleration the attitude implies for level flight (the thrust
-    along the body's -z holding the weight: g (e_z - z_body / z_body_down), horizontal; a
-    vehicle pitched 20 deg nose down gains 3.6 m/s^2 forward), position by that velocity,
-    attitude by the body rates, over the pose's age. Its timestamps stay the last pose's, so
-    its age still says how long mocap has been silent (a lab's tracker drops out for 50 to 200
-    ms now and then: docs/worlds.md)."""
+    position advanced by the velocity, attitude by the body rates, over the pose's age. Its
+    timestamps stay the last pose's, so its age still says how long mocap has been silent
+    (a lab's tracker drops out for 50 to 200 ms now and then: docs/worlds.md).
+
+    ``level_flight``: the vehicle flies free, its thrust holding its weight (the hover and the
+    approach, where the cascade holds the altitude or the glide's steady descent): the velocity
+    is advanced too, by the acceleration the attitude then implies, g (e_z - z_body /
+    z_body_down), horizontal (pitched 20 deg nose down: 3.6 m/s^2 forward). Nowhere else: a
+    vehicle resting on the pad or the floor, held by its contact, or flaring with a thrust that
+    is not the weight's, would be sent off at up to 17 m/s^2 by the same rule."""
     if est is None:
         return None
     age = est.age_s(now_s)
     if not age > after_s:
         return est
-    q = est.history[-1][2] if est.history else q_wxyz_from_rotation(est.rot)
-    z_body = dcm_from_q_wxyz(q)[:, 2]
-    k = GRAVITY_M_S2 / max(float(z_body[2]), 0.5)         # thrust per mass holding the weight, tilt <= 60 deg
-    accel = np.array((-k * float(z_body[0]), -k * float(z_body[1]), 0.0))
+    accel = np.zeros(3)
+    if level_flight:
+        q = est.history[-1][2] if est.history else q_wxyz_from_rotation(est.rot)
+        z_body = dcm_from_q_wxyz(q)[:, 2]
+        k = GRAVITY_M_S2 / max(float(z_body[2]), 0.5)      # thrust per mass holding the weight, tilt <= 60 deg
+        accel = np.array((-k * float(z_body[0]), -k * float(z_body[1]), 0.0))
     return replace(est, pos_ned_m=est.pos_ned_m + est.vel_ned_m_s * age + 0.5 * age * age * accel,
                    vel_ned_m_s=est.vel_ned_m_s + accel * age,
                    rot=est.rot * Rotation.from_rotvec(est.omega_frd_rad_s * age), euler_rad=None)

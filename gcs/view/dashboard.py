@@ -331,7 +331,7 @@ def _pad(s: Snapshot) -> Panel:
     g = Table.grid(padding=(0, 2))
     g.add_column(style="bold", no_wrap=True)
     g.add_column(no_wrap=True)
-    g.add_row("pad pos NED m", _vec(s.pad_pos_ned_m))
+    g.add_row("pad pos NED m" if s.approach_heading_deg == 0.0 else "pad pos xyD m", _vec(s.pad_pos_ned_m))
     g.add_row("pad pitch", Text(f"{_num(_deg(s.pad_pitch_rad), '.1f')} deg"))
     g.add_row("distance", Text(f"{_num(s.pad_distance_m, '.2f')} m"))
     g.add_row("alignment", Text(f"{_num(_deg(s.pad_alignment_rad), '.1f')} deg"))
