@@ -187,3 +187,15 @@ def test_the_sitl_is_handed_the_pad_heading():
     with pytest.raises(argparse.ArgumentTypeError):
         _pad_arg("0,0,-1,60,1.2,200")
     assert q_wxyz_from_rotation(g.rotation) == pytest.approx(g.q_wxyz, abs=1e-12)
+
+
+def test_the_figures_name_the_logs_frame(tmp_path):
+    """gcs plot labels a turned flight's axes along and across its approach, read from the
+    summary's approach_heading_deg; the lab's north and east otherwise (and for older logs)."""
+    import json
+    from gcs.view.plot import load_meta
+    (tmp_path / "summary.json").write_text(json.dumps({"mission": "m", "outcome": "bonded",
+                                                       "approach_heading_deg": 135.0}))
+    assert load_meta(tmp_path).axes == ("approach", "right of approach")
+    (tmp_path / "summary.json").write_text(json.dumps({"mission": "m", "outcome": "bonded"}))
+    assert load_meta(tmp_path).axes == ("north", "east")

@@ -2,7 +2,8 @@
 
 What a controls engineer looks at first, each against what the loops were asked for:
 
-* trajectory.png: side view (north x against altitude) and top view (north x against east y),
+* trajectory.png: side view (north x against altitude) and top view (north x against east y;
+  for a pad not facing south, x along its approach and y to the right: the log's approach frame),
   the same x range and equal axes so the geometry is true; the attitude drawn as a fuselage
   segment every 0.06 s (the paper's Fig. 8/10), coloured by phase; the pad where mocap
   measured it; the corridor from the flown mission (``mission.yaml`` in the log);
@@ -76,6 +77,14 @@ class FlightMeta:
     outcome: str
     abort_reason: str | None
     log_name: str
+    # the log's frame: the approach frame's heading from north (summary ``approach_heading_deg``;
+    # 0, the lab's NED, for a pad facing south and in older logs)
+    approach_heading_deg: float = 0.0
+
+    @property
+    def axes(self) -> tuple[str, str]:
+        """The horizontal axes' names in the figures."""
+        return ("north", "east") if not self.approach_heading_deg else ("approach", "right of approach")
 
     @property
     def title(self) -> str:
@@ -94,7 +103,7 @@ def load_meta(log_dir: str | Path) -> FlightMeta:
         s = {}
     mission = s.get("mission") or _mission_yaml(log_dir).get("name") or log_dir.name
     return FlightMeta(str(mission), s.get("seed"), s.get("outcome", "no summary.json"), s.get("abort_reason"),
-                      log_dir.name)
+                      log_dir.name, float(s.get("approach_heading_deg") or 0.0))
 
 
 def _mission_yaml(log_dir: Path) -> dict:
@@ -331,10 +340,12 @@ def trajectory_figure(d, spans, win: Window, meta: FlightMeta, log_dir: Path):
         ax_s.plot([c["x_min_m"], c["x_min_m"], c["x_max_m"], c["x_max_m"]], [0.0, c["ceiling_m"], c["ceiling_m"], 0.0],
                   color="0.4", ls="--", lw=0.8, label="corridor")
     ax_s.axhline(0.0, color="k", lw=0.8)
-    # north to the right and up up: the viewer stands east of the flight, looking west
-    ax_s.set(ylabel="altitude (up) [m]", title="side view, from the east (looking west)", xlim=(x_lo, x_hi),
+    # x (north, or along the approach) to the right and up up: the viewer stands on the +y side
+    side = "from the east (looking west)" if not meta.approach_heading_deg else "from the approach's right"
+    ax_s.set(ylabel="altitude (up) [m]", title=f"side view, {side}", xlim=(x_lo, x_hi),
              ylim=(alt_lo, alt_hi))
-    ax_t.set(xlabel="north x [m]", ylabel="east y [m]", title="top view, looking down", ylim=(y_hi, y_lo))
+    ax_t.set(xlabel=f"{meta.axes[0]} x [m]", ylabel=f"{meta.axes[1]} y [m]", title="top view, looking down",
+             ylim=(y_hi, y_lo))
     for ax in (ax_s, ax_t):
         ax.set_aspect("equal", adjustable="box")
         ax.grid(alpha=0.3)
@@ -377,14 +388,16 @@ def _track_figure(d, spans, win: Window, meta: FlightMeta, name: str, rows, ref_
 
 
 def position_figure(d, spans, win: Window, meta: FlightMeta):
-    return _track_figure(d, spans, win, meta, "Position", (("x_m", "x_cmd_m", "north x [m]", 1.0),
-                                                           ("y_m", "y_cmd_m", "east y [m]", 1.0),
+    a, b = meta.axes
+    return _track_figure(d, spans, win, meta, "Position", (("x_m", "x_cmd_m", f"{a} x [m]", 1.0),
+                                                           ("y_m", "y_cmd_m", f"{b} y [m]", 1.0),
                                                            ("z_m", "z_cmd_m", "altitude -z [m]", -1.0)), "reference")
 
 
 def velocity_figure(d, spans, win: Window, meta: FlightMeta):
-    return _track_figure(d, spans, win, meta, "Velocity", (("vx_m_s", "vx_cmd_m_s", "north v_x [m/s]", 1.0),
-                                                           ("vy_m_s", "vy_cmd_m_s", "east v_y [m/s]", 1.0),
+    a, b = meta.axes
+    return _track_figure(d, spans, win, meta, "Velocity", (("vx_m_s", "vx_cmd_m_s", f"{a} v_x [m/s]", 1.0),
+                                                           ("vy_m_s", "vy_cmd_m_s", f"{b} v_y [m/s]", 1.0),
                                                            ("vz_m_s", "vz_cmd_m_s", "climb -v_z [m/s]", -1.0)),
                          "reference (position law + feed-forward)")
 
