@@ -36,13 +36,11 @@ from gcs.io.mocap import wait_readable
 from gcs.io.streams import RateWindow
 from gcs.io.vehicle_events import CommandResult, StatusText, VehicleStatus, fold_all
 from gcs.mission.params import actions as param_actions, problems as param_problems, runup_estimate_s
-from gcs.mission.sequencer import IMPACT_WATCHED, Inputs, Phase, Request, SeqState, step
+from gcs.mission.sequencer import IMPACT_WATCHED, LEVEL_FLIGHT, Inputs, Phase, Request, SeqState, step
 from gcs.view.dashboard import plain_line
 
 
 MOCAP_GAP_S = 0.1      # no helicopter pose for longer than this: one mocap gap (the dashboard's count)
-# the phases whose dead reckoning may assume the thrust holds the weight (gcs.estimation.estimator.coasted)
-LEVEL_FLIGHT = frozenset({Phase.HOVER, Phase.APPROACH})
 MISS_BURST_S = 1.0     # deadline misses closer together than this are one burst, logged once
 
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from contract.frames import q_mul_wxyz, wrap_pi
+from contract.frames import heading_from_ned, q_mul_wxyz, wrap_pi
 
 
 @dataclass(frozen=True, slots=True)
@@ -37,24 +37,18 @@ class ApproachFrame:
     def identity(self) -> bool:
         return self.yaw_rad == 0.0
 
-    def _cs(self) -> tuple[float, float]:
-        return math.cos(self.yaw_rad), math.sin(self.yaw_rad)
-
     def vec_in(self, v_ned) -> np.ndarray:
-        """A lab NED vector (a position about the origin, a velocity) in the approach frame."""
+        """A lab NED vector (a position about the origin, a velocity) in the approach frame: its
+        horizontal part in the heading frame of the approach (contract.frames.heading_from_ned)."""
         if self.identity:
             return np.asarray(v_ned, dtype=float)
-        c, s = self._cs()
-        x, y, z = (float(a) for a in v_ned)
-        return np.array((c * x + s * y, -s * x + c * y, z))
+        return np.array((*heading_from_ned(v_ned, self.yaw_rad), float(v_ned[2])))
 
     def vec_out(self, v_app) -> np.ndarray:
         """An approach-frame vector back in the lab's NED."""
         if self.identity:
             return np.asarray(v_app, dtype=float)
-        c, s = self._cs()
-        x, y, z = (float(a) for a in v_app)
-        return np.array((c * x - s * y, s * x + c * y, z))
+        return np.array((*heading_from_ned(v_app, -self.yaw_rad), float(v_app[2])))
 
     def q_in(self, q_wxyz_ned) -> np.ndarray:
         """An attitude R_ned_from_frd as R_app_from_frd: Rz(-yaw) R, (w, x, y, z)."""

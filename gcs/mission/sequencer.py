@@ -284,6 +284,9 @@ FAILSAFE_PHASES = frozenset({Phase.FAILSAFE_LAND, Phase.LINK_LOST})   # the vehi
 LINK_WATCHED = FLIGHT_PHASES | {Phase.FAILSAFE_LAND}          # losing the heartbeat here: LINK_LOST
 CORRIDOR_WATCHED = frozenset({Phase.TAKEOFF, Phase.HOVER, Phase.APPROACH, Phase.RECOVER, Phase.EXCITE})   # look-ahead checked
 IMPACT_WATCHED = FLIGHT_PHASES | FAILSAFE_PHASES | {Phase.SPOOL_UP, Phase.DISARM}   # the rotor may turn
+# flying free on a thrust that holds the weight: a late pose's dead reckoning may assume the
+# attitude's level-flight acceleration (gcs.estimation.estimator.coasted)
+LEVEL_FLIGHT = frozenset({Phase.HOVER, Phase.APPROACH})
 
 
 def _go(st: SeqState, phase: Phase, t: float, **kw) -> SeqState:

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from contract.frames import q_wxyz_from_euler, rotation_from_euler
+from contract.frames import dcm_from_euler, q_wxyz_from_euler, rotation_from_euler
 
 
 PAD_DEPTH_M = 0.1     # a body point this far behind the plate's surface still touches it (its thickness budget)
@@ -29,20 +29,24 @@ class PadGeometry:
     yaw_rad: float = 0.0     # the approach's heading: a vehicle sitting on the pad faces this way
 
     @property
+    def dcm(self) -> np.ndarray:
+        """R_ned_from_frd of a vehicle sitting on the pad, facing along it: its columns are the
+        pad's axes (upslope, lateral, -normal)."""
+        return dcm_from_euler(0.0, self.pitch_rad, self.yaw_rad)
+
+    @property
     def normal_ned(self) -> np.ndarray:
-        a, psi = self.pitch_rad, self.yaw_rad
-        return np.array([-math.sin(a) * math.cos(psi), -math.sin(a) * math.sin(psi), -math.cos(a)])
+        return -self.dcm[:, 2]
 
     @property
     def upslope_ned(self) -> np.ndarray:
         """Unit vector in the plate, pointing up the slope (away from the approach for a wall)."""
-        a, psi = self.pitch_rad, self.yaw_rad
-        return np.array([math.cos(a) * math.cos(psi), math.cos(a) * math.sin(psi), -math.sin(a)])
+        return self.dcm[:, 0]
 
     @property
     def lateral_ned(self) -> np.ndarray:
         """Unit vector in the plate, level, to the right of a vehicle sitting on it."""
-        return np.array([-math.sin(self.yaw_rad), math.cos(self.yaw_rad), 0.0])
+        return self.dcm[:, 1]
 
     @property
     def rotation(self) -> Rotation:
