@@ -23,7 +23,7 @@ MISSION_KEYS = frozenset({"name", "vehicle", "start_ned_m", "hover", "pad", "cor
                           "abort", "gains", "limits", "extnav", "mocap_lab", "excite"})
 WORLD_KEYS = frozenset({"name", "start_ned_m", "start_yaw_deg", "pad", "airframe", "mocap", "wind", "faults", "autopilot",
                         "randomise"})
-VEHICLE_KEYS = frozenset({"name", "mass_kg", "skid_depth_m", "tail_length_m", "collective", "drag", "rotor",
+VEHICLE_KEYS = frozenset({"name", "mass_kg", "skid_depth_m", "skid_half_length_m", "tail_length_m", "collective", "drag", "rotor",
                           "attitude_response",
                           "autopilot_params", "autopilot_bits", "autopilot_checks"})
 

@@ -153,7 +153,8 @@ def reference_fly(rel, v0, th, qs, thrust, n, a, skid, m, history):
         vx = (1 - m.drag_per_s * m.dt_s) * vx - m.dt_s * t * math.sin(th[i])
         vz = (1 - m.drag_per_s * m.dt_s) * vz + m.dt_s * (GRAVITY_M_S2 - t * math.cos(th[i]))
         x, z = x + vx * m.dt_s, z + vz * m.dt_s
-        if x * n[0] + z * n[1] <= 0.0 < h:
+        end_lift = skid * (1.0 - math.cos(th[i] - a)) - m.skid_half_length_m * abs(math.sin(th[i] - a))
+        if x * n[0] + z * n[1] + end_lift <= 0.0 < h:     # the leading skid end at the plate
             return (x, z), (vx, vz), (i + 1) * m.dt_s, th[i], abs(qs[i])
     return (x, z), (vx, vz), math.inf, 0.0, 0.0
 

@@ -5,6 +5,7 @@
 name: Robbe Eolo Pro
 mass_kg: 1.3                  # paper: all-up weight 1300 g
 skid_depth_m: 0.16            # CG to the skid plane (skids 0.16 m below the CG)
+skid_half_length_m: 0.15      # CG to the skid ends, ahead and behind (0.30 m skids)
 collective:
   zero_thrust: 0.2            # collective at 0 deg blade pitch: -3..12 deg over 0..1
   thrust_per_unit_n: 35.06    # T_max / (1 - zero_thrust), T_max = 2.2 m g = 28.05 N

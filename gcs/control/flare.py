@@ -63,6 +63,8 @@ class FlareModel:
     response_margins_s: tuple[float, ...] = ()   # later responses every plan must also survive
     rotor_radius_m: float = 0.0         # for the pad's ground effect (0: none)
     hub_height_m: float = 0.0           # rotor plane above the CG
+    skid_half_length_m: float = 0.0     # CG to the skid ends along body x: the first to touch a plate
+                                        # the body is tilted against (0: the skid plane's depth only)
     # the final pitch targets tried: the pad's pitch and these short of it
     pitch_shortfalls_rad: tuple[float, ...] = tuple(math.radians(d) for d in (0.0, 5.0, 10.0, 15.0))
     dt_s: float = 0.01
@@ -297,9 +299,14 @@ def _fly(rel, vel_ned_m_s, th, qs, sin_null, path_of, law_of, n, a, skid_depth_m
     th, qs = np.ascontiguousarray(th, dtype=float), np.ascontiguousarray(qs, dtype=float)   # C order: the
     sin_t, cos_t = np.sin(th), np.cos(th)                  # kernel is compiled for it (any other is 3x slower)
     axis_cos = np.maximum(np.cos(th - a), 0.1)          # rotor axis against the pad normal
+    # the skid end tilted towards the plate touches first: skid_depth (1 - cos e) - L |sin e|
+    # below the touchdown plane's contact (e the misalignment), so the CG reaches it that much
+    # higher (docs/control.md, "First contact at a skid end")
+    e = th - a
+    end_lift = float(skid_depth_m) * (1.0 - np.cos(e)) - m.skid_half_length_m * np.abs(np.sin(e))
     x_c, v_c, t_c, th_c, q_c, thrust0 = _fly_kernel(
         float(rel[0]), float(rel[1]), float(vel_ned_m_s[0]), float(vel_ned_m_s[2]), th, qs, sin_t, cos_t, axis_cos,
-        np.ascontiguousarray(sin_null, dtype=float),
+        end_lift, np.ascontiguousarray(sin_null, dtype=float),
         np.asarray(path_of, dtype=np.int64), np.asarray(law_of, dtype=np.int64), kind, v1, v2, t_s,
         float(m.mass_kg * GRAVITY_M_S2 * math.sin(a)), float(m.thrust_max_n), hist, nd, float(n[0]), float(n[1]),
         float(skid_depth_m), float(m.hub_height_m), float(m.rotor_radius_m), dt, GRAVITY_M_S2, float(m.mass_kg),
@@ -308,7 +315,7 @@ def _fly(rel, vel_ned_m_s, th, qs, sin_null, path_of, law_of, n, a, skid_depth_m
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _fly_kernel(x0, z0, vx0, vz0, th, qs, sin_t, cos_t, axis_cos, sin_null, path_of, law_of, kind, v1, v2, t_s,
+def _fly_kernel(x0, z0, vx0, vz0, th, qs, sin_t, cos_t, axis_cos, end_lift, sin_null, path_of, law_of, kind, v1, v2, t_s,
                 w_null, tmax, hist, nd, n0, n1, skid_depth_m, hub_height_m, radius_m, dt, g, mass,
                 drag):   # pragma: no cover - compiled (tests/test_flare_shaping.py checks it against a step loop)
     """A step of every live candidate at a time: h, the ground effect
@@ -317,7 +324,8 @@ def _fly_kernel(x0, z0, vx0, vz0, th, qs, sin_t, cos_t, axis_cos, sin_null, path
     ``i - nd``: the delay), velocity then position, and the crossing from above. The
     candidates are the inner loop: their steps are independent, so the processor overlaps
     them (one candidate at a time, each step waits on the last one's two divisions, 2.5x
-    slower). ``th``, ``qs``, ``sin_t``, ``cos_t``, ``axis_cos``, ``sin_null``: (steps, n_paths),
+    slower). Contact: the CG within ``end_lift`` (<= 0: the leading skid end's height under the
+    touchdown plane's) of the touchdown plane, from above it. ``th``, ``qs``, ``sin_t``, ``cos_t``, ``axis_cos``, ``end_lift``, ``sin_null``: (steps, n_paths),
     C order, no bounds checks."""
     steps, k, n_hist = th.shape[0], path_of.shape[0], hist.shape[0]
     x, z, vx, vz = np.full(k, x0), np.full(k, z0), np.full(k, vx0), np.full(k, vz0)
@@ -352,7 +360,7 @@ def _fly_kernel(x0, z0, vx0, vz0, th, qs, sin_t, cos_t, axis_cos, sin_null, path
             vz[j] = drag * vz[j] + dt * (g - t_eff * cos_t[i, p])
             x[j] += vx[j] * dt
             z[j] += vz[j] * dt
-            if x[j] * n0 + z[j] * n1 <= 0.0 and h > 0.0:     # crossing the plane from above
+            if x[j] * n0 + z[j] * n1 + end_lift[i, p] <= 0.0 and h > 0.0:   # a skid end reaching the plate
                 t_c[j], th_c[j], q_c[j] = (i + 1) * dt, th[i, p], qs[i, p]
                 live[j] = False
                 n_live -= 1

@@ -23,6 +23,9 @@ SCHEMA = MappingProxyType({
     "name": F("str", doc="the helicopter's name"),
     "mass_kg": F("float", lo=0.1, hi=20.0, unit="kg", doc="all-up mass"),
     "skid_depth_m": F("float", lo=0.0, hi=1.0, unit="m", doc="CG to the skid plane along body z"),
+    "skid_half_length_m": F("float", lo=0.0, hi=1.0, unit="m",
+                            doc="CG to the skid ends along body x: a skid end tilted towards the pad touches first "
+                                "(the flare's contact); 0 for the skid plane alone"),
     "tail_length_m": F("float", lo=0.05, hi=5.0, unit="m", doc="CG to the tail end along body -x (crash detection)"),
     "collective": {
         "zero_thrust": F("float", lo=0.0, hi=0.9, doc="collective (0..1) giving zero thrust"),
@@ -92,6 +95,7 @@ class Vehicle:
     autopilot_params: Mapping[str, float]
     autopilot_bits: Mapping[str, int]
     autopilot_checks: Mapping[str, ParamCheck]
+    skid_half_length_m: float
 
     @property
     def thrust_max_n(self) -> float:
@@ -113,7 +117,7 @@ def load_vehicle(path: str | Path) -> Vehicle:
                 pitch_rate_max_rad_s=ar["pitch_rate_max_rad_s"], drag_per_s=ar["drag_per_s"],
                 response_delay_s=ar["delay_s"], thrust_delay_s=ar["thrust_delay_s"], rate_ff_gain=ar["rate_ff_gain"],
                 autopilot_params=d["autopilot_params"], autopilot_bits=d["autopilot_bits"],
-                autopilot_checks=d["autopilot_checks"])
+                autopilot_checks=d["autopilot_checks"], skid_half_length_m=d["skid_half_length_m"])
     both = sorted(set(v.autopilot_params) & set(v.autopilot_bits))
     if both:
         raise FileError(file, f"autopilot_bits.{both[0]}",

@@ -2,6 +2,7 @@
 name: Robbe Eolo Pro
 mass_kg: 1.3
 skid_depth_m: 0.16
+skid_half_length_m: 0.15
 collective:
   zero_thrust: 0.2
   thrust_per_unit_n: 35.06
