@@ -3,7 +3,9 @@ name: slope75
 vehicle: ../vehicles/eolo-pro.yaml   # the helicopter flown (docs/missions.md)
 start_ned_m: [0.0, 0.0, 0.0]
 hover:
-  position_ned_m: [2.0, 0.0, -1.97]   # on the approach line through the touchdown point
+  # on the approach line through the touchdown point, 3.3 m out: the vehicle reaches a steady
+  # 3 m/s before the flare (from 2.5 m out it switched still pitched 28 deg nose down)
+  position_ned_m: [1.0, 0.0, -2.24]
   yaw_deg: 0
   hold_s: 3
 pad:
@@ -20,6 +22,6 @@ approach:
   glide_deg: 15
 flare:
   mode: closed_loop
-  pitch_time_constant_s: 0.05
+  pitch_time_constant_s: 0.1   # a softer pitch-up: less rotation left at contact (docs/performance.md)
 abort:
   recover_position_ned_m: [2.5, 0.0, -1.5]

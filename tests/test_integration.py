@@ -40,10 +40,7 @@ _SERVO = "servo dynamics (10 ms delay + 2nd order 38.2 rad/s, zeta 0.51: 37 ms e
 
 
 @pytest.mark.parametrize("name,pitch", [
-    ("slope10", 10), ("slope25", 25), ("slope45", 45), ("slope60", 60),
-    pytest.param("slope75", 75, marks=pytest.mark.xfail(strict=True, reason=(
-        "issue 11: no flare lands at 75 deg yet: in the default world the re-plans find no contact on the "
-        "plate 0.2 s into the flare and it recovers (safe, landed); the lab set bonds 1 of 20"))),
+    ("slope10", 10), ("slope25", 25), ("slope45", 45), ("slope60", 60), ("slope75", 75),
 ])
 def test_slope_missions_bond(gcs, name, pitch):
     """The truer default helicopter (docs/model.md), judged on its first pad contact."""

@@ -358,6 +358,20 @@ def test_no_flare_off_the_pads_centre_line(dy, vy):
     assert step(state(Phase.APPROACH, 0.0, approach_vx_m_s=VX_TARGET), inp(1.0, on_line), CFG)[0].phase is Phase.FLARE
 
 
+def test_a_late_feasible_plan_is_flown_even_off_centre():
+    """Near the pad any feasible plan is taken, even one landing 0.2-0.35 m from the centre:
+    waiting for a centred one leaves only the softest contact (a 75 deg flight whose feasible
+    plans lay 0.16-0.20 m up the plate for three ticks crashed on it)."""
+    e = glide(0.95)
+    e = replace(e, pos_ned_m=e.pos_ned_m + [0.0, 0.0, -0.04])
+    s, out = step(state(Phase.APPROACH, 0.0, approach_vx_m_s=VX_TARGET), inp(1.0, e), CFG)
+    assert s.phase is Phase.FLARE and s.flare_plan.feasible
+    assert CFG.switch_offset_tol_m < abs(s.flare_plan.offset_m) <= 0.35
+    assert s.flare_plan.t_contact_s <= CFG.late_switch_contact_s
+    strict = replace(CFG, late_switch_contact_s=0.0)
+    assert step(state(Phase.APPROACH, 0.0, approach_vx_m_s=VX_TARGET), inp(1.0, e), strict)[0].phase is Phase.APPROACH
+
+
 def test_approach_does_not_switch_before_reaching_approach_speed():
     s, out = step(state(Phase.APPROACH, 0.0, approach_vx_m_s=0.0), inp(1.0, glide(1.1)), CFG)
     assert s.phase is Phase.APPROACH
@@ -898,6 +912,7 @@ EDGES = frozenset({
     (Phase.ARM, Phase.DISARM),                                 # never armed by arm_timeout_s
     (Phase.ABORT, Phase.DISARM),                               # pull-off undecided: the safe state
     (Phase.RECOVER, Phase.BONDED),                             # held by the pad while recovering
+    (Phase.FLARE, Phase.RECOVER),                              # missed the plate, or sliding off it
     (Phase.RECOVER, Phase.LAND),                               # recover_max_s
     (Phase.FAILSAFE_LAND, Phase.DONE), (Phase.LINK_LOST, Phase.DONE),
     (Phase.HOVER, Phase.EXCITE), (Phase.EXCITE, Phase.LAND),  # identification missions

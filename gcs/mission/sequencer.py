@@ -4,6 +4,8 @@
         ABORT -> BONDED -> DISARM -> DONE                     (held against the pull-off: rotor down, disarm)
         ABORT -> RECOVER -> HOVER -> LAND -> DISARM -> DONE    (missed: recover in the corridor)
         ABORT -> DISARM -> DONE                               (pull-off undecided: the safe state)
+        FLARE -> RECOVER                                      (every plan misses the plate, or it slides
+                                                               off it: no pull-off, fly away now)
     hover-only missions: HOVER -> LAND -> DISARM -> DONE
     identification missions: HOVER -> EXCITE -> LAND -> DISARM -> DONE
     failsafes: any flight phase -> FAILSAFE_LAND (mocap lost) | LINK_LOST (no heartbeat) -> DONE;
@@ -156,7 +158,9 @@ class SequencerConfig:
     liftoff_thrust_per_s: float = 0.25    # weights per second
     takeoff_climb_m_s: float = 0.8        # the altitude target rises at this rate after lift-off (vz_max)
     glide_rad: float | None = None
-    switch_offset_tol_m: float = 0.15     # switch only when the predicted contact is this near the centre
+    switch_offset_tol_m: float = 0.15     # switch only when the predicted contact is this near the centre,
+    late_switch_contact_s: float = 0.6    # .. or anywhere a feasible plan reaches (inside 0.35 m) this near the pad:
+                                          # waiting longer leaves only the softest contact (go_around_contact_s)
     # .. and the vehicle this near the pad's centre line, drifting across it no faster than this
     # (the flare is planned in the approach's vertical plane: a lateral error flies into the flare
     # unchanged, and a rotor over the plate's side edge strikes it)
@@ -694,7 +698,8 @@ def _switch_online(st: SeqState, inp: Inputs, cfg: SequencerConfig, pad: PadFram
         st = _go(st, Phase.ABORT, t, abort_reason=AbortReason.NO_FLARE_SOLUTION)
         return st, Output(g, (), (f"abort: {lateral_m:+.2f} m off the pad's centre line, drifting {lateral_m_s:+.2f} m/s "
                                   f"(the flare needs {cfg.switch_lateral_tol_m:g} m, {cfg.switch_lateral_speed_m_s:g} m/s)",))
-    if plan.feasible and abs(plan.offset_m) <= cfg.switch_offset_tol_m and at_speed and on_line:
+    centred = abs(plan.offset_m) <= cfg.switch_offset_tol_m or plan.t_contact_s <= cfg.late_switch_contact_s
+    if plan.feasible and centred and at_speed and on_line:
         st = _go(st, Phase.FLARE, t, pitch_cmd_rad=est.euler[1], flare_plan=plan,
                  flare_switch_x_m=float(est.pos_ned_m[0]), flare_t_contact_s=plan.t_contact_s,
                  flare_thrusts_n=approach_thrusts, flare_cmds_rad=(est.euler[1],) * 20, flare_off_plate_ticks=0)
