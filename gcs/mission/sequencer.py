@@ -698,8 +698,9 @@ def _switch_online(st: SeqState, inp: Inputs, cfg: SequencerConfig, pad: PadFram
         st = _go(st, Phase.ABORT, t, abort_reason=AbortReason.NO_FLARE_SOLUTION)
         return st, Output(g, (), (f"abort: {lateral_m:+.2f} m off the pad's centre line, drifting {lateral_m_s:+.2f} m/s "
                                   f"(the flare needs {cfg.switch_lateral_tol_m:g} m, {cfg.switch_lateral_speed_m_s:g} m/s)",))
-    centred = abs(plan.offset_m) <= cfg.switch_offset_tol_m or plan.t_contact_s <= cfg.late_switch_contact_s
-    if plan.feasible and centred and at_speed and on_line:
+    # near the centre, or late: then any contact the feasibility allows (inside 0.35 m)
+    where_ok = abs(plan.offset_m) <= cfg.switch_offset_tol_m or plan.t_contact_s <= cfg.late_switch_contact_s
+    if plan.feasible and where_ok and at_speed and on_line:
         st = _go(st, Phase.FLARE, t, pitch_cmd_rad=est.euler[1], flare_plan=plan,
                  flare_switch_x_m=float(est.pos_ned_m[0]), flare_t_contact_s=plan.t_contact_s,
                  flare_thrusts_n=approach_thrusts, flare_cmds_rad=(est.euler[1],) * 20, flare_off_plate_ticks=0)

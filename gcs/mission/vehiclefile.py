@@ -76,6 +76,7 @@ class Vehicle:
     name: str
     mass_kg: float
     skid_depth_m: float
+    skid_half_length_m: float
     tail_length_m: float
     rotor_radius_m: float
     hub_height_m: float
@@ -95,7 +96,6 @@ class Vehicle:
     autopilot_params: Mapping[str, float]
     autopilot_bits: Mapping[str, int]
     autopilot_checks: Mapping[str, ParamCheck]
-    skid_half_length_m: float
 
     @property
     def thrust_max_n(self) -> float:
@@ -108,7 +108,7 @@ def load_vehicle(path: str | Path) -> Vehicle:
     d = check_section(file, "", SCHEMA, raw, elsewhere=ELSEWHERE)
     c, dr, ar = d["collective"], d["drag"], d["attitude_response"]
     v = Vehicle(file=file, name=d["name"], mass_kg=d["mass_kg"], skid_depth_m=d["skid_depth_m"],
-                tail_length_m=d["tail_length_m"], rotor_radius_m=d["rotor"]["radius_m"],
+                skid_half_length_m=d["skid_half_length_m"], tail_length_m=d["tail_length_m"], rotor_radius_m=d["rotor"]["radius_m"],
                 hub_height_m=d["rotor"]["hub_height_m"],
                 collective_zero_thrust=c["zero_thrust"], thrust_per_collective_n=c["thrust_per_unit_n"],
                 drag_u_n_s2_m2=dr["u_n_s2_m2"], drag_v_n_s2_m2=dr["v_n_s2_m2"],
@@ -117,7 +117,7 @@ def load_vehicle(path: str | Path) -> Vehicle:
                 pitch_rate_max_rad_s=ar["pitch_rate_max_rad_s"], drag_per_s=ar["drag_per_s"],
                 response_delay_s=ar["delay_s"], thrust_delay_s=ar["thrust_delay_s"], rate_ff_gain=ar["rate_ff_gain"],
                 autopilot_params=d["autopilot_params"], autopilot_bits=d["autopilot_bits"],
-                autopilot_checks=d["autopilot_checks"], skid_half_length_m=d["skid_half_length_m"])
+                autopilot_checks=d["autopilot_checks"])
     both = sorted(set(v.autopilot_params) & set(v.autopilot_bits))
     if both:
         raise FileError(file, f"autopilot_bits.{both[0]}",
