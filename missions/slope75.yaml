@@ -23,5 +23,6 @@ approach:
 flare:
   mode: closed_loop
   pitch_time_constant_s: 0.1   # a softer pitch-up: less rotation left at contact (docs/performance.md)
+  probe_step_deg: 15           # the response probe before the approach reads the vehicle's delay (docs/control.md)
 abort:
   recover_position_ned_m: [2.5, 0.0, -1.5]

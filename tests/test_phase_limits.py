@@ -19,6 +19,7 @@ import pytest
 from gcs.mission.sequencer import (Inputs, Phase, SeqState, flight_limit_s, phase_limit_s, phase_visits, step)
 
 from gcs.control.excitation import ExciteParams, schedule
+from gcs.control.probe import ProbeParams
 
 from test_sequencer import (AT_HOVER, AT_RECOVER, CFG, OCFG, ON_GROUND, ON_THE_PAD, N, P_TD, PAD, RUNUP_S, est,
                             glide)
@@ -30,6 +31,7 @@ DT_S = (0.01, 0.05, 0.2, 1.0, 2.5)
 # with an excitation schedule: HOVER -> EXCITE -> LAND (the pad kept, so that every phase can be
 # started from)
 ECFG = replace(CFG, excitation=schedule(CFG.hover_pos_ned_m, CFG.hover_yaw_rad, ExciteParams()))
+PCFG = replace(CFG, probe=ProbeParams())      # a landing with the response probe: HOVER -> PROBE -> HOVER
 DT_MAX_S = max(DT_S)
 
 
@@ -65,7 +67,7 @@ def fly(phase: Phase, seed: int, cfg) -> tuple[SeqState, float, list[tuple[Phase
     return s, t, visits
 
 
-@pytest.mark.parametrize("cfg", [CFG, OCFG, ECFG], ids=["closed_loop", "open_loop", "identify"])
+@pytest.mark.parametrize("cfg", [CFG, OCFG, ECFG, PCFG], ids=["closed_loop", "open_loop", "identify", "probe"])
 @pytest.mark.parametrize("phase", [p for p in Phase if p is not Phase.DONE], ids=lambda p: p.value)
 def test_every_phase_reaches_done_within_the_sum_of_the_limits(phase, cfg):
     slowest = 0.0
@@ -82,8 +84,9 @@ def test_every_phase_reaches_done_within_the_sum_of_the_limits(phase, cfg):
 
 def test_the_limits_cover_every_phase_but_done():
     assert {p for p in Phase if phase_limit_s(p, CFG) is None} == {Phase.DONE}
-    assert all(phase_limit_s(p, CFG) > 0.0 for p in Phase if p not in (Phase.DONE, Phase.EXCITE))
+    assert all(phase_limit_s(p, CFG) > 0.0 for p in Phase if p not in (Phase.DONE, Phase.EXCITE, Phase.PROBE))
     assert phase_limit_s(Phase.EXCITE, CFG) == 0.0 and phase_limit_s(Phase.EXCITE, ECFG) > 40.0
+    assert phase_limit_s(Phase.PROBE, CFG) == 0.0 and phase_limit_s(Phase.PROBE, PCFG) == pytest.approx(1.1)
     assert flight_limit_s(CFG) == pytest.approx(sum(phase_visits(p, CFG) * (phase_limit_s(p, CFG) or 0.0)
                                                     for p in Phase))
 

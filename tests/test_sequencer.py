@@ -20,6 +20,7 @@ from contract.frames import q_wxyz_from_rotation
 from gcs.estimation.estimator import Estimate, PadEstimate
 from gcs.control.approach import glide_angle_rad
 from gcs.control.excitation import ExciteParams, schedule as excite_schedule
+from gcs.control.probe import ProbeParams
 from gcs.estimation.bond import looks_bonded
 from gcs.estimation.pad_frame import alignment_rad, touchdown_point
 from gcs.mission.sequencer import (FLIGHT_PHASES, HANDLERS, AbortReason, Approach, Brake, Flare, Hover, Idle, Inputs,
@@ -916,13 +917,16 @@ EDGES = frozenset({
     (Phase.RECOVER, Phase.LAND),                               # recover_max_s
     (Phase.FAILSAFE_LAND, Phase.DONE), (Phase.LINK_LOST, Phase.DONE),
     (Phase.HOVER, Phase.EXCITE), (Phase.EXCITE, Phase.LAND),  # identification missions
+    (Phase.HOVER, Phase.PROBE), (Phase.PROBE, Phase.HOVER), (Phase.PROBE, Phase.LAND),   # the response probe
     *((p, Phase.DONE) for p in Phase if p not in (Phase.BONDED, Phase.DONE)),       # crash reported
     *((p, Phase.LINK_LOST) for p in FLIGHT_PHASES | {Phase.FAILSAFE_LAND}),
     *((p, Phase.FAILSAFE_LAND) for p in FLIGHT_PHASES),
-    *((p, Phase.RECOVER) for p in (Phase.TAKEOFF, Phase.HOVER, Phase.EXCITE)),      # corridor predicted
+    *((p, Phase.RECOVER) for p in (Phase.TAKEOFF, Phase.HOVER, Phase.EXCITE, Phase.PROBE)),   # corridor predicted
 })
 # an identification mission's schedule (HOVER -> EXCITE -> LAND)
 ECFG = replace(CFG, excitation=excite_schedule(CFG.hover_pos_ned_m, CFG.hover_yaw_rad, ExciteParams()))
+# a landing with the response probe (HOVER -> PROBE -> HOVER -> APPROACH)
+PCFG = replace(CFG, probe=ProbeParams())
 # healthy inputs too (no crash, link up, mocap fresh), so that the phases' own rules get a turn
 healthy_inputs = st.builds(lambda i, e: replace(i, est=e, crash=None, link_ok=True, est_fresh=True),
                            any_inputs, st.sampled_from(ESTIMATES[1:] + [est(P_TD + 0.5 * N, 0.5 * N)]))  # + receding
@@ -930,7 +934,7 @@ healthy_inputs = st.builds(lambda i, e: replace(i, est=e, crash=None, link_ok=Tr
 
 @pytest.mark.parametrize("phase", list(Phase), ids=lambda p: p.value)
 @settings(max_examples=60, deadline=None)
-@given(after_abort=st.booleans(), cfg=st.sampled_from([CFG, OCFG, ECFG]),
+@given(after_abort=st.booleans(), cfg=st.sampled_from([CFG, OCFG, ECFG, PCFG]),
        inputs=st.lists(st.one_of(healthy_inputs, any_inputs.filter(lambda i: i.est is not None or not i.est_fresh)),
                        min_size=1, max_size=8))
 def test_every_step_takes_a_drawn_edge_and_only_done_has_an_outcome(phase, after_abort, cfg, inputs):

@@ -10,6 +10,7 @@ from contract.schema import ParamCheck
 from gcs.control.cascade import Gains, VehicleModel
 from gcs.control.corridor import Corridor
 from gcs.control.excitation import schedule as excite_schedule
+from gcs.control.probe import ProbeParams
 from gcs.control.flare import FlareModel
 from gcs.estimation.approach_frame import ApproachFrame
 from gcs.estimation.extnav import ExtNavConfig
@@ -95,6 +96,8 @@ def build_config(mission: Mission) -> StationConfig:
         glide_rad=None if ap["glide_deg"] is None else math.radians(ap["glide_deg"]),
         survey_tolerance_m=SURVEY_TOL_M if pad is None else pad["survey_tolerance_m"],
         survey_tolerance_rad=math.radians(SURVEY_TOL_DEG if pad is None else pad["survey_tolerance_deg"]),
+        probe=(ProbeParams(math.radians(fl["probe_step_deg"]), fl["probe_step_s"]) if fl["probe_step_deg"] > 0.0
+               else None),
         excitation=() if not mission.has_excite else excite_schedule(
             hover, hover_yaw, excite_params(mission.section("excite"))),
     )

@@ -72,6 +72,9 @@ SCHEMA: dict[str, Any] = {
         "mode": F(("closed_loop", "open_loop"), "closed_loop", doc="closed_loop uses the measured pad pose online"),
         "pitch_time_constant_s": F("float", 0.12, 0.02, 2.0, "s", "first-order low-pass on the pitch step"),
         "max_duration_s": F("float", 1.5, 0.2, 10.0, "s", "flare time after which the abort runs anyway"),
+        "probe_step_deg": F("float", 0.0, 0.0, 25.0, "deg", "the response probe's pitch doublet before the approach, "
+                            "about the hover pitch (0: no probe; closed loop only)"),
+        "probe_step_s": F("float", 0.3, 0.1, 1.0, "s", "each half of the probe's doublet"),
     },
     "abort": {
         "recover_position_ned_m": F("vec3", None, unit="m", doc="recovery hover point (default: the hover point)"),
@@ -238,6 +241,9 @@ def _physics(file: str, d: dict) -> None:
             why = outside_reason(corridor, point)
             if why is not None:
                 raise MissionError(file, "excite.leg_m", f"the excitation flies to {np.round(point, 2).tolist()}: {why}")
+    if d["flare"]["probe_step_deg"] > 0.0 and (d["pad"] is None or d["flare"]["mode"] != "closed_loop"):
+        raise MissionError(file, "flare.probe_step_deg", "the response probe serves the closed-loop flare: "
+                                                         "a landing mission with flare.mode closed_loop")
     if d["pad"] is not None:
         p = d["pad"]
         inside(p["center_ned_m"], "pad.center_ned_m")

@@ -8,6 +8,8 @@
                                                                off it: no pull-off, fly away now)
     hover-only missions: HOVER -> LAND -> DISARM -> DONE
     identification missions: HOVER -> EXCITE -> LAND -> DISARM -> DONE
+    with a response probe: HOVER -> PROBE -> HOVER -> APPROACH (the pitch doublet that reads the
+                           vehicle's response delay; gcs/control/probe.py)
     failsafes: any flight phase -> FAILSAFE_LAND (mocap lost) | LINK_LOST (no heartbeat) -> DONE;
                a predicted corridor breach -> ABORT (approach) or RECOVER (elsewhere)
 
@@ -49,6 +51,7 @@ from gcs.control.cascade import first_order
 from gcs.control.corridor import Corridor
 from gcs.control.excitation import Step as ExciteStep, duration_s as excite_duration_s, step_at
 from gcs.control.flare import FlareModel, FlarePlan, plan_flare
+from gcs.control.probe import ProbeFit, ProbeParams, fit_extra_delay, probe_pitch_cmd_rad, probed_model
 from gcs.control.guidance import (Approach, Brake, Excite, Flare, Guidance, Hover, Idle, Land,  # noqa: F401
                                   OpenLoopAttitude, Silent)
 from gcs.mission.checks import measured_pad_problem
@@ -66,6 +69,7 @@ class Phase(str, enum.Enum):
     HOVER = "HOVER"
     APPROACH = "APPROACH"
     EXCITE = "EXCITE"                     # identification: the excitation schedule (gcs/control/excitation.py)
+    PROBE = "PROBE"                       # the pitch doublet before the approach (gcs/control/probe.py)
     FLARE = "FLARE"
     ABORT = "ABORT"
     BONDED = "BONDED"
@@ -208,6 +212,8 @@ class SequencerConfig:
     failsafe_max_s: float = 60.0
     # identification missions (the mission's excite section): the schedule flown after the hover
     excitation: tuple[ExciteStep, ...] = ()
+    # closed-loop landings: the response probe flown in the hover before the approach (None: none)
+    probe: ProbeParams | None = None
 
     @property
     def has_pad(self) -> bool:
@@ -271,6 +277,12 @@ class SeqState:
     at_plane_since_s: float | None = None  # FLARE: when the CG first reached the touchdown plane on the pad
     recoveries: int = 0                # times RECOVER was entered
     excite_step: int = -1              # EXCITE: the schedule's step flown last tick
+    # PROBE: the pitch and pitch rate it started from, and the pitch measured and commanded each tick
+    probe_start: tuple = ()
+    probe_pitch_rad: tuple = ()
+    probe_cmds_rad: tuple = ()
+    probe_fit: ProbeFit | None = None   # after the probe: what it read
+    flare_model: FlareModel | None = None   # the planner's model for this flight (None: cfg.flare_model)
 
 
 @dataclass(frozen=True, slots=True)
@@ -282,15 +294,16 @@ class Output:
 
 # ------------------------------------------------------------------ phase sets, small helpers
 FLIGHT_PHASES = frozenset({Phase.TAKEOFF, Phase.HOVER, Phase.APPROACH, Phase.FLARE, Phase.ABORT, Phase.RECOVER,
-                           Phase.LAND, Phase.EXCITE})
+                           Phase.LAND, Phase.EXCITE, Phase.PROBE})
 FAILSAFE_PHASES = frozenset({Phase.FAILSAFE_LAND, Phase.LINK_LOST})   # the vehicle flies its own way down:
 # the corridor margin is still recorded whenever mocap sees it, so a failsafe that ends outside is reported
 LINK_WATCHED = FLIGHT_PHASES | {Phase.FAILSAFE_LAND}          # losing the heartbeat here: LINK_LOST
-CORRIDOR_WATCHED = frozenset({Phase.TAKEOFF, Phase.HOVER, Phase.APPROACH, Phase.RECOVER, Phase.EXCITE})   # look-ahead checked
+CORRIDOR_WATCHED = frozenset({Phase.TAKEOFF, Phase.HOVER, Phase.APPROACH, Phase.RECOVER, Phase.EXCITE,
+                              Phase.PROBE})   # look-ahead checked
 IMPACT_WATCHED = FLIGHT_PHASES | FAILSAFE_PHASES | {Phase.SPOOL_UP, Phase.DISARM}   # the rotor may turn
 # flying free on a thrust that holds the weight: a late pose's dead reckoning may assume the
 # attitude's level-flight acceleration (gcs.estimation.estimator.coasted)
-LEVEL_FLIGHT = frozenset({Phase.HOVER, Phase.APPROACH})
+LEVEL_FLIGHT = frozenset({Phase.HOVER, Phase.APPROACH, Phase.PROBE})
 
 
 def _go(st: SeqState, phase: Phase, t: float, **kw) -> SeqState:
@@ -366,6 +379,7 @@ def phase_limit_s(phase: Phase, cfg: SequencerConfig) -> float | None:
         Phase.HOVER: max(cfg.hold_s, cfg.recover_hold_s),
         Phase.APPROACH: cfg.approach_max_s,
         Phase.EXCITE: excite_duration_s(cfg.excitation),
+        Phase.PROBE: cfg.probe.duration_s if cfg.probe is not None else 0.0,
         Phase.FLARE: cfg.flare_max_s,
         Phase.ABORT: cfg.abort_brake_s + cfg.pull_max_s,
         Phase.BONDED: cfg.bonded_settle_s,
@@ -379,11 +393,12 @@ def phase_limit_s(phase: Phase, cfg: SequencerConfig) -> float | None:
 
 def phase_visits(phase: Phase, cfg: SequencerConfig) -> int:
     """How often a flight enters ``phase`` at most: RECOVER ``max_recoveries`` times, HOVER once
-    more (each recovery ends in HOVER), every other phase once (the graph has no other cycle)."""
+    more (each recovery ends in HOVER) and once more after a probe, every other phase once (the
+    graph has no other cycle)."""
     if phase is Phase.RECOVER:
         return cfg.max_recoveries
     if phase is Phase.HOVER:
-        return 1 + cfg.max_recoveries
+        return 1 + cfg.max_recoveries + (cfg.probe is not None)
     return 1
 
 
@@ -625,6 +640,8 @@ def _hover(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
             if problem is not None:
                 st = _go(st, Phase.LAND, t, abort_reason=AbortReason.PAD_CHECK, after_abort=True)
                 return st, Output(hv, (), (f"no approach: {problem}",))
+            if cfg.probe is not None and cfg.closed_loop_flare and st.probe_fit is None:
+                return _go(st, Phase.PROBE, t, probe_start=()), Output(hv, (), ("response probe",))
             return _go(st, Phase.APPROACH, t, approach_vx_m_s=0.0), Output(hv, (), ("approach",))
         return _go(st, Phase.LAND, t), Output(hv, (), ("landing",))
     return st, Output(hv)
@@ -647,6 +664,52 @@ def _excite(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> 
     step_ = cfg.excitation[i]
     events = () if i == st.excite_step else (f"excite: {step_.name}",)
     return replace(st, excite_step=i), Output(step_.guidance, (), events)
+
+
+def _probe(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
+    """Fly the response probe (gcs/control/probe.py): a pitch doublet about the pitch the hover
+    held, commanded as the flare commands its pitch (the lateral and vertical loops holding the
+    hover point's y and z). At its end (the phase's limit), read the response delay from it and
+    plan this flight's switch and flare with that delay; then hold the hover point again before
+    the approach. An operator abort or a low battery lands at once; the corridor is watched as
+    in the hover."""
+    t, est, p = inp.t_s, inp.est, cfg.probe
+    hv = Hover(cfg.hover_pos_ned_m, cfg.hover_yaw_rad)
+    if p is None:                        # a mission without one: nothing to fly (the phase's limit is 0)
+        return _go(st, Phase.LAND, t), Output(hv, (), ("no probe: landing",))
+    if inp.operator_abort or inp.battery_low:
+        reason = AbortReason.OPERATOR if inp.operator_abort else AbortReason.LOW_BATTERY
+        st = _go(st, Phase.LAND, t, abort_reason=reason, after_abort=True)
+        return st, Output(hv, (), (f"probe stopped ({reason.value}): landing",))
+    if not st.probe_start:
+        st = replace(st, probe_start=(float(est.euler[1]), pitch_rate(est)), probe_pitch_rad=(), probe_cmds_rad=())
+    cmd = probe_pitch_cmd_rad(t - st.t_phase_s, st.probe_start[0], p)
+    if cmd is None:
+        m0 = cfg.flare_model
+        expected = int(round(p.duration_s / m0.dt_s))
+        if len(st.probe_cmds_rad) < 0.9 * expected:
+            # the fit replays one command per planner step: ticks missed (a busy machine) or
+            # too long would misread the delay; fly the vehicle file's
+            st = _go(st, Phase.HOVER, t, probe_fit=ProbeFit(0.0, math.nan, (), len(st.probe_cmds_rad)),
+                     probe_pitch_rad=(), probe_cmds_rad=())
+            return st, Output(hv, (), (f"probe: {len(st.probe_cmds_rad)} of {expected} control ticks, not fitted: "
+                                       f"the vehicle file's response delay {m0.delay_s:.2f} s",))
+        # the pitch measured one tick after each command: the next tick's, this one's last
+        fit = fit_extra_delay(st.probe_pitch_rad[1:] + (float(est.euler[1]),), st.probe_cmds_rad,
+                              *st.probe_start, m0, p)
+        m = probed_model(m0, fit)
+        st = _go(st, Phase.HOVER, t, probe_fit=fit, flare_model=m, probe_pitch_rad=(), probe_cmds_rad=())
+        return st, Output(hv, (), (f"probe: response delay {m.delay_s:.2f} s (the vehicle file's "
+                                   f"{m0.delay_s:.2f} s {fit.extra_delay_s:+.2f} s), pitch rms "
+                                   f"{math.degrees(fit.rms_rad):.1f} deg over {fit.samples} ticks",))
+    st = replace(st, probe_pitch_rad=st.probe_pitch_rad + (float(est.euler[1]),),
+                 probe_cmds_rad=st.probe_cmds_rad + (cmd,))
+    return st, Output(Flare(cmd, cfg.hover_yaw_rad, float(cfg.hover_pos_ned_m[1]), float(cfg.hover_pos_ned_m[2]), None))
+
+
+def flare_model_of(st: SeqState, cfg: SequencerConfig) -> FlareModel:
+    """The planner's model for this flight: the vehicle file's, with the probe's delay once flown."""
+    return cfg.flare_model if st.flare_model is None else st.flare_model
 
 
 def pad_problem(pad: PadEstimate, cfg: SequencerConfig) -> str | None:
@@ -688,10 +751,10 @@ def _switch_online(st: SeqState, inp: Inputs, cfg: SequencerConfig, pad: PadFram
                    at_speed: bool) -> tuple[SeqState, Output]:
     """Closed loop: flare as soon as a flare started now is feasible and lands near the centre;
     abort if contact is this close and there is still no solution."""
-    t, est = inp.t_s, inp.est
-    approach_thrusts = (approach_thrust_n(est, cfg.flare_model),) * 20
+    t, est, m = inp.t_s, inp.est, flare_model_of(st, cfg)
+    approach_thrusts = (approach_thrust_n(est, m),) * 20
     plan = plan_flare(est.pos_ned_m, est.vel_ned_m_s, est.euler[1], est.euler[1], pad.center_ned_m, pad.pitch_rad,
-                      cfg.skid_depth_m, cfg.flare_model, pitch_rate(est), thrust_history_n=approach_thrusts)
+                      cfg.skid_depth_m, m, pitch_rate(est), thrust_history_n=approach_thrusts)
     lateral_m, lateral_m_s = float(est.pos_ned_m[1] - pad.center_ned_m[1]), float(est.vel_ned_m_s[1])
     on_line = abs(lateral_m) <= cfg.switch_lateral_tol_m and abs(lateral_m_s) <= cfg.switch_lateral_speed_m_s
     if plan.t_contact_s < cfg.off_line_abort_contact_s and not on_line:
@@ -749,7 +812,7 @@ def _flare(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
     if cfg.closed_loop_flare:
         if sit.height_m > cfg.contact_h_m:
             plan = plan_flare(est.pos_ned_m, est.vel_ned_m_s, est.euler[1], theta_cmd, pad.center_ned_m,
-                              pad.pitch_rad, cfg.skid_depth_m, cfg.flare_model, pitch_rate(est), cmds,
+                              pad.pitch_rad, cfg.skid_depth_m, flare_model_of(st, cfg), pitch_rate(est), cmds,
                               st.flare_thrusts_n, pitch_target_rad=target)
             thrust = plan.thrust_n
         else:
@@ -974,6 +1037,7 @@ HANDLERS: MappingProxyType[Phase, Handler] = MappingProxyType({
     Phase.HOVER: _hover,
     Phase.APPROACH: _approach,
     Phase.EXCITE: _excite,
+    Phase.PROBE: _probe,
     Phase.FLARE: _flare,
     Phase.ABORT: _abort,
     Phase.BONDED: _bonded,
