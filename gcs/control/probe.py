@@ -6,8 +6,9 @@ on other flights. Its delay, from a command leaving the ground station to the pi
 in mocap, holds the servos' transport delay, and that differs from airframe to airframe and
 from day to day (20-50 ms in the lab world set, docs/worlds.md). A steep pad punishes a
 late response: the vehicle meets the plate still rotating
-(docs/performance.md, "slope75's misses: what decides them"). So, before the approach, the vehicle flies a short pitch doublet about its hover
-pitch (the lateral and vertical loops closed, the pitch open loop as in the flare) and the
+(docs/performance.md, "slope75's misses: what decides them (issue 11, sixth session)").
+So, before the approach, the vehicle flies a short pitch doublet about its hover pitch (the
+lateral and vertical loops closed, the pitch open loop as in the flare) and the
 ground station scores the planner's model with each candidate extra delay against the pitch
 mocap measured: the best one is added to the model's delay for the switch and the flare.
 
