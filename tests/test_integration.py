@@ -43,8 +43,20 @@ _SERVO = "servo dynamics (10 ms delay + 2nd order 38.2 rad/s, zeta 0.51: 37 ms e
     ("slope10", 10), ("slope25", 25), ("slope45", 45), ("slope60", 60), ("slope75", 75),
 ])
 def test_slope_missions_bond(gcs, name, pitch):
-    """The truer default helicopter (docs/model.md), judged on its first pad contact."""
-    _bonds_on_first_contact(*gcs(MISSIONS / f"{name}.yaml", "--lockstep"), pitch)
+    """The truer default helicopter (docs/model.md), judged on its first pad contact. slope75
+    flies the response probe first: the delay it reads is the planner's (the default world's
+    servos are faster than the lab's, so it reads at most the file's)."""
+    code, s, log = gcs(MISSIONS / f"{name}.yaml", "--lockstep")
+    _bonds_on_first_contact(code, s, log, pitch)
+    names = [p["name"] for p in s["phases"]]
+    if name == "slope75":
+        assert names[names.index("HOVER"):names.index("APPROACH")] == ["HOVER", "PROBE", "HOVER"]
+        probe = s["probe"]
+        assert probe["fitted"] and probe["ticks"] == 110 and probe["extra_delay_s"] <= 0.0, probe
+        assert probe["delay_s"] == pytest.approx(0.10 + probe["extra_delay_s"])
+        assert f"probe: response delay {probe['delay_s']:.2f} s" in log
+    else:
+        assert "PROBE" not in names and s["probe"] is None
 
 
 def test_a_pad_facing_south_east_bonds(gcs):

@@ -214,6 +214,13 @@ def summary(*, mission: str, st: SeqState, rec: FlightRecord, sim_time_s: float,
         "phases": [{"name": n, "t_start_s": t} for n, t in st.phases],
         "flare": None if st.flare_switch_x_m is None else {
             "switch_x_m": st.flare_switch_x_m, "predicted_contact_s": st.flare_t_contact_s},
+        # the response probe (gcs/control/probe.py): the delay it read, and the planner's delay with it
+        "probe": None if st.probe_fit is None else {
+            "fitted": st.flare_model is not None, "ticks": st.probe_fit.samples,
+            "extra_delay_s": st.probe_fit.extra_delay_s if st.flare_model is not None else None,
+            "delay_s": None if st.flare_model is None else st.flare_model.delay_s,
+            "pitch_rms_deg": (round(math.degrees(st.probe_fit.rms_rad), 3) if math.isfinite(st.probe_fit.rms_rad)
+                              else None)},
         "link": {"rx": link_rx, "tx": link_tx, "bad_packets": link_bad, "foreign": link_foreign,
                  "lockstep_straggler_timeouts": straggler_timeouts},
         "mocap": {"received": mocap_received, "bad": mocap_bad, "rejected": mocap_rejected,
