@@ -23,7 +23,7 @@ from gcs.mission.sequencer import Phase, SeqState
 from gcs.view.dashboard import Snapshot, plain_line, render_text
 
 SUMMARY_KEYS = {"mission", "outcome", "abort_reason", "sim_time_s", "wall_time_s", "real_time_factor", "hover_error_m", "touchdown",
-                "pad_pitch_deg", "approach_heading_deg", "corridor", "phases", "flare", "link", "mocap", "preflight_failure", "sitl_truth",
+                "pad_pitch_deg", "approach_heading_deg", "corridor", "phases", "flare", "probe", "link", "mocap", "preflight_failure", "sitl_truth",
                 "tick_wall_ms", "realtime", "lockstep", "commands"}     # docs/architecture.md "Summary JSON"
 
 
@@ -59,6 +59,20 @@ def test_summary_has_every_documented_key():
     assert s["corridor"] == {"max_excursion_m": 0.0, "min_margin_m": None, "violated": False}
     assert set(s["link"]) == {"rx", "tx", "bad_packets", "foreign", "lockstep_straggler_timeouts"}
     assert s["tick_wall_ms"] is None and s["lockstep"] is None
+
+
+def test_the_summary_reports_the_probe_fitted_or_not(slope):
+    from gcs.control.probe import ProbeFit
+    cfg, _, _ = slope
+    assert summary_of()["probe"] is None                                      # none flown
+    fit = ProbeFit(0.02, math.radians(1.5), (), 110)
+    st = replace(SeqState(), probe_fit=fit, flare_model=replace(cfg.flare_model, delay_s=cfg.flare_model.delay_s + 0.02))
+    assert summary_of(st)["probe"] == {"fitted": True, "ticks": 110, "extra_delay_s": 0.02,
+                                       "delay_s": pytest.approx(cfg.flare_model.delay_s + 0.02),
+                                       "pitch_rms_deg": pytest.approx(1.5)}
+    st = replace(SeqState(), probe_fit=ProbeFit(0.0, math.nan, (), 40))     # ticks missed: not fitted
+    assert summary_of(st)["probe"] == {"fitted": False, "ticks": 40, "extra_delay_s": None, "delay_s": None,
+                                       "pitch_rms_deg": None}
 
 
 def test_summary_of_a_flight(slope):
