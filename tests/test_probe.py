@@ -29,10 +29,10 @@ def vehicle_pitch(cmds, m, theta0=0.0, noise_rad=0.0, seed=0) -> np.ndarray:
     """The pitch one tick after each command, from ``m``'s response (its delay included)."""
     rng = np.random.default_rng(seed)
     n, args = delay_steps(m), _response_args(m)
-    th, q, qd, tt, wt, out = theta0, 0.0, 0.0, theta0, 0.0, []
+    th, q, tt, wt, out = theta0, 0.0, theta0, 0.0, []
     for i in range(len(cmds)):
         c = cmds[i - n] if i >= n else theta0
-        th, q, qd, tt, wt = _pitch_step(th, q, qd, tt, wt, c, *args)
+        th, q, tt, wt = _pitch_step(th, q, tt, wt, c, *args)
         out.append(th + noise_rad * rng.standard_normal())
     return np.array(out)
 
@@ -77,7 +77,7 @@ def fly_probe(cfg, extra_s: float, dt_s: float = 0.01):
     assert s.phase is Phase.PROBE and "response probe" in out.events
     vehicle = replace(cfg.flare_model, delay_s=cfg.flare_model.delay_s + extra_s)
     n, args = delay_steps(vehicle), _response_args(vehicle)
-    th, q, qd, tt, wt, sent, seen = 0.0, 0.0, 0.0, 0.0, 0.0, [], []
+    th, q, tt, wt, sent, seen = 0.0, 0.0, 0.0, 0.0, [], []
     while s.phase is Phase.PROBE:
         t += dt_s
         e = est(cfg.hover_pos_ned_m, rot=Rotation.from_euler("ZYX", [0.0, th, 0.0]))
@@ -89,7 +89,7 @@ def fly_probe(cfg, extra_s: float, dt_s: float = 0.01):
             sent.append(out.guidance.pitch_cmd_rad)
             for _ in range(int(round(dt_s / cfg.flare_model.dt_s))):
                 c = sent[-1 - n] if len(sent) > n else 0.0
-                th, q, qd, tt, wt = _pitch_step(th, q, qd, tt, wt, c, *args)
+                th, q, tt, wt = _pitch_step(th, q, tt, wt, c, *args)
     return s, out, seen, sent
 
 
@@ -132,46 +132,3 @@ def test_the_mission_key_reaches_the_config_and_is_refused_without_a_closed_loop
                    .replace("../vehicles/", str(MISSIONS.parent / "vehicles") + "/"))
     with pytest.raises(MissionError, match="flare.probe_step_deg"):
         load_mission(bad)
-
-
-# ---------------------------------------------------------------- the second-order rate response
-@pytest.mark.parametrize("zeta", [0.3, 0.6, 0.9])
-def test_a_second_order_rate_overshoots_a_saturated_demand_as_its_damping_says(zeta):
-    """A step far past the rate authority holds the demand at q_max: the rate's step response is
-    then the second-order one, its peak 1 + exp(-zeta pi / sqrt(1 - zeta^2)) of q_max."""
-    m = replace(M, rate_damping=zeta, rate_lag_s=1.0 / 15.0, shaping=replace(M.shaping, enabled=False),
-                attitude_gain_per_s=200.0)
-    args = _response_args(m)
-    th, q, qd, tt, wt, rates = 0.0, 0.0, 0.0, 0.0, 0.0, []
-    for _ in range(40):
-        th, q, qd, tt, wt = _pitch_step(th, q, qd, tt, wt, 50.0, *args)
-        rates.append(q)
-    peak = 1.0 + math.exp(-zeta * math.pi / math.sqrt(1.0 - zeta ** 2))
-    assert max(rates) / m.pitch_rate_max_rad_s == pytest.approx(peak, abs=0.03)
-
-
-def test_no_damping_is_the_first_order_lag():
-    args = _response_args(M)
-    assert M.rate_damping == 0.0 or M.rate_damping > 0.0
-    m1 = replace(M, rate_damping=0.0)
-    th, q, qd, tt, wt = _pitch_step(0.0, 0.0, 0.0, 0.0, 0.0, 0.3, *_response_args(m1))
-    a = 1.0 - math.exp(-M.dt_s / M.rate_lag_s)
-    dem = min(M.pitch_rate_max_rad_s, M.attitude_gain_per_s * (tt - 0.0) + M.rate_ff_gain * wt)
-    assert q == pytest.approx(a * dem) and qd == 0.0
-    assert args is not None
-
-
-def test_the_probe_response_fit_recovers_a_second_order_vehicle_with_a_delay_per_flight():
-    from gcs.control.response_fit import ProbeRecord, fit_probe_response
-    truth = replace(M, attitude_gain_per_s=16.0, rate_lag_s=0.07, rate_damping=0.6, rate_ff_gain=1.0)
-    probes = []
-    for i, d in enumerate((0.05, 0.06, 0.07, 0.08)):
-        cmds = probe_cmds(0.02 * i)
-        meas = vehicle_pitch(cmds, replace(truth, delay_s=d), 0.02 * i, noise_rad=math.radians(0.3), seed=i)
-        probes.append(ProbeRecord(meas, np.array(cmds), 0.02 * i, 0.0))
-    f = fit_probe_response(probes, M)
-    assert f.delays_s == pytest.approx((0.05, 0.06, 0.07, 0.08))
-    assert f.model.attitude_gain_per_s == pytest.approx(16.0, rel=0.1)
-    assert f.model.rate_lag_s == pytest.approx(0.07, rel=0.1)
-    assert f.model.rate_damping == pytest.approx(0.6, rel=0.1)
-    assert f.model.delay_s == pytest.approx(0.065, abs=0.006) and f.rms_rad < math.radians(0.4)

@@ -64,7 +64,7 @@ def test_every_vehicle_constant_reaches_the_configuration(tmp_path):
                "heave_damping_n_s_m: 0.78": "heave_damping_n_s_m: 0.9", "governed_rpm: 2600": "governed_rpm: 1500",
                "gain_per_s: 8.9": "gain_per_s: 10.0", "rate_lag_s: 0.005": "rate_lag_s: 0.08",
                "pitch_rate_max_rad_s: 4.05": "pitch_rate_max_rad_s: 3.0", "drag_per_s: 0.1": "drag_per_s: 0.2",
-               "rate_ff_gain: 1.57": "rate_ff_gain: 1.0", "rate_damping: 0.0": "rate_damping: 0.5", "  delay_s: 0.10": "  delay_s: 0.06", "thrust_delay_s: 0.12": "thrust_delay_s: 0.08",
+               "rate_ff_gain: 1.57": "rate_ff_gain: 1.0", "  delay_s: 0.10": "  delay_s: 0.06", "thrust_delay_s: 0.12": "thrust_delay_s: 0.08",
                "radius_m: 0.435": "radius_m: 0.5", "hub_height_m: 0.096": "hub_height_m: 0.12",
                "GUID_TIMEOUT: 0.5": "GUID_TIMEOUT: 1.0"}
     base = flown(text)

@@ -9,12 +9,7 @@ contact (from the SITL's event log when there is one, else the end of FLARE), in
 ``--window`` seconds started from the measured pitch and pitch rate, as the planner starts its
 predictions. Delay is fitted on a grid of whole control ticks, the rest by least squares.
 
-With ``--probe``, it fits the response probes instead (the PROBE phase of a mission with
-``flare.probe_step_deg``, gcs/control/probe.py): a second-order rate response common to every
-log, each log with its own delay (gcs.control.response_fit.fit_probe_response).
-
     python tools/identify_attitude.py logs/*/ticks.csv --vehicle vehicles/eolo-pro.yaml
-    python tools/identify_attitude.py logs/*/ticks.csv --probe
 """
 from __future__ import annotations
 
@@ -30,8 +25,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from gcs.control.response_fit import (fit_probe_response, fit_response, probe_record, rate_rms, rms,  # noqa: E402
-                                      segment as response_segment)
+from gcs.control.response_fit import fit_response, rate_rms, rms, segment as response_segment  # noqa: E402
 from gcs.app.config import flare_model  # noqa: E402
 from gcs.mission.vehiclefile import load_vehicle  # noqa: E402
 
@@ -65,13 +59,9 @@ def main(argv=None) -> int:
     ap.add_argument("--rate-weight", type=float, default=0.0,
                     help="fit the pitch rate too: its error times this weight (s) joins the pitch's")
     ap.add_argument("--per-log", action="store_true", help="fit each log on its own as well")
-    ap.add_argument("--probe", action="store_true",
-                    help="fit a second-order rate response to the logs' response probes (each its own delay)")
     a = ap.parse_args(argv)
     v = load_vehicle(a.vehicle)
     m0 = flare_model(v, 0.05)
-    if a.probe:
-        return _probe_fit(a.ticks, m0)
     segs = [s for s in (segment(p) for p in a.ticks) if s is not None]
     if not segs:
         print("no usable log (an approach and flare before contact)", file=sys.stderr)
@@ -94,22 +84,6 @@ def main(argv=None) -> int:
             r1, d1, x1 = fit([s], m0, window, stride, delays, tail)
             print(f"  {p}: gain {x1[0]:.2f} lag {x1[1]:.3f} rate_max {x1[2]:.2f} ff {x1[3]:.2f} delay {d1:.3f} "
                   f"rms {math.degrees(r1):.2f} deg")
-    return 0
-
-
-def _probe_fit(paths: list[Path], m0) -> int:
-    probes = [(p, r) for p in paths if (r := probe_record(list(csv.DictReader(p.open())))) is not None]
-    if not probes:
-        print("no usable log (a PROBE phase: a mission with flare.probe_step_deg)", file=sys.stderr)
-        return 2
-    f = fit_probe_response([r for _, r in probes], m0)
-    m = f.model
-    print(f"{len(probes)} probes; second-order response: gain_per_s {m.attitude_gain_per_s:.2f}, rate_lag_s "
-          f"{m.rate_lag_s:.4f} (omega_n {1.0 / m.rate_lag_s:.1f} rad/s), rate_damping {m.rate_damping:.3f}, "
-          f"rate_ff_gain {m.rate_ff_gain:.2f} (held), pitch_rate_max_rad_s {m.pitch_rate_max_rad_s:.2f} (kept); "
-          f"delay_s {m.delay_s:.2f} (the median): pitch rms {math.degrees(f.rms_rad):.2f} deg")
-    for (p, _), d in zip(probes, f.delays_s):
-        print(f"  {p}: delay {d:.2f} s")
     return 0
 
 

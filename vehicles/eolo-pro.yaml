@@ -27,7 +27,6 @@ attitude_response:            # what the flare planner assumes of the pitch resp
   rate_lag_s: 0.005           # servos, bar and flapping between rate demand and body rate (the fit's floor)
   pitch_rate_max_rad_s: 4.05  # rotor + bar rate authority
   rate_ff_gain: 1.57          # body-rate demand per rad/s of the shaped target's rate
-  rate_damping: 0.0            # second-order rate response's damping ratio (0: the first-order lag)
   delay_s: 0.10               # command sent -> measured response: link, servo, bar, mocap and estimator lag
   thrust_delay_s: 0.12        # thrust command -> thrust, against the velocity estimate (its lag included)
   drag_per_s: 0.1             # linear drag in the flare prediction

@@ -58,7 +58,6 @@ def flare_model(v: Vehicle, pitch_filter_tau_s: float) -> FlareModel:
     return FlareModel(v.mass_kg, v.thrust_max_n, pitch_filter_tau_s, v.attitude_gain_per_s, v.rate_lag_s,
                       v.pitch_rate_max_rad_s, v.drag_per_s, shaping=planner_shaping(v.autopilot_params),
                       delay_s=v.response_delay_s, thrust_delay_s=v.thrust_delay_s, rate_ff_gain=v.rate_ff_gain,
-                      rate_damping=v.rate_damping,
                       rotor_radius_m=v.rotor_radius_m, hub_height_m=v.hub_height_m,
                       skid_half_length_m=v.skid_half_length_m)
 

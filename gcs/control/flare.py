@@ -47,7 +47,7 @@ class FlareModel:
     pitch_filter_tau_s: float          # the paper's theta_d low-pass (the mission's flare)
     # the vehicle's pitch response, from its vehicle file (attitude_response)
     attitude_gain_per_s: float         # rate demand per radian of attitude error
-    rate_lag_s: float                  # lag between rate demand and body rate (second order: 1/omega_n)
+    rate_lag_s: float                  # lag between rate demand and body rate
     pitch_rate_max_rad_s: float        # rate authority
     drag_per_s: float
     # the vehicle's shaping of the attitude target (its ATC_* parameters); the default is
@@ -59,10 +59,6 @@ class FlareModel:
     # body rate demanded per rad/s of the shaped target's rate (1: the target's rate in full,
     # as a rate loop with a unit feedforward flies it; the vehicle file's attitude_response)
     rate_ff_gain: float = 1.0
-    # the rate's response to the demand: 0, a first-order lag of rate_lag_s; otherwise a second-order
-    # one of this damping ratio and natural frequency 1/rate_lag_s (the servos, the bar and the
-    # flapping behind an onboard rate loop overshoot; docs/control.md, "The vehicle's response, identified")
-    rate_damping: float = 0.0
     thrust_delay_s: float = 0.0         # from a thrust command to the thrust, as the estimate sees it
     response_margins_s: tuple[float, ...] = ()   # later responses every plan must also survive
     rotor_radius_m: float = 0.0         # for the pad's ground effect (0: none)
@@ -134,12 +130,10 @@ def pitch_response(pitch_rad: float, pitch_rate_rad_s: float, pitch_cmd_rad: flo
 
 @numba.njit(cache=True, error_model="numpy")
 def _pitch_kernel(th, q, thc, tt, wt, a, af, queue, steps, dt, k, qmax, aq, shaped, tc, acc,
-                  rmax, ff, z, wn):   # pragma: no cover - compiled
+                  rmax, ff):   # pragma: no cover - compiled
     """:func:`pitch_response`'s loop: the command filter, the delay line (``queue``, oldest
-    first: a command goes in, the one sent ``len(queue)`` steps before comes out), the response
-    (its rate's own rate starting at 0: a vehicle rotating steadily)."""
+    first: a command goes in, the one sent ``len(queue)`` steps before comes out), the response."""
     n = len(queue)
-    qd = 0.0
     buf = queue.copy()
     head = 0
     out, rates = np.empty(steps), np.empty(steps)
@@ -150,7 +144,7 @@ def _pitch_kernel(th, q, thc, tt, wt, a, af, queue, steps, dt, k, qmax, aq, shap
             cmd = buf[head]
             buf[head] = thc
             head = (head + 1) % n
-        th, q, qd, tt, wt = _pitch_step(th, q, qd, tt, wt, cmd, dt, k, qmax, aq, shaped, tc, acc, rmax, ff, z, wn)
+        th, q, tt, wt = _pitch_step(th, q, tt, wt, cmd, dt, k, qmax, aq, shaped, tc, acc, rmax, ff)
         out[i] = th
         rates[i] = q
     return out, rates
@@ -171,12 +165,12 @@ def _pitch_paths(pitch_rad: float, pitch_rate_rad_s: float, pitch_cmd_rad: float
 
 @numba.njit(cache=True, error_model="numpy")
 def _pitch_paths_kernel(th, q, thc, tt, wt, targets, af, queue, steps, dt, k, qmax, aq, shaped, tc, acc,
-                        rmax, ff, z, wn):   # pragma: no cover - compiled
+                        rmax, ff):   # pragma: no cover - compiled
     n_t = targets.shape[0]
     ths, qs = np.empty((steps, n_t)), np.empty((steps, n_t))
     for c in range(n_t):
         out, rates = _pitch_kernel(th, q, thc, tt, wt, targets[c], af, queue, steps, dt, k, qmax, aq, shaped, tc,
-                                   acc, rmax, ff, z, wn)
+                                   acc, rmax, ff)
         ths[:, c] = out
         qs[:, c] = rates
     return ths, qs
@@ -192,17 +186,15 @@ def _response_args(m: FlareModel) -> tuple:
     sh = m.shaping
     return (m.dt_s, m.attitude_gain_per_s, m.pitch_rate_max_rad_s, 1.0 - math.exp(-m.dt_s / m.rate_lag_s),
             bool(sh.enabled), float(sh.input_tc_s), float(sh.accel_max_rad_s2), float(sh.rate_max_rad_s),
-            float(m.rate_ff_gain), float(m.rate_damping), 1.0 / m.rate_lag_s)
+            float(m.rate_ff_gain))
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _pitch_step(th, q, qd, tt, wt, cmd, dt, k, qmax, aq, shaped, tc, acc, rmax, ff, z, wn):
+def _pitch_step(th, q, tt, wt, cmd, dt, k, qmax, aq, shaped, tc, acc, rmax, ff):
     """One ``dt`` step of the vehicle's pitch response to the command ``cmd``: pitch, pitch
-    rate, the pitch rate's rate (second order only), shaped target and its rate
-    (``_response_args``: the attitude gain ``k``, the rate authority ``qmax``, the rate lag's
-    factor ``aq``, the vehicle's shaping, its rate feedforward ``ff``, and for a second-order
-    rate response (``z`` > 0) its damping ratio and natural frequency ``wn``, integrated
-    semi-implicitly: stable for wn dt < 2)."""
+    rate, shaped target and its rate (``_response_args``: the attitude gain ``k``, the rate
+    authority ``qmax``, the rate lag's factor ``aq``, the vehicle's shaping and its rate
+    feedforward ``ff``)."""
     if shaped:
         tt += wt * dt                                             # update_attitude_target
         wt = input_shaping_angle(cmd - tt, tc, acc, wt, rmax, dt)   # the shaped target's rate
@@ -210,13 +202,8 @@ def _pitch_step(th, q, qd, tt, wt, cmd, dt, k, qmax, aq, shaped, tc, acc, rmax, 
     else:
         tt, wt = cmd, 0.0
         dem = k * (cmd - th)                      # the paper's law on the command
-    dem = max(-qmax, min(qmax, dem))
-    if z > 0.0:
-        qd += (wn * wn * (dem - q) - 2.0 * z * wn * qd) * dt
-        q += qd * dt
-    else:
-        q += aq * (dem - q)
-    return th + q * dt, q, qd, tt, wt
+    q += aq * (max(-qmax, min(qmax, dem)) - q)
+    return th + q * dt, q, tt, wt
 
 
 def thrust_laws(pitch_paths: np.ndarray, pad_pitch_rad: float, m: FlareModel) -> np.ndarray:
@@ -482,11 +469,11 @@ def _brake_final_speed(u0: float, th0: float, q0: float, brake: float, hold_s: f
     """Forward speed once the vehicle is level again after holding ``brake`` pitch for ``hold_s``."""
     g = GRAVITY_M_S2
     th, q, u, t = th0, q0, u0, 0.0
-    tt, wt, qd = th0, q0, 0.0        # the vehicle's shaped target starts on the body
+    tt, wt = th0, q0                 # the vehicle's shaped target starts on the body
     args = _response_args(m)
     while t < hold_s + 1.5:
         cmd = brake if t < hold_s else 0.0
-        th, q, qd, tt, wt = _pitch_step(th, q, qd, tt, wt, cmd, *args)
+        th, q, tt, wt = _pitch_step(th, q, tt, wt, cmd, *args)
         u -= g * math.tan(max(-1.2, min(1.2, th))) * m.dt_s
         t += m.dt_s
         if t >= hold_s and abs(th) < math.radians(1.0) and abs(q) < 0.2:

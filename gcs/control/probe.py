@@ -82,16 +82,16 @@ def fit_extra_delay(pitch_rad, cmds_rad, pitch0_rad: float, pitch_rate0_rad_s: f
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _score_kernel(th0, q0, cmds, meas, steps, dt, k, qmax, aq, shaped, tc, acc, rmax, ff, z, wn):   # pragma: no cover - compiled
+def _score_kernel(th0, q0, cmds, meas, steps, dt, k, qmax, aq, shaped, tc, acc, rmax, ff):   # pragma: no cover - compiled
     """The sum of squared pitch errors of the replay with each delay (in ticks) of ``steps``."""
     out = np.zeros(steps.shape[0])
     for c in range(steps.shape[0]):
         n = steps[c]
-        th, q, qd, tt, wt = th0, q0, 0.0, th0, q0
+        th, q, tt, wt = th0, q0, th0, q0
         s = 0.0
         for i in range(cmds.shape[0]):
             cmd = cmds[i - n] if i >= n else th0      # before the probe: holding its start pitch
-            th, q, qd, tt, wt = _pitch_step(th, q, qd, tt, wt, cmd, dt, k, qmax, aq, shaped, tc, acc, rmax, ff, z, wn)
+            th, q, tt, wt = _pitch_step(th, q, tt, wt, cmd, dt, k, qmax, aq, shaped, tc, acc, rmax, ff)
             e = th - meas[i]
             s += e * e
         out[c] = s

@@ -18,7 +18,6 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from gcs.control.flare import FlareModel, _pitch_step, _response_args, delay_steps
-from gcs.control.probe import ProbeParams, fit_extra_delay
 
 COLUMNS = ("t_s", "pitch_rad", "q_rad_s", "pitch_cmd_rad")
 
@@ -52,10 +51,10 @@ def replay(th0: float, q0: float, hist: list[float], cmds: np.ndarray, m: FlareM
     n = delay_steps(m)
     queue = ([hist[0] if hist else th0] * n + list(hist))[-n:] if n else []
     args = _response_args(m)
-    th, q, qd, tt, wt, out = th0, q0, 0.0, th0, q0, []
+    th, q, tt, wt, out = th0, q0, th0, q0, []
     for c in cmds:
         queue.append(float(c))
-        th, q, qd, tt, wt = _pitch_step(th, q, qd, tt, wt, queue.pop(0), *args)
+        th, q, tt, wt = _pitch_step(th, q, tt, wt, queue.pop(0), *args)
         out.append(th)
         if rates is not None:
             rates.append(q)
@@ -133,89 +132,3 @@ def fit_response(segs: list[dict], m0: FlareModel, window: int, stride: int = 5,
         se = (math.nan,) * k
     return ResponseFit(float(r.x[0]), float(r.x[1]), float(r.x[2]), d, e, se, n_win,
                        float(r.x[3]) if fit_ff else m0.rate_ff_gain)
-
-
-# ------------------------------------------------------------------ from response probes
-@dataclass(frozen=True, slots=True)
-class ProbeRecord:
-    """One response probe as a log holds it (gcs/control/probe.py): the commands sent, the pitch
-    measured one tick after each, and the pitch and pitch rate it started from."""
-    pitch_rad: np.ndarray
-    cmds_rad: np.ndarray
-    pitch0_rad: float
-    pitch_rate0_rad_s: float
-
-
-def probe_record(rows: list[dict]) -> ProbeRecord | None:
-    """The PROBE phase of a ``ticks.csv`` (its rows as dicts), None without one."""
-    idx = [i for i, r in enumerate(rows) if r["phase"] == "PROBE" and r["pitch_rad"]]
-    if len(idx) < 10 or idx[-1] + 1 >= len(rows):
-        return None
-    th = np.array([float(rows[i]["pitch_rad"]) for i in idx + [idx[-1] + 1]])
-    cmds = np.array([float(rows[i]["pitch_cmd_rad"]) for i in idx])
-    return ProbeRecord(th[1:], cmds, float(th[0]), float(rows[idx[0]]["q_rad_s"]))
-
-
-@dataclass(frozen=True, slots=True)
-class ProbeResponseFit:
-    model: FlareModel                 # the fitted response; its delay the median of the probes'
-    delays_s: tuple[float, ...]       # each probe's own delay, with that response
-    rms_rad: float                    # pitch, over every probe with its own delay
-
-
-def fit_probe_response(probes: list[ProbeRecord], m0: FlareModel, iterations: int = 3,
-                       rate_ff_gain: float = 1.0,
-                       start_delays_s: tuple[float, ...] = (0.04, 0.06, 0.08, 0.10)) -> ProbeResponseFit:
-    """A second-order rate response (gain, 1/omega_n, damping ratio; the rate authority kept from
-    ``m0``, the shaped target's rate fed forward at ``rate_ff_gain``, 1 as ArduPilot's
-    ATC_RATE_FF_ENAB does: a small doublet cannot tell a larger feedforward from a shorter
-    delay, and the flare, whose target turns at 4 rad/s, can) fitted by least squares to the
-    probes of several flights, each probe with its own delay (the servos' transport delay
-    differs from flight to flight): alternately each probe's delay on a grid of control ticks
-    (the probe's own scorer, gcs.control.probe.fit_extra_delay) and the common response with
-    those delays fixed. The delay and the response's speed trade off, so the alternation is
-    started from each of ``start_delays_s`` and the best end kept."""
-    grid = ProbeParams(extra_delays_s=tuple(round(0.01 * i, 2) for i in range(-6, 7)))
-    best = None
-    for d0 in start_delays_s:
-        f = _fit_probe_from(probes, replace(m0, attitude_gain_per_s=15.0, rate_lag_s=0.07, rate_damping=0.6,
-                                            rate_ff_gain=rate_ff_gain, delay_s=d0), iterations, grid)
-        if best is None or f.rms_rad < best.rms_rad:
-            best = f
-    return best
-
-
-def _fit_probe_from(probes: list[ProbeRecord], m: FlareModel, iterations: int, grid: ProbeParams) -> ProbeResponseFit:
-    dt = m.dt_s
-
-    def model_of(x, d):
-        return replace(m, attitude_gain_per_s=x[0], rate_lag_s=x[1], rate_damping=x[2], delay_s=d)
-
-    def resid(x, delays):
-        return np.concatenate([np.asarray(replay(p.pitch0_rad, p.pitch_rate0_rad_s, [p.pitch0_rad] * 20, p.cmds_rad,
-                                                 model_of(x, d))) - p.pitch_rad for p, d in zip(probes, delays)])
-
-    def solve(x, delays):
-        x = least_squares(resid, x, bounds=([1.0, 0.005, 0.05], [60.0, 0.5, 3.0]), x_scale=[5.0, 0.02, 0.1],
-                          args=(delays,)).x
-        return x, float(np.sqrt(np.mean(resid(x, delays) ** 2)))
-
-    def ticks(d):
-        return round(max(0.0, d) / dt) * dt      # whole control ticks
-    x = np.array([m.attitude_gain_per_s, m.rate_lag_s, m.rate_damping])
-    delays = [ticks(m.delay_s)] * len(probes)
-    for _ in range(iterations):
-        delays = [ticks(m.delay_s + fit_extra_delay(p.pitch_rad, p.cmds_rad, p.pitch0_rad, p.pitch_rate0_rad_s,
-                                                    m, grid).extra_delay_s) for p in probes]
-        x, e = solve(x, delays)
-        m = model_of(x, ticks(float(np.median(delays))))
-    # the delays and the response's speed trade off, so the alternation can stop a tick off
-    # for every probe at once: shift them all while that fits better
-    for step in (-dt, dt):
-        while True:
-            shifted = [ticks(d + step) for d in delays]
-            x2, e2 = solve(x, shifted)
-            if not e2 < e - 1e-6:
-                break
-            x, e, delays = x2, e2, shifted
-    return ProbeResponseFit(model_of(x, ticks(float(np.median(delays)))), tuple(delays), e)

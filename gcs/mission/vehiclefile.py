@@ -43,10 +43,7 @@ SCHEMA = MappingProxyType({
     },
     "attitude_response": {
         "gain_per_s": F("float", lo=0.1, hi=100.0, unit="1/s", doc="pitch-rate demand per radian of attitude error"),
-        "rate_lag_s": F("float", lo=0.001, hi=1.0, unit="s",
-                        doc="from rate demand to body rate: the first-order lag, or with rate_damping 1/omega_n"),
-        "rate_damping": F("float", lo=0.0, hi=3.0,
-                          doc="damping ratio of a second-order rate response (0: the first-order lag)"),
+        "rate_lag_s": F("float", lo=0.001, hi=1.0, unit="s", doc="first-order lag from rate demand to body rate"),
         "pitch_rate_max_rad_s": F("float", lo=0.1, hi=20.0, unit="rad/s", doc="pitch-rate authority"),
         "delay_s": F("float", lo=0.0, hi=0.5, unit="s",
                      doc="from a command leaving the ground station to the measured response starting "
@@ -96,7 +93,6 @@ class Vehicle:
     response_delay_s: float
     thrust_delay_s: float
     rate_ff_gain: float
-    rate_damping: float
     autopilot_params: Mapping[str, float]
     autopilot_bits: Mapping[str, int]
     autopilot_checks: Mapping[str, ParamCheck]
@@ -120,7 +116,6 @@ def load_vehicle(path: str | Path) -> Vehicle:
                 attitude_gain_per_s=ar["gain_per_s"], rate_lag_s=ar["rate_lag_s"],
                 pitch_rate_max_rad_s=ar["pitch_rate_max_rad_s"], drag_per_s=ar["drag_per_s"],
                 response_delay_s=ar["delay_s"], thrust_delay_s=ar["thrust_delay_s"], rate_ff_gain=ar["rate_ff_gain"],
-                rate_damping=ar["rate_damping"],
                 autopilot_params=d["autopilot_params"], autopilot_bits=d["autopilot_bits"],
                 autopilot_checks=d["autopilot_checks"])
     both = sorted(set(v.autopilot_params) & set(v.autopilot_bits))

@@ -21,7 +21,6 @@ attitude_response:
   thrust_delay_s: 0.12
   drag_per_s: 0.1
   rate_ff_gain: 1.57
-  rate_damping: 0.0            # second-order rate response's damping ratio (0: the first-order lag)
 autopilot_params:
   GUID_TIMEOUT: 0.5
 autopilot_bits:
