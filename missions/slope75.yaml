@@ -22,7 +22,7 @@ approach:
   glide_deg: 15
 flare:
   mode: closed_loop
-  pitch_time_constant_s: 0.1   # a softer pitch-up: less rotation left at contact (docs/performance.md)
+  pitch_time_constant_s: 0.15  # a softer pitch-up, less rotation left at contact (docs/performance.md, the seventh session)
   probe_step_deg: 15           # the response probe before the approach reads the vehicle's delay (docs/control.md)
 abort:
   recover_position_ned_m: [2.5, 0.0, -1.5]
