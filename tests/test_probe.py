@@ -70,17 +70,19 @@ def test_a_delay_past_the_candidates_reads_as_the_largest_and_a_short_record_is_
 PCFG = replace(CFG, probe=P)
 
 
-def fly_probe(cfg, extra_s: float, dt_s: float = 0.01):
-    """HOVER after its hold -> PROBE, flown against the model with ``extra_s`` more delay."""
+def fly_probe(cfg, extra_s: float, dt_s: float = 0.01, gap_s: tuple[float, float] = (0.0, 0.0)):
+    """HOVER after its hold -> PROBE, flown against the model with ``extra_s`` more delay;
+    mocap silent between ``gap_s`` (from the probe's start): the estimate holds its last sample."""
     t = 10.0
     s, out = step(state(Phase.HOVER, t - cfg.hold_s - 0.01), inp(t, AT_HOVER), cfg)
     assert s.phase is Phase.PROBE and "response probe" in out.events
     vehicle = replace(cfg.flare_model, delay_s=cfg.flare_model.delay_s + extra_s)
     n, args = delay_steps(vehicle), _response_args(vehicle)
-    th, q, tt, wt, sent, seen = 0.0, 0.0, 0.0, 0.0, [], []
+    th, q, tt, wt, sent, seen, t0, e = 0.0, 0.0, 0.0, 0.0, [], [], t, None
     while s.phase is Phase.PROBE:
         t += dt_s
-        e = est(cfg.hover_pos_ned_m, rot=Rotation.from_euler("ZYX", [0.0, th, 0.0]))
+        if e is None or not gap_s[0] <= t - t0 < gap_s[1]:
+            e = est(cfg.hover_pos_ned_m, rot=Rotation.from_euler("ZYX", [0.0, th, 0.0]), t=t)
         s, out = step(s, inp(t, e), cfg)
         seen += out.events
         if isinstance(out.guidance, Flare):
@@ -132,3 +134,13 @@ def test_the_mission_key_reaches_the_config_and_is_refused_without_a_closed_loop
                    .replace("../vehicles/", str(MISSIONS.parent / "vehicles") + "/"))
     with pytest.raises(MissionError, match="flare.probe_step_deg"):
         load_mission(bad)
+
+
+def test_a_mocap_gap_in_the_probe_is_not_scored():
+    """Seen in a lab world run: 0.18 s of mocap lost mid-doublet, the estimate holding its pitch;
+    scored, it read +0.02 s for a 27 ms servo. Only the ticks with a new sample are scored."""
+    s, _, seen, _ = fly_probe(PCFG, 0.0, gap_s=(0.32, 0.42))
+    assert s.probe_fit.extra_delay_s == pytest.approx(0.0) and s.probe_fit.samples == 100
+    assert s.probe_fit.rms_rad < math.radians(0.1)
+    s, _, seen, _ = fly_probe(PCFG, 0.0, gap_s=(0.3, 0.5))          # a fifth of the probe: not fitted
+    assert s.flare_model is None and any("pitch measurements fresh (mocap gaps), not fitted" in e for e in seen)

@@ -62,28 +62,33 @@ def probe_pitch_cmd_rad(t_s: float, start_pitch_rad: float, p: ProbeParams) -> f
 
 
 def fit_extra_delay(pitch_rad, cmds_rad, pitch0_rad: float, pitch_rate0_rad_s: float, m: FlareModel,
-                    p: ProbeParams) -> ProbeFit:
+                    p: ProbeParams, fresh=None) -> ProbeFit:
     """Score each of ``p.extra_delays_s``: the model ``m`` with that much more delay, started
     from the pitch and pitch rate measured as the probe began (``pitch0_rad``,
     ``pitch_rate0_rad_s``; the vehicle holding that pitch before), fed the commands sent
     (``cmds_rad``, one per control tick of ``m.dt_s``), against the pitch measured one tick
-    after each (``pitch_rad``). The lowest sum of squares wins; a tie goes to the smaller delay."""
+    after each (``pitch_rad``), those of them ``fresh`` says are (by default all: a pitch held
+    through a mocap gap is not a measurement). The lowest sum of squares wins; a tie goes to
+    the smaller delay. ``samples`` counts the measurements scored."""
     th = np.asarray(pitch_rad, dtype=float)
     cmds = np.asarray(cmds_rad, dtype=float)
     n = min(len(th), len(cmds))
-    if n < 10:
-        raise ValueError(f"the probe recorded {n} ticks: too few to fit a delay")
+    w = np.ones(n) if fresh is None else np.asarray(fresh, dtype=float)[:n]
+    used = int(np.count_nonzero(w))
+    if used < 10:
+        raise ValueError(f"the probe measured {used} ticks: too few to fit a delay")
     steps = np.array([delay_steps(replace(m, delay_s=max(0.0, m.delay_s + e))) for e in p.extra_delays_s],
                      dtype=np.int64)
-    sse = _score_kernel(float(pitch0_rad), float(pitch_rate0_rad_s), cmds[:n], th[:n], steps, *_response_args(m))
+    sse = _score_kernel(float(pitch0_rad), float(pitch_rate0_rad_s), cmds[:n], th[:n], w, steps, *_response_args(m))
     best = int(np.argmin(sse))
-    rms = np.sqrt(sse / n)
-    return ProbeFit(float(p.extra_delays_s[best]), float(rms[best]), tuple(float(r) for r in rms), n)
+    rms = np.sqrt(sse / used)
+    return ProbeFit(float(p.extra_delays_s[best]), float(rms[best]), tuple(float(r) for r in rms), used)
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _score_kernel(th0, q0, cmds, meas, steps, dt, k, qmax, aq, shaped, tc, acc, rmax, ff):   # pragma: no cover - compiled
-    """The sum of squared pitch errors of the replay with each delay (in ticks) of ``steps``."""
+def _score_kernel(th0, q0, cmds, meas, w, steps, dt, k, qmax, aq, shaped, tc, acc, rmax, ff):   # pragma: no cover - compiled
+    """The sum of squared pitch errors, each weighted by ``w``, of the replay with each delay
+    (in ticks) of ``steps``."""
     out = np.zeros(steps.shape[0])
     for c in range(steps.shape[0]):
         n = steps[c]
@@ -93,7 +98,7 @@ def _score_kernel(th0, q0, cmds, meas, steps, dt, k, qmax, aq, shaped, tc, acc, 
             cmd = cmds[i - n] if i >= n else th0      # before the probe: holding its start pitch
             th, q, tt, wt = _pitch_step(th, q, tt, wt, cmd, dt, k, qmax, aq, shaped, tc, acc, rmax, ff)
             e = th - meas[i]
-            s += e * e
+            s += w[i] * e * e
         out[c] = s
     return out
 

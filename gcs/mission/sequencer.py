@@ -281,6 +281,7 @@ class SeqState:
     probe_start: tuple = ()
     probe_pitch_rad: tuple = ()
     probe_cmds_rad: tuple = ()
+    probe_sample_t_s: tuple = ()        # the capture time of the estimate's latest sample, each tick
     probe_fit: ProbeFit | None = None   # after the probe: what it read
     flare_model: FlareModel | None = None   # the planner's model for this flight (None: cfg.flare_model)
 
@@ -682,7 +683,8 @@ def _probe(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
         st = _go(st, Phase.LAND, t, abort_reason=reason, after_abort=True)
         return st, Output(hv, (), (f"probe stopped ({reason.value}): landing",))
     if not st.probe_start:
-        st = replace(st, probe_start=(float(est.euler[1]), pitch_rate(est)), probe_pitch_rad=(), probe_cmds_rad=())
+        st = replace(st, probe_start=(float(est.euler[1]), pitch_rate(est)), probe_pitch_rad=(), probe_cmds_rad=(),
+                     probe_sample_t_s=())
     cmd = probe_pitch_cmd_rad(t - st.t_phase_s, st.probe_start[0], p)
     if cmd is None:
         m0 = cfg.flare_model
@@ -690,21 +692,32 @@ def _probe(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
         if len(st.probe_cmds_rad) < 0.9 * expected:
             # the fit replays one command per planner step: ticks missed (a busy machine) or
             # too long would misread the delay; fly the vehicle file's
-            st = _go(st, Phase.HOVER, t, probe_fit=ProbeFit(0.0, math.nan, (), len(st.probe_cmds_rad)),
-                     probe_pitch_rad=(), probe_cmds_rad=())
-            return st, Output(hv, (), (f"probe: {len(st.probe_cmds_rad)} of {expected} control ticks, not fitted: "
-                                       f"the vehicle file's response delay {m0.delay_s:.2f} s",))
-        # the pitch measured one tick after each command: the next tick's, this one's last
+            return _probe_not_fitted(st, t, hv, f"{len(st.probe_cmds_rad)} of {expected} control ticks", m0)
+        # the pitch measured one tick after each command: the next tick's, this one's last; a
+        # measurement only where the estimate took a new mocap sample in between (in a gap it
+        # holds the attitude it had)
+        after = st.probe_sample_t_s[1:] + (est.t_s,)
+        fresh = tuple(b > a for a, b in zip(st.probe_sample_t_s, after))
+        if sum(fresh) < 0.9 * expected:
+            return _probe_not_fitted(st, t, hv, f"{sum(fresh)} of {expected} pitch measurements fresh (mocap gaps)", m0)
         fit = fit_extra_delay(st.probe_pitch_rad[1:] + (float(est.euler[1]),), st.probe_cmds_rad,
-                              *st.probe_start, m0, p)
+                              *st.probe_start, m0, p, fresh=fresh)
         m = probed_model(m0, fit)
-        st = _go(st, Phase.HOVER, t, probe_fit=fit, flare_model=m, probe_pitch_rad=(), probe_cmds_rad=())
+        st = _go(st, Phase.HOVER, t, probe_fit=fit, flare_model=m, probe_pitch_rad=(), probe_cmds_rad=(),
+                 probe_sample_t_s=())
         return st, Output(hv, (), (f"probe: response delay {m.delay_s:.2f} s (the vehicle file's "
                                    f"{m0.delay_s:.2f} s {fit.extra_delay_s:+.2f} s), pitch rms "
                                    f"{math.degrees(fit.rms_rad):.1f} deg over {fit.samples} ticks",))
     st = replace(st, probe_pitch_rad=st.probe_pitch_rad + (float(est.euler[1]),),
-                 probe_cmds_rad=st.probe_cmds_rad + (cmd,))
+                 probe_cmds_rad=st.probe_cmds_rad + (cmd,), probe_sample_t_s=st.probe_sample_t_s + (est.t_s,))
     return st, Output(Flare(cmd, cfg.hover_yaw_rad, float(cfg.hover_pos_ned_m[1]), float(cfg.hover_pos_ned_m[2]), None))
+
+
+def _probe_not_fitted(st: SeqState, t: float, hv: Hover, why: str, m0: FlareModel) -> tuple[SeqState, Output]:
+    """The probe's record does not line up with the model's steps: read nothing, fly the file's delay."""
+    st = _go(st, Phase.HOVER, t, probe_fit=ProbeFit(0.0, math.nan, (), len(st.probe_cmds_rad)),
+             probe_pitch_rad=(), probe_cmds_rad=(), probe_sample_t_s=())
+    return st, Output(hv, (), (f"probe: {why}, not fitted: the vehicle file's response delay {m0.delay_s:.2f} s",))
 
 
 def flare_model_of(st: SeqState, cfg: SequencerConfig) -> FlareModel:
