@@ -140,7 +140,8 @@ def test_a_mocap_gap_in_the_probe_is_not_scored():
     """Seen in a lab world run: 0.18 s of mocap lost mid-doublet, the estimate holding its pitch;
     scored, it read +0.02 s for a 27 ms servo. Only the ticks with a new sample are scored."""
     s, _, seen, _ = fly_probe(PCFG, 0.0, gap_s=(0.32, 0.42))
-    assert s.probe_fit.extra_delay_s == pytest.approx(0.0) and s.probe_fit.samples == 100
+    # the ticks more than 35 ms into the gap are not scored: 7 of the 10
+    assert s.probe_fit.extra_delay_s == pytest.approx(0.0) and s.probe_fit.samples == 103
     assert s.probe_fit.rms_rad < math.radians(0.1)
     s, _, seen, _ = fly_probe(PCFG, 0.0, gap_s=(0.3, 0.5))          # a fifth of the probe: not fitted
     assert s.flare_model is None and any("pitch measurements fresh (mocap gaps), not fitted" in e for e in seen)

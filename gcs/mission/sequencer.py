@@ -197,6 +197,11 @@ class SequencerConfig:
     pull_min_s: float = 0.5
     pull_max_s: float = 1.0
     slide_check_after_s: float = 0.12     # FLARE, at the plane: the Velcro holds within this, or it slides
+    # FLARE, the first tick at the plane: faster than this along the plate, the Velcro will not
+    # hold (it takes 1.0 m/s, docs/model.md; the estimate has read 0.1 to 0.3 m/s under the truth
+    # there) and waiting for the slide costs the height a steep pad's recovery needs
+    contact_slide_speed_m_s: float = 0.85
+    steep_pad_rad: float = math.radians(45.0)   # from here gravity slides an unheld vehicle off the plate
     # (longer than the slide's 0.1 s fit, so that the fit holds no sample of the approach)
     abort_brake_s: float = 0.6            # ABORT in the air: brake this long for the pad to be reached, then RECOVER
     # the limits of the phases that had none (docs/control.md, "Every phase ends")
@@ -214,6 +219,9 @@ class SequencerConfig:
     excitation: tuple[ExciteStep, ...] = ()
     # closed-loop landings: the response probe flown in the hover before the approach (None: none)
     probe: ProbeParams | None = None
+    # a probe tick whose estimate's latest mocap sample is older than this is no measurement
+    # (100 Hz mocap, 10 ms of latency: three frames lost in a row)
+    probe_sample_age_max_s: float = 0.035
 
     @property
     def has_pad(self) -> bool:
@@ -281,7 +289,7 @@ class SeqState:
     probe_start: tuple = ()
     probe_pitch_rad: tuple = ()
     probe_cmds_rad: tuple = ()
-    probe_sample_t_s: tuple = ()        # the capture time of the estimate's latest sample, each tick
+    probe_sample_age_s: tuple = ()      # the age of the estimate's latest mocap sample, each tick
     probe_fit: ProbeFit | None = None   # after the probe: what it read
     flare_model: FlareModel | None = None   # the planner's model for this flight (None: cfg.flare_model)
 
@@ -684,7 +692,7 @@ def _probe(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
         return st, Output(hv, (), (f"probe stopped ({reason.value}): landing",))
     if not st.probe_start:
         st = replace(st, probe_start=(float(est.euler[1]), pitch_rate(est)), probe_pitch_rad=(), probe_cmds_rad=(),
-                     probe_sample_t_s=())
+                     probe_sample_age_s=())
     cmd = probe_pitch_cmd_rad(t - st.t_phase_s, st.probe_start[0], p)
     if cmd is None:
         m0 = cfg.flare_model
@@ -694,29 +702,29 @@ def _probe(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
             # too long would misread the delay; fly the vehicle file's
             return _probe_not_fitted(st, t, hv, f"{len(st.probe_cmds_rad)} of {expected} control ticks", m0)
         # the pitch measured one tick after each command: the next tick's, this one's last; a
-        # measurement only where the estimate took a new mocap sample in between (in a gap it
+        # measurement only where the estimate's latest mocap sample is recent (through a gap it
         # holds the attitude it had)
-        after = st.probe_sample_t_s[1:] + (est.t_s,)
-        fresh = tuple(b > a for a, b in zip(st.probe_sample_t_s, after))
+        ages = st.probe_sample_age_s[1:] + (t - est.t_s,)
+        fresh = tuple(a <= cfg.probe_sample_age_max_s for a in ages)
         if sum(fresh) < 0.9 * expected:
             return _probe_not_fitted(st, t, hv, f"{sum(fresh)} of {expected} pitch measurements fresh (mocap gaps)", m0)
         fit = fit_extra_delay(st.probe_pitch_rad[1:] + (float(est.euler[1]),), st.probe_cmds_rad,
                               *st.probe_start, m0, p, fresh=fresh)
         m = probed_model(m0, fit)
         st = _go(st, Phase.HOVER, t, probe_fit=fit, flare_model=m, probe_pitch_rad=(), probe_cmds_rad=(),
-                 probe_sample_t_s=())
+                 probe_sample_age_s=())
         return st, Output(hv, (), (f"probe: response delay {m.delay_s:.2f} s (the vehicle file's "
                                    f"{m0.delay_s:.2f} s {fit.extra_delay_s:+.2f} s), pitch rms "
                                    f"{math.degrees(fit.rms_rad):.1f} deg over {fit.samples} ticks",))
     st = replace(st, probe_pitch_rad=st.probe_pitch_rad + (float(est.euler[1]),),
-                 probe_cmds_rad=st.probe_cmds_rad + (cmd,), probe_sample_t_s=st.probe_sample_t_s + (est.t_s,))
+                 probe_cmds_rad=st.probe_cmds_rad + (cmd,), probe_sample_age_s=st.probe_sample_age_s + (t - est.t_s,))
     return st, Output(Flare(cmd, cfg.hover_yaw_rad, float(cfg.hover_pos_ned_m[1]), float(cfg.hover_pos_ned_m[2]), None))
 
 
 def _probe_not_fitted(st: SeqState, t: float, hv: Hover, why: str, m0: FlareModel) -> tuple[SeqState, Output]:
     """The probe's record does not line up with the model's steps: read nothing, fly the file's delay."""
     st = _go(st, Phase.HOVER, t, probe_fit=ProbeFit(0.0, math.nan, (), len(st.probe_cmds_rad)),
-             probe_pitch_rad=(), probe_cmds_rad=(), probe_sample_t_s=())
+             probe_pitch_rad=(), probe_cmds_rad=(), probe_sample_age_s=())
     return st, Output(hv, (), (f"probe: {why}, not fitted: the vehicle file's response delay {m0.delay_s:.2f} s",))
 
 
@@ -849,6 +857,11 @@ def _flare(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
         st = _go(st, Phase.ABORT, t, abort_reason=AbortReason.MISSED)
         return st, Output(g, (), ("missed: moving away from the pad",))
     if _on_pad(cfg, sit) and sit.height_m <= cfg.contact_h_m:
+        if (st.at_plane_since_s is None and pad.pitch_rad >= cfg.steep_pad_rad
+                and (along := _along_plate_m_s(est, pad)) > cfg.contact_slide_speed_m_s):
+            st = _to_recover(st, t, abort_reason=AbortReason.MISSED)
+            return st, Output(_stop_here(est, cfg), (), (f"missed: first contact {along:.2f} m/s along the plate, "
+                                                          "faster than the Velcro holds: recovering",))
         # from the first tick at the plane, so that the slide's fit sees no approach motion
         st = replace(st, at_plane_since_s=t if st.at_plane_since_s is None else st.at_plane_since_s)
         if t - st.at_plane_since_s >= cfg.slide_check_after_s and sliding(est, pad.normal_ned, cfg.skid_depth_m):
@@ -860,6 +873,12 @@ def _flare(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
         reason = AbortReason.OPERATOR if inp.operator_abort else AbortReason.LANDING_SEQUENCE
         return _go(st, Phase.ABORT, t, abort_reason=reason), Output(g, (), ("abort sequence (runs after every flare)",))
     return st, Output(g)
+
+
+def _along_plate_m_s(est: Estimate, pad: PadFrame) -> float:
+    """The CG's speed along the plate (its velocity less the part along the normal)."""
+    v = est.vel_ned_m_s
+    return float(np.linalg.norm(v - (v @ pad.normal_ned) * pad.normal_ned))
 
 
 def _braked_text(reason: AbortReason) -> str:
@@ -930,6 +949,12 @@ def _recover(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) ->
         if st.still_since_s is not None and t - st.still_since_s >= cfg.recover_stuck_s:
             st = _go(st, Phase.BONDED, t)
             return st, Output(_idle(cfg), (Request.INTERLOCK_LOW,), ("held by the pad while recovering: rotor down",))
+        if sit.pad.pitch_rad >= cfg.steep_pad_rad and (sliding(est, sit.pad.normal_ned, cfg.skid_depth_m)
+                                                       or _along_plate_m_s(est, sit.pad) > 0.5):
+            # moving along the plate: not held, and on a steep one falling with it, the tail
+            # towards the floor; the pull-off's modest thrust (sized not to yank an attached
+            # vehicle) cannot stop that: full thrust, off the plate and up
+            return st, Output(replace(pull_off(est, sit.pad, cfg), collective=1.0))
         return st, Output(pull_off(est, sit.pad, cfg))
     st = replace(st, still_since_s=None)
     slow = float(np.linalg.norm(est.vel_ned_m_s[:2])) < 0.3
