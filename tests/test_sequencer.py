@@ -425,6 +425,43 @@ def test_flare_cuts_thrust_at_contact():
     assert out.guidance.thrust_n == 0.0
 
 
+DOWN_THE_PLATE = np.array([-math.cos(PITCH), 0.0, math.sin(PITCH)])   # along the plate, downslope (NED)
+
+
+@pytest.mark.parametrize("along_m_s,recovers", [(0.5, False), (0.8, False), (0.95, True), (1.2, True)])
+def test_a_first_contact_faster_along_a_steep_plate_than_the_velcro_holds_recovers_at_once(along_m_s, recovers):
+    """Lab slope75 seed 1072: a first contact at 1.01 m/s along the plate (0.88 in the estimate)
+    did not bond, slid for the 0.12 s the slide test waits, and the recovery's tail met the floor."""
+    e = est(P_TD + 0.01 * N, -0.5 * N + along_m_s * DOWN_THE_PLATE, ON_PAD_ROT)
+    s, out = step(flare_state(), inp(0.1, e), CFG)
+    if recovers:
+        assert s.phase is Phase.RECOVER and s.abort_reason is AbortReason.MISSED
+        assert any("faster than the Velcro holds" in ev for ev in out.events)
+    else:
+        assert s.phase is Phase.FLARE and s.at_plane_since_s == 0.1
+
+
+def test_on_a_shallow_pad_a_fast_first_contact_waits_for_the_slide_test():
+    cfg, _, _ = config_for("slope10")
+    a = cfg.pad_nominal_pitch_rad
+    c = np.asarray(cfg.pad_nominal_center_ned_m)
+    pad = PadEstimate(c, q_wxyz_from_rotation(Rotation.from_euler("ZYX", [0.0, a, 0.0])), 50, 0.0)
+    td, n = touchdown_point(c, a, cfg)
+    down = np.array([-math.cos(a), 0.0, math.sin(a)])
+    e = est(td + 0.01 * n, -0.5 * n + 1.2 * down, Rotation.from_euler("ZYX", [0.0, a, 0.0]))
+    s, _ = step(flare_state(), inp(0.1, e, pad=pad), cfg)
+    assert s.phase is Phase.FLARE
+
+
+def test_recovering_on_a_steep_plate_while_moving_along_it_pulls_at_full_collective():
+    s0 = state(Phase.RECOVER, 0.0, after_abort=True, recoveries=1, abort_reason=AbortReason.MISSED)
+    _, out = step(s0, inp(0.05, est(P_TD, 0.8 * DOWN_THE_PLATE, ON_PAD_ROT)), CFG)
+    assert isinstance(out.guidance, OpenLoopAttitude) and out.guidance.collective == 1.0
+    assert out.guidance.pitch_rad == pytest.approx(min(PITCH, CFG.pull_tilt_max_rad))
+    _, out = step(s0, inp(0.05, ON_THE_PAD), CFG)                 # still: the pull-off's modest thrust
+    assert isinstance(out.guidance, OpenLoopAttitude) and out.guidance.collective < 0.8
+
+
 def test_flare_always_ends_in_the_abort_sequence():
     s, _ = step(flare_state(0.0, t_contact=0.3), inp(0.64, glide(0.3)), CFG)
     assert s.phase is Phase.FLARE
