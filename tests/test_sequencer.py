@@ -453,15 +453,6 @@ def test_on_a_shallow_pad_a_fast_first_contact_waits_for_the_slide_test():
     assert s.phase is Phase.FLARE
 
 
-def test_recovering_on_a_steep_plate_while_moving_along_it_pulls_at_full_collective():
-    s0 = state(Phase.RECOVER, 0.0, after_abort=True, recoveries=1, abort_reason=AbortReason.MISSED)
-    _, out = step(s0, inp(0.05, est(P_TD, 0.8 * DOWN_THE_PLATE, ON_PAD_ROT)), CFG)
-    assert isinstance(out.guidance, OpenLoopAttitude) and out.guidance.collective == 1.0
-    assert out.guidance.pitch_rad == pytest.approx(min(PITCH, CFG.pull_tilt_max_rad))
-    _, out = step(s0, inp(0.05, ON_THE_PAD), CFG)                 # still: the pull-off's modest thrust
-    assert isinstance(out.guidance, OpenLoopAttitude) and out.guidance.collective < 0.8
-
-
 def test_flare_always_ends_in_the_abort_sequence():
     s, _ = step(flare_state(0.0, t_contact=0.3), inp(0.64, glide(0.3)), CFG)
     assert s.phase is Phase.FLARE

@@ -949,12 +949,6 @@ def _recover(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) ->
         if st.still_since_s is not None and t - st.still_since_s >= cfg.recover_stuck_s:
             st = _go(st, Phase.BONDED, t)
             return st, Output(_idle(cfg), (Request.INTERLOCK_LOW,), ("held by the pad while recovering: rotor down",))
-        if sit.pad.pitch_rad >= cfg.steep_pad_rad and (sliding(est, sit.pad.normal_ned, cfg.skid_depth_m)
-                                                       or _along_plate_m_s(est, sit.pad) > 0.5):
-            # moving along the plate: not held, and on a steep one falling with it, the tail
-            # towards the floor; the pull-off's modest thrust (sized not to yank an attached
-            # vehicle) cannot stop that: full thrust, off the plate and up
-            return st, Output(replace(pull_off(est, sit.pad, cfg), collective=1.0))
         return st, Output(pull_off(est, sit.pad, cfg))
     st = replace(st, still_since_s=None)
     slow = float(np.linalg.norm(est.vel_ned_m_s[:2])) < 0.3
