@@ -65,12 +65,12 @@ def test_the_summary_reports_the_probe_fitted_or_not(slope):
     from gcs.control.probe import ProbeFit
     cfg, _, _ = slope
     assert summary_of()["probe"] is None                                      # none flown
-    fit = ProbeFit(0.02, math.radians(1.5), (), 110)
+    fit = ProbeFit(0.02, math.radians(1.5), 110)
     st = replace(SeqState(), probe_fit=fit, flare_model=replace(cfg.flare_model, delay_s=cfg.flare_model.delay_s + 0.02))
     assert summary_of(st)["probe"] == {"fitted": True, "ticks": 110, "extra_delay_s": 0.02,
                                        "delay_s": pytest.approx(cfg.flare_model.delay_s + 0.02),
                                        "pitch_rms_deg": pytest.approx(1.5)}
-    st = replace(SeqState(), probe_fit=ProbeFit(0.0, math.nan, (), 40))     # ticks missed: not fitted
+    st = replace(SeqState(), probe_fit=ProbeFit(0.0, math.nan, 40))     # ticks missed: not fitted
     assert summary_of(st)["probe"] == {"fitted": False, "ticks": 40, "extra_delay_s": None, "delay_s": None,
                                        "pitch_rms_deg": None}
 

@@ -46,8 +46,7 @@ class ProbeParams:
 class ProbeFit:
     extra_delay_s: float          # the best candidate: added to the model's delay
     rms_rad: float                # the pitch residual's rms with it
-    rms_by_candidate_rad: tuple[float, ...]
-    samples: int
+    samples: int                  # the measurements scored
 
 
 def probe_pitch_cmd_rad(t_s: float, start_pitch_rad: float, p: ProbeParams) -> float | None:
@@ -81,8 +80,7 @@ def fit_extra_delay(pitch_rad, cmds_rad, pitch0_rad: float, pitch_rate0_rad_s: f
                      dtype=np.int64)
     sse = _score_kernel(float(pitch0_rad), float(pitch_rate0_rad_s), cmds[:n], th[:n], w, steps, *_response_args(m))
     best = int(np.argmin(sse))
-    rms = np.sqrt(sse / used)
-    return ProbeFit(float(p.extra_delays_s[best]), float(rms[best]), tuple(float(r) for r in rms), used)
+    return ProbeFit(float(p.extra_delays_s[best]), math.sqrt(float(sse[best]) / used), used)
 
 
 @numba.njit(cache=True, error_model="numpy")

@@ -38,6 +38,7 @@ import numpy as np
 
 from gcs.estimation.estimator import Estimate
 from gcs.estimation.motion import Motion, fit_motion, motion
+from gcs.estimation.pad_frame import along_plane
 
 BOND_HEIGHT_M = 0.08                     # |CG height above the touchdown plane| below this
 BOND_ALIGNMENT_RAD = math.radians(15.0)  # thrust axis within this of the pad normal
@@ -90,4 +91,4 @@ def sliding(est: Estimate, normal_ned: np.ndarray, skid_depth_m: float = 0.0) ->
     n = np.asarray(normal_ned, float)
     w = m.omega_frd_rad_s
     v = m.vel_ned_m_s + est.rot.apply([w[1] * skid_depth_m, -w[0] * skid_depth_m, 0.0])   # + R (w x (0, 0, d))
-    return float(np.linalg.norm(v - (v @ n) * n)) > SLIDE_SPEED_M_S
+    return along_plane(v, n) > SLIDE_SPEED_M_S

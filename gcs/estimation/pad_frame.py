@@ -59,6 +59,13 @@ def height_above_plane_m(pos_ned_m: np.ndarray, frame: PadFrame) -> float:
     return float((pos_ned_m - frame.touchdown_ned_m) @ frame.normal_ned)
 
 
+def along_plane(v_ned: np.ndarray, normal_ned: np.ndarray) -> float:
+    """The magnitude of ``v_ned``'s part in the plane of unit normal ``normal_ned`` (a velocity
+    along the plate, an offset across it)."""
+    v = np.asarray(v_ned, float)
+    return float(np.linalg.norm(v - (v @ normal_ned) * normal_ned))
+
+
 def alignment_rad(rot_ned_from_frd: Rotation, normal_ned: np.ndarray) -> float:
     """Angle between the body -z axis (the rotor's thrust axis) and the pad's outward normal:
     0 when the vehicle sits square on the pad."""

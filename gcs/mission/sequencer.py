@@ -58,7 +58,7 @@ from gcs.mission.checks import measured_pad_problem
 from gcs.estimation.bond import is_still, moving_away, on_pad, sliding
 from gcs.estimation.estimator import Estimate, PadEstimate
 from gcs.estimation.motion import motion
-from gcs.estimation.pad_frame import PadFrame, alignment_rad, height_above_plane_m, pad_frame
+from gcs.estimation.pad_frame import PadFrame, alignment_rad, along_plane, height_above_plane_m, pad_frame
 
 
 class Phase(str, enum.Enum):
@@ -197,12 +197,12 @@ class SequencerConfig:
     pull_min_s: float = 0.5
     pull_max_s: float = 1.0
     slide_check_after_s: float = 0.12     # FLARE, at the plane: the Velcro holds within this, or it slides
+    # (longer than the slide's 0.1 s fit, so that the fit holds no sample of the approach)
     # FLARE, the first tick at the plane: faster than this along the plate, the Velcro will not
     # hold (it takes 1.0 m/s, docs/model.md; the estimate has read 0.1 to 0.3 m/s under the truth
     # there) and waiting for the slide costs the height a steep pad's recovery needs
     contact_slide_speed_m_s: float = 0.85
     steep_pad_rad: float = math.radians(45.0)   # from here gravity slides an unheld vehicle off the plate
-    # (longer than the slide's 0.1 s fit, so that the fit holds no sample of the approach)
     abort_brake_s: float = 0.6            # ABORT in the air: brake this long for the pad to be reached, then RECOVER
     # the limits of the phases that had none (docs/control.md, "Every phase ends")
     arm_timeout_s: float = 20.0
@@ -452,8 +452,7 @@ def situation(phase: Phase, inp: Inputs, cfg: SequencerConfig) -> Situation:
     h = None if pad is None else height_above_plane_m(e.pos_ned_m, pad)
     return Situation(pad, h,
                      None if pad is None else alignment_rad(e.rot, pad.normal_ned),
-                     None if pad is None else float(np.linalg.norm(e.pos_ned_m - pad.touchdown_ned_m
-                                                                   - h * pad.normal_ned)),
+                     None if pad is None else along_plane(e.pos_ned_m - pad.touchdown_ned_m, pad.normal_ned),
                      cfg.corridor.margin_m(e.pos_ned_m),
                      cfg.corridor.margin_m(ahead, ends=phase is not Phase.APPROACH))
 
@@ -723,7 +722,7 @@ def _probe(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
 
 def _probe_not_fitted(st: SeqState, t: float, hv: Hover, why: str, m0: FlareModel) -> tuple[SeqState, Output]:
     """The probe's record does not line up with the model's steps: read nothing, fly the file's delay."""
-    st = _go(st, Phase.HOVER, t, probe_fit=ProbeFit(0.0, math.nan, (), len(st.probe_cmds_rad)),
+    st = _go(st, Phase.HOVER, t, probe_fit=ProbeFit(0.0, math.nan, len(st.probe_cmds_rad)),
              probe_pitch_rad=(), probe_cmds_rad=(), probe_sample_age_s=())
     return st, Output(hv, (), (f"probe: {why}, not fitted: the vehicle file's response delay {m0.delay_s:.2f} s",))
 
@@ -858,7 +857,7 @@ def _flare(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
         return st, Output(g, (), ("missed: moving away from the pad",))
     if _on_pad(cfg, sit) and sit.height_m <= cfg.contact_h_m:
         if (st.at_plane_since_s is None and pad.pitch_rad >= cfg.steep_pad_rad
-                and (along := _along_plate_m_s(est, pad)) > cfg.contact_slide_speed_m_s):
+                and (along := along_plane(est.vel_ned_m_s, pad.normal_ned)) > cfg.contact_slide_speed_m_s):
             st = _to_recover(st, t, abort_reason=AbortReason.MISSED)
             return st, Output(_stop_here(est, cfg), (), (f"missed: first contact {along:.2f} m/s along the plate, "
                                                           "faster than the Velcro holds: recovering",))
@@ -873,12 +872,6 @@ def _flare(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
         reason = AbortReason.OPERATOR if inp.operator_abort else AbortReason.LANDING_SEQUENCE
         return _go(st, Phase.ABORT, t, abort_reason=reason), Output(g, (), ("abort sequence (runs after every flare)",))
     return st, Output(g)
-
-
-def _along_plate_m_s(est: Estimate, pad: PadFrame) -> float:
-    """The CG's speed along the plate (its velocity less the part along the normal)."""
-    v = est.vel_ned_m_s
-    return float(np.linalg.norm(v - (v @ pad.normal_ned) * pad.normal_ned))
 
 
 def _braked_text(reason: AbortReason) -> str:
