@@ -150,3 +150,20 @@ def test_priority_is_asked_for_and_a_refusal_reported_not_raised():
     finally:
         child.kill()
         child.wait()
+
+
+# ---------------------------------------------------------------- the garbage collector
+def test_the_start_up_objects_are_kept_out_of_the_collectors_scans_while_flying():
+    """A full collection over the start-up's objects (NumPy, SciPy, numba, pymavlink: 150 000 of
+    them) stalled a real-time flare by 90 ms. While the loop runs they are frozen: a collection
+    sees only what the flight allocated, and after the loop they are the collector's again."""
+    import gc
+    from gcs.app.runner import startup_frozen
+    before = [[i] for i in range(100)]
+    with startup_frozen():
+        during = [[i] for i in range(100)]
+        scanned = {id(o) for o in gc.get_objects()}
+        assert id(before) not in scanned and id(during) in scanned
+        assert gc.get_freeze_count() > len(before)
+    assert id(before) in {id(o) for o in gc.get_objects()}
+    assert gc.get_freeze_count() == 0

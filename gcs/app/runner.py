@@ -12,13 +12,21 @@ summary's ``realtime`` section. A missed deadline is never silent: the first mis
 (misses less than ``MISS_BURST_S`` apart) is said on the console, in the dashboard's events and
 in the tick's ticks.csv row; the rest of the burst is counted. The late tick itself is one
 ordinary tick at the current time, on the newest pose (``gcs.app.pacer.FreeRunning``).
+
+The garbage collector: a full collection scans every tracked object, and after the imports
+and the planner's warm-up (NumPy, SciPy, numba, pymavlink) that is about 150 000 of them, 65 ms
+and more on a busy machine: a missed deadline in the middle of a flare (seen in CI: 90 ms in
+FLARE, a miss). ``loop`` therefore collects once and freezes what is left (``gc.freeze``) before
+the first tick; until the loop ends, collections scan only what the flight itself allocates.
 """
 from __future__ import annotations
 
+import gc
 import json
 import math
 import os
 from collections import deque
+from contextlib import contextmanager
 from dataclasses import replace
 
 from contract.ids import GUIDED_NOGPS, LAND
@@ -42,6 +50,19 @@ from gcs.view.dashboard import plain_line
 
 MOCAP_GAP_S = 0.1      # no helicopter pose for longer than this: one mocap gap (the dashboard's count)
 MISS_BURST_S = 1.0     # deadline misses closer together than this are one burst, logged once
+
+
+@contextmanager
+def startup_frozen():
+    """Collect the garbage once, then keep every object alive now out of the collector's scans
+    (``gc.freeze``) until the block ends (module docstring: a full collection over the start-up's
+    objects is a 65-90 ms stall)."""
+    gc.collect()
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 class Runner:
@@ -263,7 +284,12 @@ class Runner:
     def loop(self, max_wall_s: float, tick, done) -> None:
         """The scheduling loop: wait as the pacer says, read, ``tick(t_s, dt_s, gap_s, late)``
         when it says so, until ``done()`` or a limit. ``run`` ticks the flight; ``gcs check``
-        (``gcs.app.check``) ticks the preflight alone."""
+        (``gcs.app.check``) ticks the preflight alone. The objects alive before the first tick
+        are frozen out of the garbage collector's scans for the loop's duration (module docstring)."""
+        with startup_frozen():
+            self._loop(max_wall_s, tick, done)
+
+    def _loop(self, max_wall_s: float, tick, done) -> None:
         extra_fds = [self.operator.fileno()] if self.operator is not None and hasattr(self.operator, "fileno") else []
         while True:
             if self.clock.wall() - self.wall_start > max_wall_s:

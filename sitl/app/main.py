@@ -11,6 +11,7 @@ and a seed fixes the whole flight.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
 import os
@@ -111,6 +112,8 @@ def run(args) -> int:
     clock = time.perf_counter
     log(f"sitl start: lockstep={args.lockstep} speedup={args.speedup} seed={args.seed} "
         f"pad={'none' if world.pad is None else f'{math.degrees(world.pad.pitch_rad):.0f} deg heading {math.degrees(world.pad.yaw_rad):.0f} deg'}")
+    gc.collect()        # the start-up's objects (JSBSim, NumPy, pymavlink) kept out of every later
+    gc.freeze()         # collection: a full one over them stalls the free-running loop by 60 ms and more
     loop_wall0 = clock()
     try:
         if lock is not None:
