@@ -2,7 +2,7 @@
 
 Once per control tick (when the pacer says so: ``gcs.app.pacer``):
 mocap -> estimator -> sequencer -> guidance/cascade -> SET_ATTITUDE_TARGET, then the tick's
-record, its ticks.csv row and, at most 10 times a second, a dashboard snapshot
+record, its ticks.csv row and, with a dashboard, at most 10 times a second, its snapshot
 (``gcs.app.report`` builds all three from plain values). Inputs arrive as pose samples and
 typed vehicle events (``gcs.io.vehicle_events``); time comes from the injected clock.
 
@@ -270,11 +270,9 @@ class Runner:
         compute_s = self.clock.wall() - w0
         self.tick_wall_s.append(compute_s)
         self.timing.append(report.TickTiming(self.seq.phase.value, gap_s, late, self.target is not None, compute_s))
-        if now - self._last_snapshot_s >= 0.1:
+        if self.display is not None and now - self._last_snapshot_s >= 0.1:
             self._last_snapshot_s = now
-            snap = self.snapshot(now)
-            if self.display is not None:
-                self.display.show(snap)
+            self.display.show(self.snapshot(now))
 
     # --------------------------------------------------------------- loop
     def run(self, max_wall_s: float = 600.0) -> SeqState:
