@@ -280,7 +280,8 @@ def _law(kind, v1, v2, t_s, c, dt, sin_null, w_null, tmax):   # pragma: no cover
     return min(max(v, 0.0), tmax)
 
 
-def _fly(rel, vel_ned_m_s, th, qs, sin_null, path_of, law_of, n, a, skid_depth_m, m: FlareModel, thrust_history_n):
+def _fly(rel, vel_ned_m_s, th, qs, sin_null, path_of, law_of, n, a, skid_depth_m, m: FlareModel, thrust_history_n,
+         reach_only: bool = False):
     """Integrate every candidate in the pad's vertical plane until its CG crosses the
     touchdown plane: semi-implicit Euler at ``m.dt_s``. A candidate is a pitch path
     (``path_of``, a column of ``th``/``qs``, (steps, n_paths)) and a thrust law of
@@ -291,7 +292,8 @@ def _fly(rel, vel_ned_m_s, th, qs, sin_null, path_of, law_of, n, a, skid_depth_m
     times the pad's ground effect on the hub's distance to the plate along the rotor axis.
     Returns, per candidate, the contact position and velocity (x, z), time (inf: none within
     the horizon; then the last state), pitch, pitch rate and first thrust command. The
-    integration itself is :func:`_fly_kernel`, compiled."""
+    integration itself is :func:`_fly_kernel`, compiled; ``reach_only``: its early drop of the
+    candidates that cannot reach the plane (the last state of one is then where it was dropped)."""
     dt = m.dt_s
     nd = max(0, int(round(m.thrust_delay_s / dt)))
     hist = np.asarray([] if thrust_history_n is None or not nd else list(thrust_history_n)[-nd:], dtype=float)
@@ -310,38 +312,66 @@ def _fly(rel, vel_ned_m_s, th, qs, sin_null, path_of, law_of, n, a, skid_depth_m
         np.asarray(path_of, dtype=np.int64), np.asarray(law_of, dtype=np.int64), kind, v1, v2, t_s,
         float(m.mass_kg * GRAVITY_M_S2 * math.sin(a)), float(m.thrust_max_n), hist, nd, float(n[0]), float(n[1]),
         float(skid_depth_m), float(m.hub_height_m), float(m.rotor_radius_m), dt, GRAVITY_M_S2, float(m.mass_kg),
-        1.0 - m.drag_per_s * dt)
+        1.0 - m.drag_per_s * dt, bool(reach_only))
     return x_c, v_c, t_c, th_c, np.abs(q_c), thrust0
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def _fly_kernel(x0, z0, vx0, vz0, th, qs, sin_t, cos_t, axis_cos, end_lift, sin_null, path_of, law_of, kind, v1, v2, t_s,
-                w_null, tmax, hist, nd, n0, n1, skid_depth_m, hub_height_m, radius_m, dt, g, mass,
-                drag):   # pragma: no cover - compiled (tests/test_flare_shaping.py checks it against a step loop)
+                w_null, tmax, hist, nd, n0, n1, skid_depth_m, hub_height_m, radius_m, dt, g, mass, drag,
+                reach_only):   # pragma: no cover - compiled (tests/test_flare_shaping.py checks it against a step loop)
     """A step of every live candidate at a time: h, the ground effect
     (:func:`ground_effect_ratio`), the thrust (for the first ``nd`` steps the candidate's own
     first command, then ``hist``, the last ``len(hist) <= nd`` sent; then its law's command
     ``i - nd``: the delay), velocity then position, and the crossing from above. The
     candidates are the inner loop: their steps are independent, so the processor overlaps
     them (one candidate at a time, each step waits on the last one's two divisions, 2.5x
-    slower). Contact: the CG within ``end_lift`` (<= 0: the leading skid end's height under the
-    touchdown plane's) of the touchdown plane, from above it. ``th``, ``qs``, ``sin_t``, ``cos_t``, ``axis_cos``, ``end_lift``, ``sin_null``: (steps, n_paths),
-    C order, no bounds checks."""
+    slower); the live ones are kept in a compacted index list. Contact: the CG within
+    ``end_lift`` (<= 0: the leading skid end's height under the touchdown plane's) of the
+    touchdown plane, from above it. ``th``, ``qs``, ``sin_t``, ``cos_t``, ``axis_cos``,
+    ``end_lift``, ``sin_null``: (steps, n_paths), C order, no bounds checks.
+
+    ``reach_only`` (the switch search, which acts only on a plan that reaches the plane): a
+    candidate that provably cannot reach it within the horizon is dropped where it is. The
+    bound: the plane-normal acceleration is t cos(theta - a) - g cos(a) and the thrust t >= 0,
+    so while the disc is tilted less than 90 deg from the pad's normal for the rest of the path,
+    the closing speed grows by at most dt g cos(a) a step, and drag (a factor under 1) only
+    shrinks it. Over N more steps the CG closes at most dt (N c+ + dt g cos(a) N (N + 1) / 2), c+
+    the closing speed now if positive; a candidate higher above the plane than that, plus the
+    highest a skid end reaches below the CG (``-end_lift``), never touches. Every candidate
+    that reaches the plane is integrated exactly as without it."""
     steps, k, n_hist = th.shape[0], path_of.shape[0], hist.shape[0]
     x, z, vx, vz = np.full(k, x0), np.full(k, z0), np.full(k, vx0), np.full(k, vz0)
     first = np.empty(k)
     for j in range(k):
         ll = law_of[j]
         first[j] = _law(kind[ll], v1[ll], v2[ll], t_s[ll], 0, dt, sin_null[0, path_of[j]], w_null, tmax)
-    live = np.ones(k, np.bool_)
+    reach_only = reach_only and 0.0 <= drag <= 1.0      # the bound needs drag to shrink the speed
+    # the bound's terms: per path, the first step from which the disc never tilts past 90 deg
+    # from the pad's normal to the horizon's end, and the highest skid-end reach of any step
+    n_paths = th.shape[1]
+    g_closing = -g * n1                     # gravity's pull towards the plane, g cos(a)
+    bound_from = np.full(n_paths, steps, np.int64)
+    lift_max = 0.0
+    if reach_only:
+        for pp in range(n_paths):
+            i0 = steps
+            while i0 > 0 and -(cos_t[i0 - 1, pp] * n1 + sin_t[i0 - 1, pp] * n0) >= 0.0:
+                i0 -= 1
+            bound_from[pp] = i0
+            for ii in range(steps):
+                lift_max = max(lift_max, -end_lift[ii, pp])
+    live = np.arange(k)
     n_live = k
     t_c, th_c, q_c = np.full(k, np.inf), np.zeros(k), np.zeros(k)
     for i in range(steps):
         c = i - nd
         held = i - (nd - n_hist)                            # the sent thrust acting now, if >= 0
-        for j in range(k):
-            if not live[j]:
-                continue
+        left = steps - 1 - i                                # steps after this one
+        reach = dt * dt * g_closing * left * (left + 1) * 0.5 + lift_max + 1e-9
+        m = 0
+        for jj in range(n_live):
+            j = live[jj]
             p = path_of[j]
             h = x[j] * n0 + z[j] * n1                        # CG above the touchdown plane
             ac = axis_cos[i, p]
@@ -356,14 +386,19 @@ def _fly_kernel(x0, z0, vx0, vz0, th, qs, sin_t, cos_t, axis_cos, end_lift, sin_
             else:
                 thrust_n = hist[held] if held >= 0 else first[j]
             t_eff = max(thrust_n * ge, 0.0) / mass
-            vx[j] = drag * vx[j] - dt * t_eff * sin_t[i, p]
-            vz[j] = drag * vz[j] + dt * (g - t_eff * cos_t[i, p])
-            x[j] += vx[j] * dt
-            z[j] += vz[j] * dt
-            if x[j] * n0 + z[j] * n1 + end_lift[i, p] <= 0.0 and h > 0.0:   # a skid end reaching the plate
+            vxj = drag * vx[j] - dt * t_eff * sin_t[i, p]
+            vzj = drag * vz[j] + dt * (g - t_eff * cos_t[i, p])
+            xj = x[j] + vxj * dt
+            zj = z[j] + vzj * dt
+            vx[j], vz[j], x[j], z[j] = vxj, vzj, xj, zj
+            hj = xj * n0 + zj * n1
+            if hj + end_lift[i, p] <= 0.0 and h > 0.0:   # a skid end reaching the plate
                 t_c[j], th_c[j], q_c[j] = (i + 1) * dt, th[i, p], qs[i, p]
-                live[j] = False
-                n_live -= 1
+            elif not (reach_only and i + 1 >= bound_from[p]
+                      and hj > max(-(vxj * n0 + vzj * n1), 0.0) * dt * left + reach):
+                live[m] = j
+                m += 1
+        n_live = m
         if n_live == 0:
             break
     x_c, v_c = np.empty((k, 2)), np.empty((k, 2))
@@ -374,15 +409,23 @@ def _fly_kernel(x0, z0, vx0, vz0, th, qs, sin_t, cos_t, axis_cos, end_lift, sin_
 def plan_flare(pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, pitch_rad: float, pitch_cmd_rad: float,
                pad_center_ned_m: np.ndarray, pad_pitch_rad: float, skid_depth_m: float,
                m: FlareModel, pitch_rate_rad_s: float = 0.0, cmd_history_rad=None,
-               thrust_history_n=None, pitch_target_rad: float | None = None) -> FlarePlan:
+               thrust_history_n=None, pitch_target_rad: float | None = None, reach_only: bool = False) -> FlarePlan:
     """Predict the flare for a grid of thrust laws and return the best one.
 
     One pitch path per final pitch target (:func:`pitch_response`, all at once: :func:`_pitch_paths`), the thrust laws on each
     (:func:`thrust_laws`, evaluated as :func:`laws_of`), every candidate integrated by :func:`_fly` until it crosses
     the touchdown plane; each judged by :func:`_judge`, under the nominal response and the
     later ones of ``m.response_margins_s``. ``pitch_target_rad``: the final pitch already chosen
-    (the flare keeps the one chosen at the switch), else one of the pad's pitch and short of it."""
+    (the flare keeps the one chosen at the switch), else one of the pad's pitch and short of it.
+
+    ``reach_only`` (the switch search: it acts only on a plan that reaches the plane): the
+    candidates that provably cannot reach the plane within the horizon are dropped early
+    (:func:`_fly_kernel`; about half the work of a search in the approach). The plan is then
+    the same whenever any candidate reaches the plane; when none does, it is a plan without
+    contact (``t_contact_s`` inf, not feasible) whose other figures have no meaning. Ignored
+    with ``m.response_margins_s`` (a later response's worst case needs every candidate's)."""
     a = pad_pitch_rad
+    reach_only = reach_only and not m.response_margins_s
     n = np.array([-math.sin(a), -math.cos(a)])      # (x, z) outward normal
     t_up = np.array([math.cos(a), -math.sin(a)])    # (x, z) upslope
     p0 = touchdown_plane(pad_center_ned_m, [n[0], 0.0, n[1]], skid_depth_m)
@@ -406,7 +449,7 @@ def plan_flare(pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, pitch_rad: float,
         th, qs = nominal if not extra else _pitch_paths(pitch_rad, pitch_rate_rad_s, pitch_cmd_rad, targets, mm, steps,
                                                         cmd_history_rad)
         *flown, thrust0 = _fly(rel, vel_ned_m_s, th, qs, sin_null, path_of, law_of, n, a, skid_depth_m, mm,
-                               thrust_history_n)
+                               thrust_history_n, reach_only)
         out = _judge(*flown, n, t_up, a, m)
         if worst is None:
             worst, nominal_out = (out[0], out[1]), out

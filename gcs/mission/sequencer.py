@@ -774,7 +774,7 @@ def _switch_online(st: SeqState, inp: Inputs, cfg: SequencerConfig, pad: PadFram
     t, est, m = inp.t_s, inp.est, flare_model_of(st, cfg)
     approach_thrusts = (approach_thrust_n(est, m),) * 20
     plan = plan_flare(est.pos_ned_m, est.vel_ned_m_s, est.euler[1], est.euler[1], pad.center_ned_m, pad.pitch_rad,
-                      cfg.skid_depth_m, m, pitch_rate(est), thrust_history_n=approach_thrusts)
+                      cfg.skid_depth_m, m, pitch_rate(est), thrust_history_n=approach_thrusts, reach_only=True)
     lateral_m, lateral_m_s = float(est.pos_ned_m[1] - pad.center_ned_m[1]), float(est.vel_ned_m_s[1])
     on_line = abs(lateral_m) <= cfg.switch_lateral_tol_m and abs(lateral_m_s) <= cfg.switch_lateral_speed_m_s
     if plan.t_contact_s < cfg.off_line_abort_contact_s and not on_line:
