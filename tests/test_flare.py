@@ -168,3 +168,56 @@ def test_plan_uses_the_measured_pad_pitch():
     assert plan(pos, vel).feasible
     for other in (0.0, 90.0):
         assert not plan(pos, vel, pad_pitch=math.radians(other)).feasible
+
+
+# ---------------------------------------------------------------- the switch search's early drop
+def _states(seed: int, n: int):
+    """Approach-like states around the glide line: 0.3 to 6 m out, speeds and pitches drawn
+    wide (climbing away, diving, nose up and down), pads of 30 to 80 deg."""
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        pad_pitch = math.radians(rng.uniform(30.0, 80.0))
+        pos, vel = on_glide_line(rng.uniform(0.3, 6.0))
+        pos = pos + rng.normal(0.0, 0.3, 3) * np.array([1.0, 0.0, 1.0])
+        vel = vel * rng.uniform(0.3, 1.6) + rng.normal(0.0, 0.8, 3) * np.array([1.0, 0.0, 1.0])
+        yield pos, vel, math.radians(rng.uniform(-30.0, 20.0)), rng.uniform(-2.0, 2.0), pad_pitch
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_switch_searchs_early_drop_changes_no_plan_that_reaches_the_plane(seed):
+    """``reach_only`` drops the candidates that provably cannot reach the plane within the
+    horizon. Every plan that reaches the plane is the one the full search finds, to the bit; one
+    that reaches nothing is still a plan without contact, not feasible."""
+    reached = 0
+    for pos, vel, pitch, rate, pad_pitch in _states(seed, 60):
+        args = (pos, vel, pitch, pitch, CENTER, pad_pitch, CFG.skid_depth_m, CFG.flare_model, rate)
+        full, dropped = plan_flare(*args), plan_flare(*args, reach_only=True)
+        if math.isfinite(full.t_contact_s):
+            reached += 1
+            assert dropped == full
+        else:
+            assert not math.isfinite(dropped.t_contact_s) and not dropped.feasible and not full.feasible
+    assert 10 <= reached < 60        # both kinds were drawn
+
+
+def test_the_early_drop_keeps_every_candidate_that_reaches_the_plane():
+    """Below the plan, every candidate's contact (time, place, speeds, pitch) is the same with
+    the early drop: the drop never takes a candidate that would have touched."""
+    from gcs.control.flare import _fly, _pitch_paths, laws_of
+    m = CFG.flare_model
+    n = np.array([-math.sin(PITCH), -math.cos(PITCH)])
+    p0 = touchdown_plane(CENTER, [n[0], 0.0, n[1]], CFG.skid_depth_m)
+    for pos, vel, pitch, rate, _ in _states(3, 20):
+        targets = [PITCH - d for d in m.pitch_shortfalls_rad]
+        steps = int(m.horizon_s / m.dt_s)
+        th, qs = _pitch_paths(pitch, rate, pitch, targets, m, steps)
+        n_laws = len(laws_of(m)[0])
+        path_of, law_of = np.repeat(np.arange(len(targets)), n_laws), np.tile(np.arange(n_laws), len(targets))
+        sin_null = np.maximum(np.sin(PITCH - th), 0.05)
+        rel = np.array([pos[0] - p0[0], pos[2] - p0[2]])
+        full = _fly(rel, vel, th, qs, sin_null, path_of, law_of, n, PITCH, CFG.skid_depth_m, m, None)
+        drop = _fly(rel, vel, th, qs, sin_null, path_of, law_of, n, PITCH, CFG.skid_depth_m, m, None, True)
+        hit = np.isfinite(full[2])
+        assert np.array_equal(hit, np.isfinite(drop[2]))
+        for a, b in zip(full, drop):
+            assert np.array_equal(a[hit], b[hit])

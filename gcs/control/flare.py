@@ -333,13 +333,15 @@ def _fly_kernel(x0, z0, vx0, vz0, th, qs, sin_t, cos_t, axis_cos, end_lift, sin_
 
     ``reach_only`` (the switch search, which acts only on a plan that reaches the plane): a
     candidate that provably cannot reach it within the horizon is dropped where it is. The
-    bound: the plane-normal acceleration is t cos(theta - a) - g cos(a) and the thrust t >= 0,
-    so while the disc is tilted less than 90 deg from the pad's normal for the rest of the path,
-    the closing speed grows by at most dt g cos(a) a step, and drag (a factor under 1) only
-    shrinks it. Over N more steps the CG closes at most dt (N c+ + dt g cos(a) N (N + 1) / 2), c+
-    the closing speed now if positive; a candidate higher above the plane than that, plus the
-    highest a skid end reaches below the CG (``-end_lift``), never touches. Every candidate
-    that reaches the plane is integrated exactly as without it."""
+    bound: the acceleration towards the plane is g cos(a) - t cos(theta - a), t the thrust's
+    acceleration (the ground effect only adds to it). While the disc is tilted less than 90 deg
+    from the pad's normal for the rest of the path (cos >= c_min >= 0) and the candidate's
+    thrust is never under t_lo, it is at most A = max(g cos(a) - t_lo c_min, 0), and drag (a
+    factor under 1) only shrinks the closing speed: over N more steps the CG closes at most
+    dt (N c+ + dt A N (N + 1) / 2), c+ the closing speed now if positive. A candidate higher
+    above the plane than that, plus the highest a skid end reaches below the CG
+    (``-end_lift``), never touches. Every candidate that reaches the plane is integrated
+    exactly as without it."""
     steps, k, n_hist = th.shape[0], path_of.shape[0], hist.shape[0]
     x, z, vx, vz = np.full(k, x0), np.full(k, z0), np.full(k, vx0), np.full(k, vz0)
     first = np.empty(k)
@@ -347,20 +349,32 @@ def _fly_kernel(x0, z0, vx0, vz0, th, qs, sin_t, cos_t, axis_cos, end_lift, sin_
         ll = law_of[j]
         first[j] = _law(kind[ll], v1[ll], v2[ll], t_s[ll], 0, dt, sin_null[0, path_of[j]], w_null, tmax)
     reach_only = reach_only and 0.0 <= drag <= 1.0      # the bound needs drag to shrink the speed
-    # the bound's terms: per path, the first step from which the disc never tilts past 90 deg
-    # from the pad's normal to the horizon's end, and the highest skid-end reach of any step
+    # the bound's terms: per path and step, the least cos(theta - a) from that step to the
+    # horizon's end (the disc's tilt from the pad normal); per candidate, the least thrust it
+    # can act with (its first command, the thrusts already sent, its law's least: a null law's
+    # gain times m g sin(a), since sin(a - theta) <= 1); the highest skid-end reach below the CG
     n_paths = th.shape[1]
     g_closing = -g * n1                     # gravity's pull towards the plane, g cos(a)
-    bound_from = np.full(n_paths, steps, np.int64)
+    cos_min = np.ones((steps + 1, n_paths))
+    thrust_lo = np.zeros(k)
     lift_max = 0.0
     if reach_only:
         for pp in range(n_paths):
-            i0 = steps
-            while i0 > 0 and -(cos_t[i0 - 1, pp] * n1 + sin_t[i0 - 1, pp] * n0) >= 0.0:
-                i0 -= 1
-            bound_from[pp] = i0
-            for ii in range(steps):
+            for ii in range(steps - 1, -1, -1):
+                cos_min[ii, pp] = min(cos_min[ii + 1, pp], -(cos_t[ii, pp] * n1 + sin_t[ii, pp] * n0))
                 lift_max = max(lift_max, -end_lift[ii, pp])
+        sent_lo = np.inf
+        for ii in range(n_hist):
+            sent_lo = min(sent_lo, hist[ii])
+        for j in range(k):
+            ll = law_of[j]
+            if kind[ll] == 0:
+                lo_law = v1[ll]
+            elif kind[ll] == 1:
+                lo_law = v1[ll] * w_null
+            else:
+                lo_law = min(v1[ll], v2[ll])
+            thrust_lo[j] = max(min(min(max(lo_law, 0.0), tmax), first[j], sent_lo), 0.0)
     live = np.arange(k)
     n_live = k
     t_c, th_c, q_c = np.full(k, np.inf), np.zeros(k), np.zeros(k)
@@ -368,7 +382,7 @@ def _fly_kernel(x0, z0, vx0, vz0, th, qs, sin_t, cos_t, axis_cos, end_lift, sin_
         c = i - nd
         held = i - (nd - n_hist)                            # the sent thrust acting now, if >= 0
         left = steps - 1 - i                                # steps after this one
-        reach = dt * dt * g_closing * left * (left + 1) * 0.5 + lift_max + 1e-9
+        growth = dt * dt * left * (left + 1) * 0.5
         m = 0
         for jj in range(n_live):
             j = live[jj]
@@ -394,8 +408,9 @@ def _fly_kernel(x0, z0, vx0, vz0, th, qs, sin_t, cos_t, axis_cos, end_lift, sin_
             hj = xj * n0 + zj * n1
             if hj + end_lift[i, p] <= 0.0 and h > 0.0:   # a skid end reaching the plate
                 t_c[j], th_c[j], q_c[j] = (i + 1) * dt, th[i, p], qs[i, p]
-            elif not (reach_only and i + 1 >= bound_from[p]
-                      and hj > max(-(vxj * n0 + vzj * n1), 0.0) * dt * left + reach):
+            elif not (reach_only and cos_min[i + 1, p] >= 0.0
+                      and hj > (max(-(vxj * n0 + vzj * n1), 0.0) * dt * left + lift_max + 1e-6
+                                + growth * max(g_closing - thrust_lo[j] * cos_min[i + 1, p] / mass, 0.0))):
                 live[m] = j
                 m += 1
         n_live = m
