@@ -47,6 +47,23 @@ def test_the_fit_recovers_a_constant_velocity_and_body_rate_exactly():
     assert m.n == 31 and m.span_s == pytest.approx(0.3)
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_compiled_fit_is_numpys_least_squares_slope(seed):
+    """The compiled fit against the same least squares written in NumPy (rotation vectors by
+    contract.frames.rotvecs_between_q), on noisy, gappy tracks: equal to rounding."""
+    from contract.frames import rotvecs_between_q
+    rng = np.random.default_rng(seed)
+    for e in track(rng.normal(0.0, 1.0, 3), rng.normal(0.0, 1.0, 3), *STRESS, n=80, seed=seed, drop=0.2)[40:]:
+        m = fit_motion(e)
+        h = [x for x in e.history if e.t_s - x[0] <= 0.3 + 1e-9]
+        t = np.array([x[0] for x in h])
+        pos, q = np.array([x[1] for x in h]), np.array([x[2] for x in h])
+        tc = t - t.mean()
+        phi = rotvecs_between_q(q[-1], q)
+        np.testing.assert_allclose(m.vel_ned_m_s, tc @ (pos - pos.mean(axis=0)) / (tc @ tc), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(m.omega_frd_rad_s, tc @ (phi - phi.mean(axis=0)) / (tc @ tc), rtol=0, atol=1e-12)
+
+
 def test_the_history_keeps_the_window_and_restarts_after_a_gap():
     e = track(np.zeros(3), np.zeros(3), n=100)[-1]
     assert e.t_s - e.history[0][0] <= EstimatorConfig().history_s + 1e-9 and len(e.history) == 36

@@ -34,10 +34,11 @@ from gcs.app import report
 from gcs.app.config import StationConfig
 from gcs.app.pacer import FreeRunning, Lockstep
 from gcs.control.cascade import ControlState
-from gcs.control.flare import warm_up
+from gcs.control import flare, probe
 from gcs.control.guidance import NO_REFERENCE, guide
 from gcs.estimation.estimator import coasted, Estimate, EstimatorConfig, PadEstimate, estimate_step, pad_step
 from gcs.estimation.extnav import ForwardState, forward_step
+from gcs.estimation.motion import warm_up as motion_warm_up
 from gcs.estimation.impact import NO_IMPACT, ImpactFlags, ImpactState, ImpactVerdict, impact_step
 from gcs.io.link import VehicleLink
 from gcs.io.mocap import wait_readable
@@ -73,7 +74,10 @@ class Runner:
         (``gcs run --max-sim-time``): past it the loop ends and the summary's outcome is ``timeout``."""
         self.config = config
         self.cfg, self.model, self.gains = config.seq, config.model, config.gains
-        warm_up(self.cfg.flare_model)           # the planner's compiled kernels, before any tick
+        # the compiled kernels (the planner's, the probe's fit, the motion fit), before any tick
+        flare.warm_up(self.cfg.flare_model)
+        probe.warm_up(self.cfg.flare_model)
+        motion_warm_up()
         self.link = link
         self.mocap = mocap
         self.clock = clock

@@ -83,6 +83,12 @@ def fit_extra_delay(pitch_rad, cmds_rad, pitch0_rad: float, pitch_rate0_rad_s: f
     return ProbeFit(float(p.extra_delays_s[best]), math.sqrt(float(sse[best]) / used), used)
 
 
+def warm_up(m: FlareModel, p: ProbeParams = ProbeParams()) -> None:
+    """Compile (or load from numba's disk cache) the fit's kernel now: its first call would
+    otherwise fall on the tick that ends the probe. gcs.app.runner.Runner calls it."""
+    fit_extra_delay(np.zeros(12), np.zeros(12), 0.0, 0.0, m, p)
+
+
 @numba.njit(cache=True, error_model="numpy")
 def _score_kernel(th0, q0, cmds, meas, w, steps, dt, k, qmax, aq, shaped, tc, acc, rmax, ff):   # pragma: no cover - compiled
     """The sum of squared pitch errors, each weighted by ``w``, of the replay with each delay

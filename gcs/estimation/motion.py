@@ -19,11 +19,12 @@ used, not arrival times).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
-from contract.frames import rotvecs_between_q
 from gcs.estimation.estimator import Estimate
 
 FIT_WINDOW_S = 0.3          # the window the fit spans (the bond test's 0.3 s)
@@ -66,14 +67,60 @@ def fit_motion(est: Estimate, window_s: float = FIT_WINDOW_S, min_samples: int =
     span = float(t[-1] - t[0])
     if span < min_span_s:
         return None
-    tc = t - t.mean()
-    stt = float(tc @ tc)
-    pos = np.array([x[1] for x in h])
-    q = np.array([x[2] for x in h])
-    phi = rotvecs_between_q(q[-1], q)             # R_i = R_newest exp(phi_i): phi_i ~ omega (t_i - t_newest)
-    vel = tc @ (pos - pos.mean(axis=0)) / stt
-    omega = tc @ (phi - phi.mean(axis=0)) / stt
+    vel, omega = _fit_kernel(t, np.array([x[1] for x in h]), np.array([x[2] for x in h]))
     return Motion(vel, omega, len(h), span)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _fit_kernel(t, pos, q):   # pragma: no cover - compiled (tests/test_motion.py checks it against NumPy's)
+    """The slopes of position (N, 3) and of each attitude q_i (N, 4, w x y z) as the rotation
+    vector of conj(q_newest) q_i (the short way round: :func:`contract.frames.rotvecs_between_q`)
+    against time (N,): least squares, sum (t_i - t_mean) (y_i - y_mean) / sum (t_i - t_mean)^2.
+    Compiled: the same fit in NumPy is 0.3 ms, most of it the overhead of a dozen small calls."""
+    n = t.shape[0]
+    t_mean = 0.0
+    for i in range(n):
+        t_mean += t[i]
+    t_mean /= n
+    w0, x0, y0, z0 = q[n - 1, 0], -q[n - 1, 1], -q[n - 1, 2], -q[n - 1, 3]
+    phi = np.empty((n, 3))
+    for i in range(n):
+        w, x, y, z = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
+        qw = w0 * w - (x0 * x + y0 * y + z0 * z)
+        qx = w0 * x + w * x0 + (y0 * z - z0 * y)
+        qy = w0 * y + w * y0 + (z0 * x - x0 * z)
+        qz = w0 * z + w * z0 + (x0 * y - y0 * x)
+        if qw < 0.0:
+            qw, qx, qy, qz = -qw, -qx, -qy, -qz
+        sn = math.sqrt(qx * qx + qy * qy + qz * qz)
+        scale = 2.0 * math.atan2(sn, qw) / sn if sn > 1e-12 else 2.0
+        phi[i, 0], phi[i, 1], phi[i, 2] = qx * scale, qy * scale, qz * scale
+    stt = 0.0
+    vel, omega = np.zeros(3), np.zeros(3)
+    pos_mean, phi_mean = np.zeros(3), np.zeros(3)
+    for i in range(n):
+        for c in range(3):
+            pos_mean[c] += pos[i, c]
+            phi_mean[c] += phi[i, c]
+    for c in range(3):
+        pos_mean[c] /= n
+        phi_mean[c] /= n
+    for i in range(n):
+        tc = t[i] - t_mean
+        stt += tc * tc
+        for c in range(3):
+            vel[c] += tc * (pos[i, c] - pos_mean[c])
+            omega[c] += tc * (phi[i, c] - phi_mean[c])
+    for c in range(3):
+        vel[c] /= stt
+        omega[c] /= stt
+    return vel, omega
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's disk cache) the fit now, not on the first tick that asks
+    whether the vehicle is still (the pull-off, mid-flight). gcs.app.runner.Runner calls it."""
+    _fit_kernel(np.arange(3.0), np.zeros((3, 3)), np.tile([1.0, 0.0, 0.0, 0.0], (3, 1)))
 
 
 def motion(est: Estimate) -> Motion:
