@@ -191,7 +191,9 @@ def test_the_switch_searchs_early_drop_changes_no_plan_that_reaches_the_plane(se
     reached = 0
     for pos, vel, pitch, rate, pad_pitch in _states(seed, 60):
         args = (pos, vel, pitch, pitch, CENTER, pad_pitch, CFG.skid_depth_m, CFG.flare_model, rate)
-        full, dropped = plan_flare(*args), plan_flare(*args, reach_only=True)
+        sent = (float(np.clip(12.0 + 4.0 * rate, 0.0, CFG.flare_model.thrust_max_n)),) * 20   # as the approach sends
+        full, dropped = plan_flare(*args, thrust_history_n=sent), plan_flare(*args, thrust_history_n=sent,
+                                                                              reach_only=True)
         if math.isfinite(full.t_contact_s):
             reached += 1
             assert dropped == full
@@ -215,9 +217,12 @@ def test_the_early_drop_keeps_every_candidate_that_reaches_the_plane():
         path_of, law_of = np.repeat(np.arange(len(targets)), n_laws), np.tile(np.arange(n_laws), len(targets))
         sin_null = np.maximum(np.sin(PITCH - th), 0.05)
         rel = np.array([pos[0] - p0[0], pos[2] - p0[2]])
-        full = _fly(rel, vel, th, qs, sin_null, path_of, law_of, n, PITCH, CFG.skid_depth_m, m, None)
-        drop = _fly(rel, vel, th, qs, sin_null, path_of, law_of, n, PITCH, CFG.skid_depth_m, m, None, True)
-        hit = np.isfinite(full[2])
-        assert np.array_equal(hit, np.isfinite(drop[2]))
-        for a, b in zip(full, drop):
-            assert np.array_equal(a[hit], b[hit])
+        # as the switch search flies it: the approach's thrusts already sent (the bound's least
+        # thrust includes them), and without a history
+        for sent in (None, (float(np.clip(9.0 + 3.0 * rate, 0.0, m.thrust_max_n)),) * 20):
+            full = _fly(rel, vel, th, qs, sin_null, path_of, law_of, n, PITCH, CFG.skid_depth_m, m, sent)
+            drop = _fly(rel, vel, th, qs, sin_null, path_of, law_of, n, PITCH, CFG.skid_depth_m, m, sent, True)
+            hit = np.isfinite(full[2])
+            assert np.array_equal(hit, np.isfinite(drop[2]))
+            for a, b in zip(full, drop):
+                assert np.array_equal(a[hit], b[hit])
