@@ -286,3 +286,39 @@ def test_config_takes_the_skid_depth_from_the_vehicle_file():
         v.skid_depth_m, v.rotor_radius_m, v.hub_height_m, v.tail_length_m, 1.2)
     assert cfg == CFG                      # the tests' geometry is the shipped vehicle's
     assert cfg.points_frd_m.shape == (3, 14)
+
+
+# ---------------------------------------------------------------- the compiled geometry
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_compiled_geometry_is_the_numpy_formulas(seed):
+    """The tick's geometry (gcs.estimation.impact._geometry) against the same quantities in
+    NumPy, the detector's formulas before they were compiled: over random poses near the floor
+    and the pad, the deepest point and the point in the plate the same, the depths, clearances,
+    closing speed and the distance to the plate equal to rounding."""
+    from gcs.estimation.impact import _geometry
+    rng = np.random.default_rng(seed)
+    for k in range(400):
+        pad = pad_est(math.radians(rng.uniform(0.0, 90.0)))
+        rot = Rotation.random(random_state=int(rng.integers(1 << 30)))
+        r = rot.as_matrix()
+        cg = PAD_C + rng.normal(0.0, 0.4, 3) if k % 2 else np.array([0.0, 0.0, -0.2]) + rng.normal(0.0, 0.2, 3)
+        vel = rng.normal(0.0, 2.0, 3)
+        pts = r @ CFG.points_frd_m + cg[:, None]
+        skid = cg + CFG.skid_depth_m * r[:, 2]
+        rp_t, half = pad.dcm.T, 0.5 * CFG.pad_size_m
+        local = rp_t @ (pts - pad.center_ned_m[:, None])
+        in_plate = ((np.abs(local[:2]) <= half).all(axis=0) & (local[2] > CFG.strike_depth_m)
+                    & (local[2] < CFG.pad_thickness_m))
+        s, c = rp_t @ (skid - pad.center_ned_m), rp_t @ (cg - pad.center_ned_m)
+        got = _geometry(r, cg, vel, CFG.points_frd_m, CFG.skid_depth_m, CFG.floor_down_m, CFG.contact_height_m, True,
+                        pad.center_ned_m, pad.dcm, half, CFG.strike_depth_m, CFG.pad_thickness_m)
+        floor_i, floor_depth, floor_clear, on_floor, strike_pad, on_pad, closing_pad, legs = got
+        assert floor_i == int(pts[2].argmax())
+        assert floor_depth == pytest.approx(pts[2, floor_i] - CFG.floor_down_m, abs=1e-12)
+        assert floor_clear == pytest.approx(CFG.floor_down_m - max(pts[2, floor_i], skid[2]), abs=1e-12)
+        assert on_floor == (CFG.floor_down_m - skid[2] < CFG.contact_height_m)
+        assert strike_pad == (int(in_plate.argmax()) if in_plate.any() else -1)
+        assert on_pad == (abs(s[0]) <= half and abs(s[1]) <= half and -CFG.contact_height_m < s[2] < CFG.pad_thickness_m)
+        assert closing_pad == pytest.approx(float(rp_t[2] @ vel), abs=1e-12)
+        assert math.hypot(*legs) == pytest.approx(math.hypot(max(abs(c[0]) - half, 0.0), max(abs(c[1]) - half, 0.0),
+                                                             c[2]), abs=1e-12)

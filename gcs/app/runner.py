@@ -40,6 +40,7 @@ from gcs.estimation.estimator import coasted, Estimate, EstimatorConfig, PadEsti
 from gcs.estimation.extnav import ForwardState, forward_step
 from gcs.estimation.motion import warm_up as motion_warm_up
 from gcs.estimation.impact import NO_IMPACT, ImpactFlags, ImpactState, ImpactVerdict, impact_step
+from gcs.estimation.impact import warm_up as impact_warm_up
 from gcs.io.link import VehicleLink
 from gcs.io.mocap import wait_readable
 from gcs.io.streams import RateWindow
@@ -74,10 +75,12 @@ class Runner:
         (``gcs run --max-sim-time``): past it the loop ends and the summary's outcome is ``timeout``."""
         self.config = config
         self.cfg, self.model, self.gains = config.seq, config.model, config.gains
-        # the compiled kernels (the planner's, the probe's fit, the motion fit), before any tick
+        # the compiled kernels (the planner's, the probe's fit, the motion fit, the impact
+        # detector's geometry), before any tick
         flare.warm_up(self.cfg.flare_model)
         probe.warm_up(self.cfg.flare_model)
         motion_warm_up()
+        impact_warm_up()
         self.link = link
         self.mocap = mocap
         self.clock = clock

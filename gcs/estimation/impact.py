@@ -70,6 +70,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
+import numba
 import numpy as np
 
 from contract.frames import GRAVITY_M_S2
@@ -168,6 +169,64 @@ class ImpactState:
     verdict: ImpactVerdict = NO_IMPACT
 
 
+_NO_PAD_CENTER = np.zeros(3)
+_NO_PAD_DCM = np.eye(3)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _geometry(r, cg, vel, points, skid_depth_m, floor_down_m, contact_height_m, has_pad, pad_center, pad_dcm, half,
+              strike_depth_m, pad_thickness_m):   # pragma: no cover - compiled (tests/test_impact.py checks it against NumPy's)
+    """The tick's geometry, from the attitude ``r`` (R_ned_from_frd), the CG and its velocity
+    (NED): the deepest body point (``points``, (3, N) FRD from the CG) below the floor, its depth
+    and the lowest point's height (the skid plane's centre among them), the skid plane on the
+    floor; with a pad (``pad_dcm``: its axes, x up the slope, z into the plate), the first body
+    point inside the plate (-1: none), the skid plane on the plate, the closing speed into it and
+    the CG's distance from the plate's surface rectangle (its three legs: math.hypot of them)."""
+    n = points.shape[1]
+    sx = cg[0] + skid_depth_m * r[0, 2]
+    sy = cg[1] + skid_depth_m * r[1, 2]
+    sz = cg[2] + skid_depth_m * r[2, 2]
+    floor_i, deepest = 0, -np.inf
+    strike_pad = -1
+    for i in range(n):
+        px = r[0, 0] * points[0, i] + r[0, 1] * points[1, i] + r[0, 2] * points[2, i] + cg[0]
+        py = r[1, 0] * points[0, i] + r[1, 1] * points[1, i] + r[1, 2] * points[2, i] + cg[1]
+        pz = r[2, 0] * points[0, i] + r[2, 1] * points[1, i] + r[2, 2] * points[2, i] + cg[2]
+        if pz > deepest:
+            floor_i, deepest = i, pz
+        if has_pad and strike_pad < 0:
+            dx, dy, dz = px - pad_center[0], py - pad_center[1], pz - pad_center[2]
+            lx = pad_dcm[0, 0] * dx + pad_dcm[1, 0] * dy + pad_dcm[2, 0] * dz
+            ly = pad_dcm[0, 1] * dx + pad_dcm[1, 1] * dy + pad_dcm[2, 1] * dz
+            lz = pad_dcm[0, 2] * dx + pad_dcm[1, 2] * dy + pad_dcm[2, 2] * dz
+            if abs(lx) <= half and abs(ly) <= half and lz > strike_depth_m and lz < pad_thickness_m:
+                strike_pad = i
+    floor_depth = deepest - floor_down_m
+    floor_clear = floor_down_m - max(deepest, sz)
+    on_floor = floor_down_m - sz < contact_height_m
+    on_pad, closing_pad, pad_dist = False, 0.0, (np.inf, 0.0, 0.0)
+    if has_pad:
+        dx, dy, dz = sx - pad_center[0], sy - pad_center[1], sz - pad_center[2]
+        s0 = pad_dcm[0, 0] * dx + pad_dcm[1, 0] * dy + pad_dcm[2, 0] * dz
+        s1 = pad_dcm[0, 1] * dx + pad_dcm[1, 1] * dy + pad_dcm[2, 1] * dz
+        s2 = pad_dcm[0, 2] * dx + pad_dcm[1, 2] * dy + pad_dcm[2, 2] * dz
+        dx, dy, dz = cg[0] - pad_center[0], cg[1] - pad_center[1], cg[2] - pad_center[2]
+        c0 = pad_dcm[0, 0] * dx + pad_dcm[1, 0] * dy + pad_dcm[2, 0] * dz
+        c1 = pad_dcm[0, 1] * dx + pad_dcm[1, 1] * dy + pad_dcm[2, 1] * dz
+        c2 = pad_dcm[0, 2] * dx + pad_dcm[1, 2] * dy + pad_dcm[2, 2] * dz
+        closing_pad = pad_dcm[0, 2] * vel[0] + pad_dcm[1, 2] * vel[1] + pad_dcm[2, 2] * vel[2]
+        on_pad = abs(s0) <= half and abs(s1) <= half and -contact_height_m < s2 < pad_thickness_m
+        pad_dist = (max(abs(c0) - half, 0.0), max(abs(c1) - half, 0.0), c2)
+    return floor_i, floor_depth, floor_clear, on_floor, strike_pad, on_pad, closing_pad, pad_dist
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's disk cache) the geometry now, not on the first tick that
+    watches for a crash. gcs.app.runner.Runner calls it."""
+    _geometry(np.eye(3), np.zeros(3), np.zeros(3), np.zeros((3, 2)), 0.1, 0.0, 0.03, True, np.zeros(3), np.eye(3), 0.6,
+              0.005, 0.1)
+
+
 def impact_step(state: ImpactState, est: Estimate | None, pad: PadEstimate | None, flags: ImpactFlags,
                 cfg: ImpactConfig) -> tuple[ImpactState, ImpactVerdict]:
     """One tick. Returns the new state and the verdict (latched once a crash is seen)."""
@@ -189,35 +248,15 @@ def impact_step(state: ImpactState, est: Estimate | None, pad: PadEstimate | Non
         hist_t, hist_v = old_t[first:] + (t,), state.hist_vel[first:] + (vel_t,)
 
     r = est.rot.as_matrix()
-    cg = est.pos_ned_m
     z_body = r[:, 2]
-    pts = r @ cfg.points_frd_m                               # (3, N) NED, from the CG
-    pts += cg[:, None]
-    skid = cg + cfg.skid_depth_m * z_body                    # centre of the skid plane
-
-    # floor: heights above it, positive up
-    floor_i = int(pts[2].argmax())
-    floor_depth = float(pts[2, floor_i]) - cfg.floor_down_m  # deepest point below the floor
-    floor_clear = cfg.floor_down_m - max(float(pts[2, floor_i]), float(skid[2]))   # lowest point's height
+    has_pad = pad is not None
+    (floor_i, floor_depth, floor_clear, on_floor, strike_pad, on_pad, closing_pad,
+     pad_dist) = _geometry(r, np.asarray(est.pos_ned_m, dtype=float), np.asarray(vel, dtype=float), cfg.points_frd_m,
+                           cfg.skid_depth_m, cfg.floor_down_m, cfg.contact_height_m, has_pad,
+                           pad.center_ned_m if has_pad else _NO_PAD_CENTER, pad.dcm if has_pad else _NO_PAD_DCM,
+                           0.5 * cfg.pad_size_m, cfg.strike_depth_m, cfg.pad_thickness_m)
+    pad_dist = math.hypot(*pad_dist)
     closing_floor = vel_t[2]                                 # down is towards the floor
-    on_floor = cfg.floor_down_m - float(skid[2]) < cfg.contact_height_m
-
-    # pad: coordinates in its frame (x up the slope, y lateral, z into the plate)
-    strike_pad = -1
-    on_pad, closing_pad, pad_dist = False, 0.0, math.inf
-    if pad is not None:
-        rp_t = pad.dcm.T
-        half = 0.5 * cfg.pad_size_m
-        local = rp_t @ (pts - pad.center_ned_m[:, None])
-        in_plate = ((np.abs(local[:2]) <= half).all(axis=0) & (local[2] > cfg.strike_depth_m)
-                    & (local[2] < cfg.pad_thickness_m))
-        strike_pad = int(in_plate.argmax()) if in_plate.any() else -1
-        s = rp_t @ (skid - pad.center_ned_m)
-        c = rp_t @ (cg - pad.center_ned_m)
-        closing_pad = float(rp_t[2] @ vel)                   # into the plate: along the pad's +z
-        on_pad = (abs(s[0]) <= half and abs(s[1]) <= half
-                  and -cfg.contact_height_m < float(s[2]) < cfg.pad_thickness_m)
-        pad_dist = math.hypot(max(abs(float(c[0])) - half, 0.0), max(abs(float(c[1])) - half, 0.0), float(c[2]))
 
     if not flags.watching or flags.bonded:
         return ImpactState(t, hist_t, hist_v, quiet_until, 0, 0, None, None, on_floor, on_pad,
