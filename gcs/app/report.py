@@ -17,7 +17,7 @@ from gcs.control.cascade import ControlState
 from gcs.control.guidance import AttitudeTarget, Reference
 from gcs.estimation.estimator import Estimate, PadEstimate
 from gcs.io.vehicle_events import VehicleStatus
-from gcs.estimation.pad_frame import alignment_rad, pad_normal, touchdown_point
+from gcs.estimation.pad_frame import alignment_rad, along_plane, pad_normal, touchdown_point
 from gcs.mission.sequencer import AbortReason, Phase, SeqState, SequencerConfig, spool_wait_s
 from gcs.view.dashboard import Snapshot
 
@@ -77,7 +77,7 @@ def record(rec: FlightRecord, st: SeqState, est: Estimate | None, pad: PadEstima
             d = est.pos_ned_m - p_td
             att = align_deg(est, n)
             rec = replace(rec, touchdown=Touchdown(
-                round(now_s, 3), float(np.linalg.norm(d - (d @ n) * n)), vn, float(np.linalg.norm(v + vn * n)),
+                round(now_s, 3), along_plane(d, n), vn, along_plane(v, n),
                 att, att))
     if st.phase is Phase.BONDED and rec.touchdown is not None and pad is not None:
         _, n = touchdown_point(pad.center_ned_m, pad.pitch_rad, cfg)

@@ -354,27 +354,27 @@ def _fly_kernel(x0, z0, vx0, vz0, th, qs, sin_t, cos_t, axis_cos, end_lift, sin_
     # can act with (its first command, the thrusts already sent, its law's least: a null law's
     # gain times m g sin(a), since sin(a - theta) <= 1); the highest skid-end reach below the CG
     n_paths = th.shape[1]
-    g_closing = -g * n1                     # gravity's pull towards the plane, g cos(a)
+    g_closing_m_s2 = -g * n1                # gravity's pull towards the plane, g cos(a)
     cos_min = np.ones((steps + 1, n_paths))
-    thrust_lo = np.zeros(k)
-    lift_max = 0.0
+    thrust_lo_n = np.zeros(k)
+    lift_max_m = 0.0
     if reach_only:
         for pp in range(n_paths):
             for ii in range(steps - 1, -1, -1):
                 cos_min[ii, pp] = min(cos_min[ii + 1, pp], -(cos_t[ii, pp] * n1 + sin_t[ii, pp] * n0))
-                lift_max = max(lift_max, -end_lift[ii, pp])
-        sent_lo = np.inf
+                lift_max_m = max(lift_max_m, -end_lift[ii, pp])
+        sent_lo_n = np.inf
         for ii in range(n_hist):
-            sent_lo = min(sent_lo, hist[ii])
+            sent_lo_n = min(sent_lo_n, hist[ii])
         for j in range(k):
             ll = law_of[j]
             if kind[ll] == 0:
-                lo_law = v1[ll]
+                law_lo_n = v1[ll]
             elif kind[ll] == 1:
-                lo_law = v1[ll] * w_null
+                law_lo_n = v1[ll] * w_null
             else:
-                lo_law = min(v1[ll], v2[ll])
-            thrust_lo[j] = max(min(min(max(lo_law, 0.0), tmax), first[j], sent_lo), 0.0)
+                law_lo_n = min(v1[ll], v2[ll])
+            thrust_lo_n[j] = max(min(min(max(law_lo_n, 0.0), tmax), first[j], sent_lo_n), 0.0)
     live = np.arange(k)
     n_live = k
     t_c, th_c, q_c = np.full(k, np.inf), np.zeros(k), np.zeros(k)
@@ -409,8 +409,8 @@ def _fly_kernel(x0, z0, vx0, vz0, th, qs, sin_t, cos_t, axis_cos, end_lift, sin_
             if hj + end_lift[i, p] <= 0.0 and h > 0.0:   # a skid end reaching the plate
                 t_c[j], th_c[j], q_c[j] = (i + 1) * dt, th[i, p], qs[i, p]
             elif not (reach_only and cos_min[i + 1, p] >= 0.0
-                      and hj > (max(-(vxj * n0 + vzj * n1), 0.0) * dt * left + lift_max + 1e-6
-                                + growth * max(g_closing - thrust_lo[j] * cos_min[i + 1, p] / mass, 0.0))):
+                      and hj > (max(-(vxj * n0 + vzj * n1), 0.0) * dt * left + lift_max_m + 1e-6
+                                + growth * max(g_closing_m_s2 - thrust_lo_n[j] * cos_min[i + 1, p] / mass, 0.0))):
                 live[m] = j
                 m += 1
         n_live = m

@@ -174,6 +174,14 @@ _NO_PAD_DCM = np.eye(3)
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _in_pad(pad_dcm, dx, dy, dz):   # pragma: no cover - compiled
+    """A NED vector in the pad's axes: pad_dcm^T (dx, dy, dz)."""
+    return (pad_dcm[0, 0] * dx + pad_dcm[1, 0] * dy + pad_dcm[2, 0] * dz,
+            pad_dcm[0, 1] * dx + pad_dcm[1, 1] * dy + pad_dcm[2, 1] * dz,
+            pad_dcm[0, 2] * dx + pad_dcm[1, 2] * dy + pad_dcm[2, 2] * dz)
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _geometry(r, cg, vel, points, skid_depth_m, floor_down_m, contact_height_m, has_pad, pad_center, pad_dcm, half,
               strike_depth_m, pad_thickness_m):   # pragma: no cover - compiled (tests/test_impact.py checks it against NumPy's)
     """The tick's geometry, from the attitude ``r`` (R_ned_from_frd), the CG and its velocity
@@ -195,10 +203,7 @@ def _geometry(r, cg, vel, points, skid_depth_m, floor_down_m, contact_height_m, 
         if pz > deepest:
             floor_i, deepest = i, pz
         if has_pad and strike_pad < 0:
-            dx, dy, dz = px - pad_center[0], py - pad_center[1], pz - pad_center[2]
-            lx = pad_dcm[0, 0] * dx + pad_dcm[1, 0] * dy + pad_dcm[2, 0] * dz
-            ly = pad_dcm[0, 1] * dx + pad_dcm[1, 1] * dy + pad_dcm[2, 1] * dz
-            lz = pad_dcm[0, 2] * dx + pad_dcm[1, 2] * dy + pad_dcm[2, 2] * dz
+            lx, ly, lz = _in_pad(pad_dcm, px - pad_center[0], py - pad_center[1], pz - pad_center[2])
             if abs(lx) <= half and abs(ly) <= half and lz > strike_depth_m and lz < pad_thickness_m:
                 strike_pad = i
     floor_depth = deepest - floor_down_m
@@ -206,15 +211,9 @@ def _geometry(r, cg, vel, points, skid_depth_m, floor_down_m, contact_height_m, 
     on_floor = floor_down_m - sz < contact_height_m
     on_pad, closing_pad, pad_dist = False, 0.0, (np.inf, 0.0, 0.0)
     if has_pad:
-        dx, dy, dz = sx - pad_center[0], sy - pad_center[1], sz - pad_center[2]
-        s0 = pad_dcm[0, 0] * dx + pad_dcm[1, 0] * dy + pad_dcm[2, 0] * dz
-        s1 = pad_dcm[0, 1] * dx + pad_dcm[1, 1] * dy + pad_dcm[2, 1] * dz
-        s2 = pad_dcm[0, 2] * dx + pad_dcm[1, 2] * dy + pad_dcm[2, 2] * dz
-        dx, dy, dz = cg[0] - pad_center[0], cg[1] - pad_center[1], cg[2] - pad_center[2]
-        c0 = pad_dcm[0, 0] * dx + pad_dcm[1, 0] * dy + pad_dcm[2, 0] * dz
-        c1 = pad_dcm[0, 1] * dx + pad_dcm[1, 1] * dy + pad_dcm[2, 1] * dz
-        c2 = pad_dcm[0, 2] * dx + pad_dcm[1, 2] * dy + pad_dcm[2, 2] * dz
-        closing_pad = pad_dcm[0, 2] * vel[0] + pad_dcm[1, 2] * vel[1] + pad_dcm[2, 2] * vel[2]
+        s0, s1, s2 = _in_pad(pad_dcm, sx - pad_center[0], sy - pad_center[1], sz - pad_center[2])
+        c0, c1, c2 = _in_pad(pad_dcm, cg[0] - pad_center[0], cg[1] - pad_center[1], cg[2] - pad_center[2])
+        closing_pad = _in_pad(pad_dcm, vel[0], vel[1], vel[2])[2]        # into the plate: the pad's +z
         on_pad = abs(s0) <= half and abs(s1) <= half and -contact_height_m < s2 < pad_thickness_m
         pad_dist = (max(abs(c0) - half, 0.0), max(abs(c1) - half, 0.0), c2)
     return floor_i, floor_depth, floor_clear, on_floor, strike_pad, on_pad, closing_pad, pad_dist
