@@ -215,14 +215,62 @@ def test_the_early_drop_keeps_every_candidate_that_reaches_the_plane():
         th, qs = _pitch_paths(pitch, rate, pitch, targets, m, steps)
         n_laws = len(laws_of(m)[0])
         path_of, law_of = np.repeat(np.arange(len(targets)), n_laws), np.tile(np.arange(n_laws), len(targets))
-        sin_null = np.maximum(np.sin(PITCH - th), 0.05)
         rel = np.array([pos[0] - p0[0], pos[2] - p0[2]])
         # as the switch search flies it: the approach's thrusts already sent (the bound's least
         # thrust includes them), and without a history
         for sent in (None, (float(np.clip(9.0 + 3.0 * rate, 0.0, m.thrust_max_n)),) * 20):
-            full = _fly(rel, vel, th, qs, sin_null, path_of, law_of, n, PITCH, CFG.skid_depth_m, m, sent)
-            drop = _fly(rel, vel, th, qs, sin_null, path_of, law_of, n, PITCH, CFG.skid_depth_m, m, sent, True)
+            full = _fly(rel, vel, th, qs, path_of, law_of, n, PITCH, CFG.skid_depth_m, m, sent)
+            drop = _fly(rel, vel, th, qs, path_of, law_of, n, PITCH, CFG.skid_depth_m, m, sent, True)
             hit = np.isfinite(full[2])
             assert np.array_equal(hit, np.isfinite(drop[2]))
             for a, b in zip(full, drop):
                 assert np.array_equal(a[hit], b[hit])
+
+
+def _plan_from_parts(pos, vel, pitch, cmd, pad_pitch, rate, m, cmds=None, sent=None, target=None):
+    """plan_flare composed in Python from its parts: the pitch paths, the integrator and the
+    judgement written out in NumPy (element-wise, as the compiled plan computes it)."""
+    from gcs.control.flare import _fly, _pitch_paths, laws_of
+    a = pad_pitch
+    n, t_up = np.array([-math.sin(a), -math.cos(a)]), np.array([math.cos(a), -math.sin(a)])
+    p0 = touchdown_plane(CENTER, [n[0], 0.0, n[1]], CFG.skid_depth_m)
+    targets = [a - d for d in m.pitch_shortfalls_rad] if target is None else [target]
+    th, qs = _pitch_paths(pitch, rate, cmd, targets, m, int(m.horizon_s / m.dt_s), cmds)
+    n_laws = len(laws_of(m)[0])
+    path_of, law_of = np.repeat(np.arange(len(targets)), n_laws), np.tile(np.arange(n_laws), len(targets))
+    rel = np.array([pos[0] - p0[0], pos[2] - p0[2]])
+    x, v, t_c, th_c, q_c, first = _fly(rel, vel, th, qs, path_of, law_of, n, a, CFG.skid_depth_m, m, sent)
+    s = x[:, 0] * t_up[0] + x[:, 1] * t_up[1]
+    vn = -(v[:, 0] * n[0] + v[:, 1] * n[1])
+    vt = np.abs(v[:, 0] * t_up[0] + v[:, 1] * t_up[1])
+    err, h = np.abs(th_c - a), x[:, 0] * n[0] + x[:, 1] * n[1]
+    done = np.isfinite(t_c)
+    cost = np.where(done, (s / 0.1) ** 2 + (vt / 0.3) ** 2 + ((vn - m.target_normal_speed_m_s) / 0.25) ** 2
+                    + (err / m.align_tol_rad) ** 2 + (q_c / m.max_contact_rate_rad_s) ** 2, 1e6 + h)
+    ok = (done & (err <= m.align_tol_rad) & (q_c <= m.max_contact_rate_rad_s) & (np.abs(s) <= 0.35)
+          & (vt <= m.max_tangential_speed_m_s) & (vn >= m.min_normal_speed_m_s) & (vn <= m.max_normal_speed_m_s))
+    j = int(np.argmin(cost))
+    return FlarePlan(bool(ok[j]), float(first[j]), float(t_c[j]), float(s[j]), float(vn[j]), float(vt[j]),
+                     float(err[j]), float(targets[j // n_laws]), float(q_c[j]))
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_compiled_plan_is_its_parts(seed):
+    """plan_flare is one compiled call (_plan_kernel). Over drawn approach and flare states, with
+    and without the commands and thrusts already sent and a final pitch already chosen, it
+    returns the plan its parts compose, to the bit."""
+    m = CFG.flare_model
+    rng = np.random.default_rng(100 + seed)
+    feasible = 0
+    near_band = [(*on_glide_line(H_FEASIBLE_M + rng.uniform(-0.05, 0.05)), 0.0, 0.0, PITCH) for _ in range(10)]
+    for pos, vel, pitch, rate, pad_pitch in [*_states(seed, 40), *near_band]:
+        wide = pad_pitch != PITCH
+        cmd = pitch + rng.uniform(0.0, 0.5) if wide else pitch
+        cmds = tuple(pitch + rng.uniform(0.0, 0.5, 20)) if wide and rng.random() < 0.5 else None
+        sent = tuple(rng.uniform(5.0, 20.0, 20)) if rng.random() < 0.5 else None
+        target = pad_pitch - rng.uniform(0.0, 0.2) if wide and rng.random() < 0.5 else None
+        got = plan_flare(pos, vel, pitch, cmd, CENTER, pad_pitch, CFG.skid_depth_m, m, rate, cmds, sent,
+                         pitch_target_rad=target)
+        assert got == _plan_from_parts(pos, vel, pitch, cmd, pad_pitch, rate, m, cmds, sent, target)
+        feasible += got.feasible
+    assert feasible >= 3                # the sample covers feasible plans, not only misses

@@ -178,8 +178,7 @@ def test_vectorised_integrator_equals_the_step_loop(extra):
         hist = list(rng.uniform(5.0, 20.0, 15)) if rng.random() < 0.5 else None
         # the compiled laws (laws_of, evaluated in the kernel) against thrust_laws' arrays
         thp, qp = np.array(th)[:, None], np.array(q)[:, None]
-        sin_null = np.maximum(np.sin(a - thp), 0.05)
-        got = _fly(rel, v0, thp, qp, sin_null, np.zeros(cols.size, int), cols, n, a, CFG.skid_depth_m, m, hist)
+        got = _fly(rel, v0, thp, qp, np.zeros(cols.size, int), cols, n, a, CFG.skid_depth_m, m, hist)
         assert list(got[5]) == list(laws[0, cols])                      # each candidate's first command
         for c in range(cols.size):
             want = reference_fly(rel, v0, th, q, list(laws[:, cols[c]]), n, a, CFG.skid_depth_m, m, hist)

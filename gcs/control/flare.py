@@ -60,7 +60,6 @@ class FlareModel:
     # as a rate loop with a unit feedforward flies it; the vehicle file's attitude_response)
     rate_ff_gain: float = 1.0
     thrust_delay_s: float = 0.0         # from a thrust command to the thrust, as the estimate sees it
-    response_margins_s: tuple[float, ...] = ()   # later responses every plan must also survive
     rotor_radius_m: float = 0.0         # for the pad's ground effect (0: none)
     hub_height_m: float = 0.0           # rotor plane above the CG
     skid_half_length_m: float = 0.0     # CG to the skid ends along body x: the first to touch a plate
@@ -121,10 +120,8 @@ def pitch_response(pitch_rad: float, pitch_rate_rad_s: float, pitch_cmd_rad: flo
     th, q, thc = float(pitch_rad), float(pitch_rate_rad_s), float(pitch_cmd_rad)
     tt = th if target_pitch_rad is None else float(target_pitch_rad)
     wt = q if target_rate_rad_s is None else float(target_rate_rad_s)
-    n = delay_steps(m)
-    queue = list(cmd_history_rad)[-n:] if cmd_history_rad is not None and n else []
-    queue = [thc] * (n - len(queue)) + queue
-    out, rates = _pitch_kernel(th, q, thc, tt, wt, a, af, np.array(queue, dtype=float), steps, *_response_args(m))
+    out, rates = _pitch_kernel(th, q, thc, tt, wt, a, af, _cmd_queue(m, thc, cmd_history_rad), steps,
+                               *_response_args(m))
     return list(out), list(rates)
 
 
@@ -155,11 +152,8 @@ def _pitch_paths(pitch_rad: float, pitch_rate_rad_s: float, pitch_cmd_rad: float
     """:func:`pitch_response` towards each final pitch of ``targets`` at once: (pitch, pitch
     rate), each (steps, n_targets), C order, in one compiled call (the same loop)."""
     th, q, thc = float(pitch_rad), float(pitch_rate_rad_s), float(pitch_cmd_rad)
-    n = delay_steps(m)
-    queue = list(cmd_history_rad)[-n:] if cmd_history_rad is not None and n else []
-    queue = [thc] * (n - len(queue)) + queue
     return _pitch_paths_kernel(th, q, thc, th, q, np.asarray(targets, dtype=float),
-                               math.exp(-m.dt_s / m.pitch_filter_tau_s), np.array(queue, dtype=float), steps,
+                               math.exp(-m.dt_s / m.pitch_filter_tau_s), _cmd_queue(m, thc, cmd_history_rad), steps,
                                *_response_args(m))
 
 
@@ -280,40 +274,61 @@ def _law(kind, v1, v2, t_s, c, dt, sin_null, w_null, tmax):   # pragma: no cover
     return min(max(v, 0.0), tmax)
 
 
-def _fly(rel, vel_ned_m_s, th, qs, sin_null, path_of, law_of, n, a, skid_depth_m, m: FlareModel, thrust_history_n,
+def _fly(rel, vel_ned_m_s, th, qs, path_of, law_of, n, a, skid_depth_m, m: FlareModel, thrust_history_n,
          reach_only: bool = False):
     """Integrate every candidate in the pad's vertical plane until its CG crosses the
     touchdown plane: semi-implicit Euler at ``m.dt_s``. A candidate is a pitch path
     (``path_of``, a column of ``th``/``qs``, (steps, n_paths)) and a thrust law of
-    :func:`laws_of` (``law_of``), the law evaluated on ``sin_null`` (max(sin(a - theta), 0.05)
-    on the *nominal* path the law was made for, (steps, n_paths)). The rotor's thrust is the
+    :func:`laws_of` (``law_of``), the law evaluated on its pitch path. The rotor's thrust is the
     commanded thrust ``m.thrust_delay_s`` late (before that, ``thrust_history_n``: the thrusts
     already sent, oldest first, one per step; by default each candidate's own first value),
     times the pad's ground effect on the hub's distance to the plate along the rotor axis.
     Returns, per candidate, the contact position and velocity (x, z), time (inf: none within
     the horizon; then the last state), pitch, pitch rate and first thrust command. The
-    integration itself is :func:`_fly_kernel`, compiled; ``reach_only``: its early drop of the
-    candidates that cannot reach the plane (the last state of one is then where it was dropped)."""
-    dt = m.dt_s
-    nd = max(0, int(round(m.thrust_delay_s / dt)))
-    hist = np.asarray([] if thrust_history_n is None or not nd else list(thrust_history_n)[-nd:], dtype=float)
-    kind, v1, v2, t_s = laws_of(m)
+    geometry along the paths is :func:`_path_geometry`, the integration :func:`_fly_kernel`,
+    both compiled (:func:`plan_flare` calls them inside one compiled call, :func:`_plan_kernel`);
+    ``reach_only``: the kernel's early drop of the candidates that cannot reach the plane (the
+    last state of one is then where it was dropped)."""
     th, qs = np.ascontiguousarray(th, dtype=float), np.ascontiguousarray(qs, dtype=float)   # C order: the
-    sin_t, cos_t = np.sin(th), np.cos(th)                  # kernel is compiled for it (any other is 3x slower)
-    axis_cos = np.maximum(np.cos(th - a), 0.1)          # rotor axis against the pad normal
-    # the skid end tilted towards the plate touches first: skid_depth (1 - cos e) - L |sin e|
-    # below the touchdown plane's contact (e the misalignment), so the CG reaches it that much
-    # higher (docs/control.md, "First contact at a skid end")
-    e = th - a
-    end_lift = float(skid_depth_m) * (1.0 - np.cos(e)) - m.skid_half_length_m * np.abs(np.sin(e))
+    nd, hist = _thrust_delay(m, thrust_history_n)               # kernel is compiled for it (any other is 3x slower)
+    kind, v1, v2, t_s = laws_of(m)
     x_c, v_c, t_c, th_c, q_c, thrust0 = _fly_kernel(
-        float(rel[0]), float(rel[1]), float(vel_ned_m_s[0]), float(vel_ned_m_s[2]), th, qs, sin_t, cos_t, axis_cos,
-        end_lift, np.ascontiguousarray(sin_null, dtype=float),
+        float(rel[0]), float(rel[1]), float(vel_ned_m_s[0]), float(vel_ned_m_s[2]), th, qs,
+        *_path_geometry(th, float(a), float(skid_depth_m), float(m.skid_half_length_m)),
         np.asarray(path_of, dtype=np.int64), np.asarray(law_of, dtype=np.int64), kind, v1, v2, t_s,
         float(m.mass_kg * GRAVITY_M_S2 * math.sin(a)), float(m.thrust_max_n), hist, nd, float(n[0]), float(n[1]),
-        float(skid_depth_m), float(m.hub_height_m), float(m.rotor_radius_m), dt, GRAVITY_M_S2, float(m.mass_kg),
-        1.0 - m.drag_per_s * dt, bool(reach_only))
+        float(skid_depth_m), float(m.hub_height_m), float(m.rotor_radius_m), m.dt_s, GRAVITY_M_S2, float(m.mass_kg),
+        1.0 - m.drag_per_s * m.dt_s, bool(reach_only))
     return x_c, v_c, t_c, th_c, np.abs(q_c), thrust0
+
+
+def _thrust_delay(m: FlareModel, thrust_history_n) -> tuple[int, np.ndarray]:
+    """The thrust delay in steps and the thrusts already sent that act within it (the last
+    ``<= nd``, oldest first)."""
+    nd = max(0, int(round(m.thrust_delay_s / m.dt_s)))
+    return nd, np.asarray([] if thrust_history_n is None or not nd else list(thrust_history_n)[-nd:], dtype=float)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _path_geometry(th, a, skid_depth_m, skid_half_length_m):   # pragma: no cover - compiled
+    """Along pitch paths ``th`` (steps, n_paths), C order: sin and cos of the pitch; the rotor
+    axis's cosine against the pad normal (at least 0.1); the leading skid end's lift, the
+    skid end tilted towards the plate touching first: skid_depth (1 - cos e) - L |sin e| below
+    the touchdown plane's contact (e the misalignment), so the CG reaches it that much higher
+    (docs/control.md, "First contact at a skid end"); and max(sin(a - theta), 0.05), the
+    tangential-null law's divisor."""
+    steps, n_p = th.shape
+    sin_t, cos_t, axis_cos = np.empty((steps, n_p)), np.empty((steps, n_p)), np.empty((steps, n_p))
+    end_lift, sin_null = np.empty((steps, n_p)), np.empty((steps, n_p))
+    for i in range(steps):
+        for p in range(n_p):
+            t = th[i, p]
+            e = t - a
+            sin_t[i, p], cos_t[i, p] = math.sin(t), math.cos(t)
+            axis_cos[i, p] = max(math.cos(e), 0.1)
+            end_lift[i, p] = skid_depth_m * (1.0 - math.cos(e)) - skid_half_length_m * abs(math.sin(e))
+            sin_null[i, p] = max(math.sin(a - t), 0.05)
+    return sin_t, cos_t, axis_cos, end_lift, sin_null
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -427,54 +442,117 @@ def plan_flare(pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, pitch_rad: float,
                thrust_history_n=None, pitch_target_rad: float | None = None, reach_only: bool = False) -> FlarePlan:
     """Predict the flare for a grid of thrust laws and return the best one.
 
-    One pitch path per final pitch target (:func:`pitch_response`, all at once: :func:`_pitch_paths`), the thrust laws on each
-    (:func:`thrust_laws`, evaluated as :func:`laws_of`), every candidate integrated by :func:`_fly` until it crosses
-    the touchdown plane; each judged by :func:`_judge`, under the nominal response and the
-    later ones of ``m.response_margins_s``. ``pitch_target_rad``: the final pitch already chosen
-    (the flare keeps the one chosen at the switch), else one of the pad's pitch and short of it.
+    One pitch path per final pitch target (:func:`pitch_response`'s loop for each), the thrust
+    laws on each (:func:`thrust_laws`, evaluated as :func:`laws_of`), every candidate integrated
+    until it crosses the touchdown plane (:func:`_fly`'s kernel), each judged on its contact,
+    the cheapest chosen: all of it one compiled call, :func:`_plan_kernel`. ``pitch_target_rad``:
+    the final pitch already chosen (the flare keeps the one chosen at the switch), else one of
+    the pad's pitch and short of it.
 
     ``reach_only`` (the switch search: it acts only on a plan that reaches the plane): the
     candidates that provably cannot reach the plane within the horizon are dropped early
     (:func:`_fly_kernel`; about half the work of a search in the approach). The plan is then
     the same whenever any candidate reaches the plane; when none does, it is a plan without
-    contact (``t_contact_s`` inf, not feasible) whose other figures have no meaning. Ignored
-    with ``m.response_margins_s`` (a later response's worst case needs every candidate's)."""
-    a = pad_pitch_rad
-    reach_only = reach_only and not m.response_margins_s
-    n = np.array([-math.sin(a), -math.cos(a)])      # (x, z) outward normal
-    t_up = np.array([math.cos(a), -math.sin(a)])    # (x, z) upslope
-    p0 = touchdown_plane(pad_center_ned_m, [n[0], 0.0, n[1]], skid_depth_m)
-    rel = np.array([pos_ned_m[0] - p0[0], pos_ned_m[2] - p0[2]])
-    steps = int(m.horizon_s / m.dt_s)
+    contact (``t_contact_s`` inf, not feasible) whose other figures have no meaning."""
+    a = float(pad_pitch_rad)
+    sa, ca = math.sin(a), math.cos(a)
+    # the touchdown plane's point under the pad centre, and the CG relative to it in the pad's
+    # vertical plane (x, z)
+    p0 = touchdown_plane(pad_center_ned_m, [-sa, 0.0, -ca], skid_depth_m)
+    c = _constants(m)
     # One pitch path per final pitch target: the pad's pitch, or short of it (the disc still
     # tilted back from the pad at contact keeps pushing upslope against gravity's pull down it).
-    targets = [a - d for d in m.pitch_shortfalls_rad] if pitch_target_rad is None else [float(pitch_target_rad)]
-    nominal = _pitch_paths(pitch_rad, pitch_rate_rad_s, pitch_cmd_rad, targets, m, steps, cmd_history_rad)
-    # the thrust laws (thrust_laws, as parameters: laws_of) on each nominal path, target-major
-    sin_null = np.maximum(np.sin(a - nominal[0]), 0.05)                # (steps, n_targets)
-    n_laws = len(laws_of(m)[0])
-    path_of = np.repeat(np.arange(len(targets)), n_laws)               # each candidate's pitch path
-    law_of = np.tile(np.arange(n_laws), len(targets))
-    # Each law is flown under the nominal response and under each scenario of the vehicle
-    # responding later (``m.response_margins_s``: the servo delay, CG offset and lags the world
-    # draws, docs/control.md): its cost is the worst, and it is feasible only if feasible in all.
-    worst = None
-    for extra in (0.0,) + tuple(m.response_margins_s):
-        mm = replace(m, delay_s=m.delay_s + extra, thrust_delay_s=m.thrust_delay_s + extra) if extra else m
-        th, qs = nominal if not extra else _pitch_paths(pitch_rad, pitch_rate_rad_s, pitch_cmd_rad, targets, mm, steps,
-                                                        cmd_history_rad)
-        *flown, thrust0 = _fly(rel, vel_ned_m_s, th, qs, sin_null, path_of, law_of, n, a, skid_depth_m, mm,
-                               thrust_history_n, reach_only)
-        out = _judge(*flown, n, t_up, a, m)
-        if worst is None:
-            worst, nominal_out = (out[0], out[1]), out
-        else:
-            worst = (np.maximum(worst[0], out[0]), worst[1] & out[1])
-    cost, ok = worst
-    j = int(np.argmin(cost))
-    t_c, s_c, vn, vt, err, q_c = (nominal_out[2][q][j] for q in range(6))
-    return FlarePlan(bool(ok[j]), float(thrust0[j]), float(t_c), float(s_c), float(vn), float(vt), float(err),
-                     float(targets[j // n_laws]), float(q_c))
+    targets = [a - d for d in c.shortfalls_rad] if pitch_target_rad is None else [float(pitch_target_rad)]
+    nd, hist = _thrust_delay(m, thrust_history_n)
+    th0, q0, thc0 = float(pitch_rad), float(pitch_rate_rad_s), float(pitch_cmd_rad)
+    j, thrust0, t_c, s_c, vn, vt, err, q_c, ok = _plan_kernel(
+        float(pos_ned_m[0] - p0[0]), float(pos_ned_m[2] - p0[2]), float(vel_ned_m_s[0]), float(vel_ned_m_s[2]),
+        th0, q0, thc0, np.array(targets, dtype=float),
+        c.filter_factor, _cmd_queue(m, thc0, cmd_history_rad), c.steps, *c.response, a, float(skid_depth_m),
+        *c.laws, hist, nd, *c.fly, bool(reach_only), *c.judge)
+    return FlarePlan(bool(ok), thrust0, t_c, s_c, vn, vt, err, targets[j // c.n_laws], q_c)
+
+
+@dataclass(frozen=True, slots=True)
+class _Constants:
+    """A model's planner constants, as :func:`_plan_kernel` takes them (:func:`_constants`)."""
+    steps: int
+    filter_factor: float
+    response: tuple
+    laws: tuple
+    n_laws: int
+    shortfalls_rad: tuple[float, ...]
+    fly: tuple
+    judge: tuple
+
+
+_CONSTANTS: dict[int, tuple[FlareModel, _Constants]] = {}
+
+
+def _constants(m: FlareModel) -> _Constants:
+    """:class:`_Constants` of ``m``, made once per model object (a flight has one or two)."""
+    hit = _CONSTANTS.get(id(m))
+    if hit is not None and hit[0] is m:
+        return hit[1]
+    laws = laws_of(m)
+    c = _Constants(
+        int(m.horizon_s / m.dt_s), math.exp(-m.dt_s / m.pitch_filter_tau_s), _response_args(m), laws, len(laws[0]),
+        tuple(float(d) for d in m.pitch_shortfalls_rad),
+        (float(m.skid_half_length_m), float(m.mass_kg * GRAVITY_M_S2), float(m.thrust_max_n), float(m.hub_height_m),
+         float(m.rotor_radius_m), GRAVITY_M_S2, float(m.mass_kg), 1.0 - m.drag_per_s * m.dt_s),
+        (float(m.target_normal_speed_m_s), float(m.align_tol_rad), float(m.max_contact_rate_rad_s),
+         float(m.max_tangential_speed_m_s), float(m.min_normal_speed_m_s), float(m.max_normal_speed_m_s)))
+    if len(_CONSTANTS) >= 16:
+        _CONSTANTS.clear()
+    _CONSTANTS[id(m)] = (m, c)      # the entry holds the model: its id is not reused while cached
+    return c
+
+
+def _cmd_queue(m: FlareModel, pitch_cmd_rad: float, cmd_history_rad) -> np.ndarray:
+    """The pitch commands in flight to the vehicle at the plan's start (:func:`pitch_response`),
+    oldest first: the last :func:`delay_steps` of ``cmd_history_rad``, padded in front with
+    ``pitch_cmd_rad``."""
+    n = delay_steps(m)
+    queue = list(cmd_history_rad)[-n:] if cmd_history_rad is not None and n else []
+    return np.array([pitch_cmd_rad] * (n - len(queue)) + queue, dtype=float)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _plan_kernel(x0, z0, vx0, vz0, th0, q0, thc0, targets, af, queue, steps, dt, k, qmax, aq, shaped, tc, acc, rmax,
+                 ff, a, skid_depth_m, kind, v1, v2, t_s, hist, nd, skid_half_length_m, weight_n, tmax, hub_height_m,
+                 radius_m, g, mass, drag, reach_only, vn_target, align_tol, rate_max, vt_max, vn_min,
+                 vn_max):   # pragma: no cover - compiled (tests/test_flare.py checks it against its parts)
+    """:func:`plan_flare` in one call: the pitch paths (:func:`_pitch_paths_kernel`), their
+    geometry (:func:`_path_geometry`), every candidate (target-major: each target's path with
+    every law) flown (:func:`_fly_kernel`) and judged (:func:`_judge_kernel`); returns the
+    cheapest (the first of equal costs): its index, first thrust, contact time, offset,
+    normal and tangential speeds, misalignment, |pitch rate| and feasibility."""
+    sa, ca = math.sin(a), math.cos(a)
+    n0, n1 = -sa, -ca                                    # (x, z) outward normal
+    u0, u1 = ca, -sa                                     # (x, z) upslope
+    ths, qs = _pitch_paths_kernel(th0, q0, thc0, th0, q0, targets, af, queue, steps, dt, k, qmax, aq, shaped, tc,
+                                  acc, rmax, ff)
+    sin_t, cos_t, axis_cos, end_lift, sin_null = _path_geometry(ths, a, skid_depth_m, skid_half_length_m)
+    n_t, n_laws = targets.shape[0], kind.shape[0]
+    path_of, law_of = np.empty(n_t * n_laws, np.int64), np.empty(n_t * n_laws, np.int64)
+    for p in range(n_t):
+        for ll in range(n_laws):
+            path_of[p * n_laws + ll], law_of[p * n_laws + ll] = p, ll
+    x_c, v_c, t_c, th_c, q_c, first = _fly_kernel(
+        x0, z0, vx0, vz0, ths, qs, sin_t, cos_t, axis_cos, end_lift, sin_null, path_of, law_of, kind, v1, v2, t_s,
+        weight_n * sa, tmax, hist, nd, n0, n1, skid_depth_m, hub_height_m, radius_m, dt, g, mass, drag, reach_only)
+    n_c = t_c.shape[0]
+    s, vn, vt, err, h = np.empty(n_c), np.empty(n_c), np.empty(n_c), np.empty(n_c), np.empty(n_c)
+    for j in range(n_c):
+        s[j] = x_c[j, 0] * u0 + x_c[j, 1] * u1
+        vn[j] = -(v_c[j, 0] * n0 + v_c[j, 1] * n1)
+        vt[j] = abs(v_c[j, 0] * u0 + v_c[j, 1] * u1)
+        err[j] = abs(th_c[j] - a)
+        h[j] = x_c[j, 0] * n0 + x_c[j, 1] * n1
+        q_c[j] = abs(q_c[j])
+    cost, ok = _judge_kernel(t_c, s, vn, vt, err, q_c, h, vn_target, align_tol, rate_max, vt_max, vn_min, vn_max)
+    j = np.argmin(cost)
+    return j, first[j], t_c[j], s[j], vn[j], vt[j], err[j], q_c[j], ok[j]
 
 
 def warm_up(m: FlareModel) -> None:
@@ -484,21 +562,6 @@ def warm_up(m: FlareModel) -> None:
     plan_flare(np.array([-1.0, 0.0, -1.0]), np.array([0.5, 0.0, 0.0]), 0.0, 0.0, np.zeros(3), math.radians(45.0),
                0.1, replace(m, horizon_s=0.3))          # any pose and skid depth: only the types matter
     _brake_final_speed(0.5, 0.0, 0.0, 0.1, 0.0, replace(m, dt_s=0.5))
-
-
-def _judge(x_c, v_c, t_c, th_c, q_c, n, t_up, a, m: FlareModel):
-    """Cost and feasibility of each candidate's contact, and its figures (t, s, vn, vt, err, |q|).
-    The projections are NumPy's (its products sum as the planner always has); the cost and the
-    feasibility, :func:`_judge_kernel`, compiled."""
-    s = x_c @ t_up
-    vn = -(v_c @ n)
-    vt = np.abs(v_c @ t_up)
-    err = np.abs(th_c - a)
-    h = x_c @ n
-    cost, ok = _judge_kernel(t_c, s, vn, vt, err, q_c, h, float(m.target_normal_speed_m_s), float(m.align_tol_rad),
-                             float(m.max_contact_rate_rad_s), float(m.max_tangential_speed_m_s),
-                             float(m.min_normal_speed_m_s), float(m.max_normal_speed_m_s))
-    return cost, ok, (t_c, s, vn, vt, err, q_c)
 
 
 @numba.njit(cache=True, error_model="numpy")
