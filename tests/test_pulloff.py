@@ -119,4 +119,4 @@ def test_without_the_pull_the_resting_vehicle_would_read_bonded():
     est = None
     for k in range(60):
         est = _sample(est, 0.01 * k, np.array(frame.touchdown_ned_m, float), a, rng)
-    assert looks_bonded(est, height_above_plane_m(est.pos_ned_m, frame), alignment_rad(est.rot, frame.normal_ned))
+    assert looks_bonded(est, height_above_plane_m(est.pos_ned_m, frame), alignment_rad(est.dcm, frame.normal_ned))

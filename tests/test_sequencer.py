@@ -480,7 +480,7 @@ def test_flare_receding_from_the_pad_is_missed():
 # ================================================================= ABORT
 def test_looks_bonded_requires_still_aligned_and_on_the_plate():
     def bonded(e: Estimate) -> bool:
-        return looks_bonded(e, float((e.pos_ned_m - P_TD) @ N), alignment_rad(e.rot, N))
+        return looks_bonded(e, float((e.pos_ned_m - P_TD) @ N), alignment_rad(e.dcm, N))
     assert bonded(ON_THE_PAD)
     assert not bonded(est(P_TD + 0.1 * N, rot=ON_PAD_ROT))
     assert not bonded(est(P_TD, [0.0, 0.0, 0.2], ON_PAD_ROT))
@@ -1033,7 +1033,7 @@ def test_level_beside_a_shallow_pad_in_its_touchdown_plane_is_not_on_the_pad():
     beside = td - 1.5 * np.array([math.cos(a), 0.0, -math.sin(a)])       # down the slope, in the plane
     pad = PadEstimate(c, q_wxyz_from_rotation(Rotation.from_euler("ZYX", [0.0, a, 0.0])), 50, 0.0)
     e = est(beside)
-    assert alignment_rad(e.rot, n) < math.radians(15.0) and abs(float((beside - td) @ n)) < 1e-9
+    assert alignment_rad(e.dcm, n) < math.radians(15.0) and abs(float((beside - td) @ n)) < 1e-9
     s, out = step(state(Phase.RECOVER, 0.0, after_abort=True), inp(0.1, e, pad=pad), cfg)
     assert isinstance(out.guidance, (Brake, Hover))
     s, out = step(state(Phase.ABORT, 0.0), inp(0.1, e, pad=pad), cfg)

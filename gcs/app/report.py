@@ -56,7 +56,7 @@ class FlightRecord:
 
 def align_deg(est: Estimate, n: np.ndarray) -> float:
     """Angle between the body z axis and the pad's inward normal ``-n``, degrees."""
-    return math.degrees(alignment_rad(est.rot, n))
+    return math.degrees(alignment_rad(est.dcm, n))
 
 
 def record(rec: FlightRecord, st: SeqState, est: Estimate | None, pad: PadEstimate | None, now_s: float,
@@ -94,7 +94,7 @@ def collective_saturated(collective: float) -> bool:
 def pad_distance_m(est: Estimate, pad: PadEstimate, cfg: SequencerConfig) -> float:
     """Distance of the CG from the measured pad's touchdown point, m (dashboard and log)."""
     p_td, _ = touchdown_point(pad.center_ned_m, pad.pitch_rad, cfg)
-    return float(np.linalg.norm(est.pos_ned_m - p_td))
+    return math.dist(est.pos_ned_m.tolist(), p_td.tolist())
 
 
 REF_COLUMNS = (("x_cmd_m", "y_cmd_m", "z_cmd_m"), ("vx_cmd_m_s", "vy_cmd_m_s", "vz_cmd_m_s"))
@@ -109,13 +109,14 @@ def tick_row(now_s: float, phase: Phase, events: Sequence[str], est: Estimate | 
     if abort_reason not in ("", AbortReason.NONE.value):
         row["abort_reason"] = abort_reason
     if est is not None:
-        row.update(zip(("x_m", "y_m", "z_m"), map(float, est.pos_ned_m)))
-        row.update(zip(("vx_m_s", "vy_m_s", "vz_m_s"), map(float, est.vel_ned_m_s)))
-        row.update(zip(("roll_rad", "pitch_rad", "yaw_rad"), est.euler))
-        row.update(zip(("p_rad_s", "q_rad_s", "r_rad_s"), map(float, est.omega_frd_rad_s)))
-        row["corridor_margin_m"] = cfg.corridor.margin_m(est.pos_ned_m)
-        row["mocap_age_s"] = est.age_s(now_s)
-        row["mocap_t_s"] = f"{est.t_s:.6f}"      # to the microsecond: a source clock may be large
+        p, v, w = est.pos_ned_m, est.vel_ned_m_s, est.omega_frd_rad_s
+        roll, pitch, yaw = est.euler
+        row.update(x_m=float(p[0]), y_m=float(p[1]), z_m=float(p[2]),
+                   vx_m_s=float(v[0]), vy_m_s=float(v[1]), vz_m_s=float(v[2]),
+                   roll_rad=roll, pitch_rad=pitch, yaw_rad=yaw,
+                   p_rad_s=float(w[0]), q_rad_s=float(w[1]), r_rad_s=float(w[2]),
+                   corridor_margin_m=cfg.corridor.margin_m(p), mocap_age_s=est.age_s(now_s),
+                   mocap_t_s=f"{est.t_s:.6f}")      # to the microsecond: a source clock may be large
         if pad is not None:
             row["pad_distance_m"] = pad_distance_m(est, pad, cfg)
     if target is not None:
@@ -123,11 +124,13 @@ def tick_row(now_s: float, phase: Phase, events: Sequence[str], est: Estimate | 
                    collective=target.collective, collective_saturated=int(collective_saturated(target.collective)))
     row.update(i_u_m_s=cs.i_u, i_v_m_s=cs.i_v, i_vz_m_s=cs.i_vz)
     if pad is not None:
-        row.update(zip(("pad_x_m", "pad_y_m", "pad_z_m"), map(float, pad.center_ned_m)))
-        row["pad_pitch_rad"] = pad.pitch_rad
+        c = pad.center_ned_m
+        row.update(pad_x_m=float(c[0]), pad_y_m=float(c[1]), pad_z_m=float(c[2]), pad_pitch_rad=pad.pitch_rad)
     if ref is not None:
         for names, values in zip(REF_COLUMNS, (ref.pos_ned_m, ref.vel_ned_m_s)):
-            row.update((k, float(v)) for k, v in zip(names, values) if math.isfinite(v))
+            for k, x in zip(names, values.tolist()):
+                if math.isfinite(x):
+                    row[k] = x
     return row
 
 

@@ -88,4 +88,4 @@ class ApproachFrame:
         r, p, y = est.euler
         return replace(est, pos_ned_m=self.vec_out(est.pos_ned_m), vel_ned_m_s=self.vec_out(est.vel_ned_m_s),
                        rot=Rotation.from_euler("z", self.yaw_rad) * est.rot, history=(),
-                       euler_rad=(r, p, self.yaw_out(y)))
+                       euler_rad=(r, p, self.yaw_out(y)), dcm_ned_from_frd=None)

@@ -12,7 +12,7 @@ controller.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -47,10 +47,19 @@ class Estimate:
     # (roll, pitch, yaw) of ``rot`` when computed with it (estimate_step: from the quaternion, in
     # floats); None: taken from ``rot`` when asked. Whoever replaces ``rot`` must reset it.
     euler_rad: tuple[float, float, float] | None = None
+    # ``rot`` as its 3x3 matrix when computed with it (estimate_step: from the quaternion, in
+    # floats, as ``rot.as_matrix()`` to the last bit or two); None: from ``rot`` when asked.
+    # Whoever replaces ``rot`` must reset it.
+    dcm_ned_from_frd: np.ndarray | None = None
 
     @property
     def euler(self) -> tuple[float, float, float]:
         return self.euler_rad if self.euler_rad is not None else euler_from_rotation(self.rot)
+
+    @property
+    def dcm(self) -> np.ndarray:
+        """R_ned_from_frd, 3x3."""
+        return self.dcm_ned_from_frd if self.dcm_ned_from_frd is not None else self.rot.as_matrix()
 
     def age_s(self, now_s: float) -> float:
         return now_s - self.t_rx_s
@@ -81,7 +90,7 @@ def coasted(est: Estimate | None, now_s: float, after_s: float, level_flight: bo
         accel = np.array((-k * float(z_body[0]), -k * float(z_body[1]), 0.0))
     return replace(est, pos_ned_m=est.pos_ned_m + est.vel_ned_m_s * age + 0.5 * age * age * accel,
                    vel_ned_m_s=est.vel_ned_m_s + accel * age,
-                   rot=est.rot * Rotation.from_rotvec(est.omega_frd_rad_s * age), euler_rad=None)
+                   rot=est.rot * Rotation.from_rotvec(est.omega_frd_rad_s * age), euler_rad=None, dcm_ned_from_frd=None)
 
 
 RESTART_GAP_S = 0.5    # a capture gap this long restarts the estimate: rates zeroed, history cleared
@@ -103,7 +112,7 @@ def estimate_step(est: Estimate | None, s: PoseSample, cfg: EstimatorConfig = Es
     q = q / math.sqrt(float(q @ q))
     if est is None:
         return Estimate(s.t_s, s.t_rx_s, pos, np.zeros(3), rotation_from_q_wxyz(q), np.zeros(3),
-                        history=((s.t_s, pos, q),), euler_rad=euler_from_q_wxyz(q))
+                        history=((s.t_s, pos, q),), euler_rad=euler_from_q_wxyz(q), dcm_ned_from_frd=_dcm(q))
     dt = s.t_s - est.t_s
     if dt <= 1e-6:
         return replace(est, rejected=est.rejected + 1)
@@ -126,7 +135,14 @@ def estimate_step(est: Estimate | None, s: PoseSample, cfg: EstimatorConfig = Es
     vel = est.vel_ned_m_s + a * (vel_raw - est.vel_ned_m_s)
     omega = est.omega_frd_rad_s + a * (omega_raw - est.omega_frd_rad_s)
     return Estimate(s.t_s, s.t_rx_s, pos, vel, rot, omega, est.n_samples + 1, est.rejected, history,
-                    euler_from_q_wxyz(q))
+                    euler_from_q_wxyz(q), _dcm(q))
+
+
+def _dcm(q_wxyz: np.ndarray) -> np.ndarray:
+    """An estimate's attitude matrix, shared by every reader of the tick: not to be written.
+    (Not flagged read-only: numba compiles a read-only array as another type, which the
+    compiled readers' warm-ups would then have to cover too.)"""
+    return dcm_from_q_wxyz(q_wxyz)
 
 
 @dataclass(frozen=True, slots=True)
@@ -146,14 +162,13 @@ class PadEstimate:
     def rot(self) -> Rotation:
         return rotation_from_q_wxyz(self.q_wxyz)
 
-    @property
-    def dcm(self) -> np.ndarray:
-        """R_ned_from_frd, 3x3 (equals ``rot.as_matrix()``)."""
-        return dcm_from_q_wxyz(self.q_wxyz)
+    # the per-tick views, made once with the estimate (a pad estimate is read several times a tick)
+    dcm: np.ndarray = field(init=False, repr=False, compare=False)          # R_ned_from_frd, 3x3, not to be written
+    pitch_rad: float = field(init=False, repr=False, compare=False)
 
-    @property
-    def pitch_rad(self) -> float:
-        return euler_from_q_wxyz(self.q_wxyz)[1]
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "dcm", _dcm(self.q_wxyz))
+        object.__setattr__(self, "pitch_rad", euler_from_q_wxyz(self.q_wxyz)[1])
 
     @property
     def heading_rad(self) -> float:

@@ -246,7 +246,7 @@ def impact_step(state: ImpactState, est: Estimate | None, pad: PadEstimate | Non
             first += 1
         hist_t, hist_v = old_t[first:] + (t,), state.hist_vel[first:] + (vel_t,)
 
-    r = est.rot.as_matrix()
+    r = est.dcm
     z_body = r[:, 2]
     has_pad = pad is not None
     (floor_i, floor_depth, floor_clear, on_floor, strike_pad, on_pad, closing_pad,

@@ -15,7 +15,6 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 
 class HasSkidDepth(Protocol):
@@ -61,13 +60,19 @@ def height_above_plane_m(pos_ned_m: np.ndarray, frame: PadFrame) -> float:
 
 def along_plane(v_ned: np.ndarray, normal_ned: np.ndarray) -> float:
     """The magnitude of ``v_ned``'s part in the plane of unit normal ``normal_ned`` (a velocity
-    along the plate, an offset across it)."""
-    v = np.asarray(v_ned, float)
-    return float(np.linalg.norm(v - (v @ normal_ned) * normal_ned))
+    along the plate, an offset across it). Float arithmetic: a tick asks it for 3-vectors."""
+    v0, v1, v2 = (float(c) for c in v_ned)
+    n0, n1, n2 = (float(c) for c in normal_ned)
+    d = v0 * n0 + v1 * n1 + v2 * n2
+    w0, w1, w2 = v0 - d * n0, v1 - d * n1, v2 - d * n2
+    return math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
 
 
-def alignment_rad(rot_ned_from_frd: Rotation, normal_ned: np.ndarray) -> float:
-    """Angle between the body -z axis (the rotor's thrust axis) and the pad's outward normal:
-    0 when the vehicle sits square on the pad."""
-    z_body = rot_ned_from_frd.as_matrix()[:, 2]      # R e_z (as ``apply`` computes it, at a tenth of the cost)
-    return math.acos(max(-1.0, min(1.0, float(-normal_ned @ z_body))))
+def alignment_rad(dcm_ned_from_frd: np.ndarray, normal_ned: np.ndarray) -> float:
+    """Angle between the body -z axis (the rotor's thrust axis) and the pad's outward normal,
+    from the attitude's matrix (R_ned_from_frd; its third column is the body z axis): 0 when
+    the vehicle sits square on the pad."""
+    r = dcm_ned_from_frd
+    c = -(float(normal_ned[0]) * float(r[0, 2]) + float(normal_ned[1]) * float(r[1, 2])
+          + float(normal_ned[2]) * float(r[2, 2]))
+    return math.acos(max(-1.0, min(1.0, c)))

@@ -451,7 +451,7 @@ def situation(phase: Phase, inp: Inputs, cfg: SequencerConfig) -> Situation:
     ahead = e.pos_ned_m + cfg.corridor_lookahead_s * e.vel_ned_m_s
     h = None if pad is None else height_above_plane_m(e.pos_ned_m, pad)
     return Situation(pad, h,
-                     None if pad is None else alignment_rad(e.rot, pad.normal_ned),
+                     None if pad is None else alignment_rad(e.dcm, pad.normal_ned),
                      None if pad is None else along_plane(e.pos_ned_m - pad.touchdown_ned_m, pad.normal_ned),
                      cfg.corridor.margin_m(e.pos_ned_m),
                      cfg.corridor.margin_m(ahead, ends=phase is not Phase.APPROACH))
@@ -1081,9 +1081,9 @@ def step(st: SeqState, inp: Inputs, cfg: SequencerConfig) -> tuple[SeqState, Out
         st = replace(st, phases=((Phase.PREFLIGHT.value, round(inp.t_s, 3)),), t_phase_s=inp.t_s)
     sit = situation(st.phase, inp, cfg)
     if st.phase is not Phase.DONE:                     # DONE is absorbing: nothing global leaves it
-        if sit.corridor_margin_m is not None and (st.phase in FLIGHT_PHASES
-                                                  or st.phase in FAILSAFE_PHASES and inp.est_fresh):
-            st = replace(st, corridor_min_margin_m=min(st.corridor_min_margin_m, sit.corridor_margin_m))
+        if (sit.corridor_margin_m is not None and sit.corridor_margin_m < st.corridor_min_margin_m
+                and (st.phase in FLIGHT_PHASES or st.phase in FAILSAFE_PHASES and inp.est_fresh)):
+            st = replace(st, corridor_min_margin_m=sit.corridor_margin_m)
         for transition in GLOBAL_TRANSITIONS:
             taken = transition(st, inp, cfg, sit)
             if taken is not None:
