@@ -87,5 +87,5 @@ class ApproachFrame:
             return est
         r, p, y = est.euler
         return replace(est, pos_ned_m=self.vec_out(est.pos_ned_m), vel_ned_m_s=self.vec_out(est.vel_ned_m_s),
-                       rot=Rotation.from_euler("z", self.yaw_rad) * est.rot, history=(),
-                       euler_rad=(r, p, self.yaw_out(y)), dcm_ned_from_frd=None)
+                       rotation=Rotation.from_euler("z", self.yaw_rad) * est.rot, history=(),
+                       euler_rad=(r, p, self.yaw_out(y)), dcm_ned_from_frd=None, q_wxyz=None)

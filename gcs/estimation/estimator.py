@@ -37,7 +37,9 @@ class Estimate:
     t_rx_s: float               # ground-station time it arrived
     pos_ned_m: np.ndarray
     vel_ned_m_s: np.ndarray
-    rot: Rotation               # R_ned_from_frd
+    # R_ned_from_frd (``rot``); None: made from ``q_wxyz`` when first asked (estimate_step: a
+    # SciPy rotation's construction was half the estimator's cost, and most ticks never ask)
+    rotation: Rotation | None
     omega_frd_rad_s: np.ndarray
     n_samples: int = 1
     rejected: int = 0
@@ -49,8 +51,18 @@ class Estimate:
     euler_rad: tuple[float, float, float] | None = None
     # ``rot`` as its 3x3 matrix when computed with it (estimate_step: from the quaternion, in
     # floats, as ``rot.as_matrix()`` to the last bit or two); None: from ``rot`` when asked.
-    # Whoever replaces ``rot`` must reset it.
+    # Whoever replaces ``rotation`` must reset it, ``euler_rad`` and ``q_wxyz``.
     dcm_ned_from_frd: np.ndarray | None = None
+    q_wxyz: np.ndarray | None = None         # the unit quaternion ``rot`` is made from, if any
+
+    @property
+    def rot(self) -> Rotation:
+        """R_ned_from_frd as a SciPy rotation (made once, when first asked)."""
+        r = self.rotation
+        if r is None:
+            r = rotation_from_q_wxyz(self.q_wxyz)
+            object.__setattr__(self, "rotation", r)      # a memo: the estimate does not change
+        return r
 
     @property
     def euler(self) -> tuple[float, float, float]:
@@ -90,7 +102,8 @@ def coasted(est: Estimate | None, now_s: float, after_s: float, level_flight: bo
         accel = np.array((-k * float(z_body[0]), -k * float(z_body[1]), 0.0))
     return replace(est, pos_ned_m=est.pos_ned_m + est.vel_ned_m_s * age + 0.5 * age * age * accel,
                    vel_ned_m_s=est.vel_ned_m_s + accel * age,
-                   rot=est.rot * Rotation.from_rotvec(est.omega_frd_rad_s * age), euler_rad=None, dcm_ned_from_frd=None)
+                   rotation=est.rot * Rotation.from_rotvec(est.omega_frd_rad_s * age), euler_rad=None,
+                   dcm_ned_from_frd=None, q_wxyz=None)
 
 
 RESTART_GAP_S = 0.5    # a capture gap this long restarts the estimate: rates zeroed, history cleared
@@ -111,8 +124,8 @@ def estimate_step(est: Estimate | None, s: PoseSample, cfg: EstimatorConfig = Es
     pos = np.asarray(s.pos_ned_m, dtype=float)
     q = q / math.sqrt(float(q @ q))
     if est is None:
-        return Estimate(s.t_s, s.t_rx_s, pos, np.zeros(3), rotation_from_q_wxyz(q), np.zeros(3),
-                        history=((s.t_s, pos, q),), euler_rad=euler_from_q_wxyz(q), dcm_ned_from_frd=_dcm(q))
+        return Estimate(s.t_s, s.t_rx_s, pos, np.zeros(3), None, np.zeros(3), history=((s.t_s, pos, q),),
+                        euler_rad=euler_from_q_wxyz(q), dcm_ned_from_frd=_dcm(q), q_wxyz=q)
     dt = s.t_s - est.t_s
     if dt <= 1e-6:
         return replace(est, rejected=est.rejected + 1)
@@ -124,18 +137,20 @@ def estimate_step(est: Estimate | None, s: PoseSample, cfg: EstimatorConfig = Es
     if dt < RESTART_GAP_S and (math.sqrt(float(vel_raw @ vel_raw)) > cfg.max_speed_m_s
                      or math.sqrt(float(omega_raw @ omega_raw)) > cfg.max_rate_rad_s):
         return replace(est, rejected=est.rejected + 1)
-    rot = rotation_from_q_wxyz(q)
     if dt >= RESTART_GAP_S:   # after a long gap the old state says nothing about rates
         vel_raw, omega_raw = np.zeros(3), np.zeros(3)
         a = 1.0
         history = ((s.t_s, pos, q),)
     else:
         a = 1.0 - math.exp(-dt / cfg.tau_s)
-        history = tuple(h for h in est.history if s.t_s - h[0] <= cfg.history_s) + ((s.t_s, pos, q),)
+        old, first = est.history, 0                     # oldest first: drop from the front
+        while first < len(old) and s.t_s - old[first][0] > cfg.history_s:
+            first += 1
+        history = old[first:] + ((s.t_s, pos, q),)
     vel = est.vel_ned_m_s + a * (vel_raw - est.vel_ned_m_s)
     omega = est.omega_frd_rad_s + a * (omega_raw - est.omega_frd_rad_s)
-    return Estimate(s.t_s, s.t_rx_s, pos, vel, rot, omega, est.n_samples + 1, est.rejected, history,
-                    euler_from_q_wxyz(q), _dcm(q))
+    return Estimate(s.t_s, s.t_rx_s, pos, vel, None, omega, est.n_samples + 1, est.rejected, history,
+                    euler_from_q_wxyz(q), _dcm(q), q)
 
 
 def _dcm(q_wxyz: np.ndarray) -> np.ndarray:
