@@ -331,35 +331,6 @@ def _path_geometry(th, a, skid_depth_m, skid_half_length_m):   # pragma: no cove
     return sin_t, cos_t, axis_cos, end_lift, sin_null
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _advance(x, z, vx, vz, thrust_n, ac, sin_t, cos_t, n0, n1, skid_depth_m, hub_height_m, radius_m, dt, g, mass,
-             drag):   # pragma: no cover - compiled
-    """One step of one candidate (:func:`_fly_kernel`): its height above the touchdown plane
-    before the step, then position and velocity after it. The ground effect
-    (:func:`ground_effect_ratio`) on the hub's distance to the plate along the rotor axis
-    (``ac``: the axis's cosine against the pad normal), the thrust along the body's -z axis,
-    gravity and the drag factor; velocity first, then position (semi-implicit Euler)."""
-    h = x * n0 + z * n1                        # CG above the touchdown plane
-    d = (h + skid_depth_m + hub_height_m * ac) / ac
-    ge = 1.0
-    if radius_m > 0.0 and d < 8.0 * radius_m:
-        kk = radius_m / (4.0 * max(d, 0.5 * radius_m))
-        ge = 1.0 / (1.0 - kk * kk)
-    t_eff = max(thrust_n * ge, 0.0) / mass
-    vxj = drag * vx - dt * t_eff * sin_t
-    vzj = drag * vz + dt * (g - t_eff * cos_t)
-    return h, x + vxj * dt, z + vzj * dt, vxj, vzj
-
-
-@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _unreachable(hj, vxj, vzj, n0, n1, dt, left, lift_max_m, growth, g_closing_m_s2, thrust_lo_n, cos_min,
-                 mass):   # pragma: no cover - compiled
-    """The early drop's test (:func:`_fly_kernel`): higher above the plane than the most it can
-    close in the ``left`` steps after this one, plus the highest skid-end reach below the CG."""
-    return hj > (max(-(vxj * n0 + vzj * n1), 0.0) * dt * left + lift_max_m + 1e-6
-                 + growth * max(g_closing_m_s2 - thrust_lo_n * cos_min / mass, 0.0))
-
-
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def _fly_kernel(x0, z0, vx0, vz0, th, qs, sin_t, cos_t, axis_cos, end_lift, sin_null, path_of, law_of, kind, v1, v2, t_s,
                 w_null, tmax, hist, nd, n0, n1, skid_depth_m, hub_height_m, radius_m, dt, g, mass, drag,
@@ -419,65 +390,10 @@ def _fly_kernel(x0, z0, vx0, vz0, th, qs, sin_t, cos_t, axis_cos, end_lift, sin_
             else:
                 law_lo_n = min(v1[ll], v2[ll])
             thrust_lo_n[j] = max(min(min(max(law_lo_n, 0.0), tmax), first[j], sent_lo_n), 0.0)
+    live = np.arange(k)
+    n_live = k
     t_c, th_c, q_c = np.full(k, np.inf), np.zeros(k), np.zeros(k)
-    # While every candidate flies a thrust already sent (the thrust delay's first steps, when
-    # the history covers them), the candidates of one pitch path have the same state: that
-    # prefix is flown once per path (the same arithmetic, _advance), and each candidate takes
-    # its path's state where it leaves it (a contact, its own drop) or where the prefix ends.
-    shared = nd if n_hist == nd else 0
-    shared = min(shared, steps)
-    done = np.zeros(k, np.bool_)
-    if shared > 0:
-        lo_max = np.full(n_paths, -np.inf)       # the largest least-thrust on each path: the first to drop
-        for j in range(k):
-            lo_max[path_of[j]] = max(lo_max[path_of[j]], thrust_lo_n[j])
-        px, pz, pvx, pvz = np.full(n_paths, x0), np.full(n_paths, z0), np.full(n_paths, vx0), np.full(n_paths, vz0)
-        path_on = np.ones(n_paths, np.bool_)
-        for i in range(shared):
-            left = steps - 1 - i
-            growth = dt * dt * left * (left + 1) * 0.5
-            for p in range(n_paths):
-                if not path_on[p]:
-                    continue
-                h, xj, zj, vxj, vzj = _advance(px[p], pz[p], pvx[p], pvz[p], hist[i], axis_cos[i, p], sin_t[i, p],
-                                               cos_t[i, p], n0, n1, skid_depth_m, hub_height_m, radius_m, dt, g,
-                                               mass, drag)
-                px[p], pz[p], pvx[p], pvz[p] = xj, zj, vxj, vzj
-                hj = xj * n0 + zj * n1
-                if hj + end_lift[i, p] <= 0.0 and h > 0.0:   # a skid end reaching the plate: every candidate
-                    path_on[p] = False
-                    for j in range(k):
-                        if path_of[j] == p and not done[j]:
-                            x[j], z[j], vx[j], vz[j] = xj, zj, vxj, vzj
-                            t_c[j], th_c[j], q_c[j] = (i + 1) * dt, th[i, p], qs[i, p]
-                            done[j] = True
-                elif (reach_only and cos_min[i + 1, p] >= 0.0
-                      and _unreachable(hj, vxj, vzj, n0, n1, dt, left, lift_max_m, growth, g_closing_m_s2,
-                                       lo_max[p], cos_min[i + 1, p], mass)):
-                    # the bound falls as the least thrust grows: only now can any candidate drop
-                    alive = False
-                    for j in range(k):
-                        if path_of[j] == p and not done[j]:
-                            if _unreachable(hj, vxj, vzj, n0, n1, dt, left, lift_max_m, growth, g_closing_m_s2,
-                                            thrust_lo_n[j], cos_min[i + 1, p], mass):
-                                x[j], z[j], vx[j], vz[j] = xj, zj, vxj, vzj
-                                done[j] = True
-                            else:
-                                alive = True
-                    path_on[p] = alive
-        for j in range(k):
-            if not done[j]:
-                p = path_of[j]
-                x[j], z[j], vx[j], vz[j] = px[p], pz[p], pvx[p], pvz[p]
-    live = np.empty(k, np.int64)
-    n_live = 0
-    for j in range(k):
-        if not done[j]:
-            live[n_live] = j
-            n_live += 1
-    for i in range(shared, steps):
-        if n_live == 0:
-            break
+    for i in range(steps):
         c = i - nd
         held = i - (nd - n_hist)                            # the sent thrust acting now, if >= 0
         left = steps - 1 - i                                # steps after this one
@@ -486,24 +402,35 @@ def _fly_kernel(x0, z0, vx0, vz0, th, qs, sin_t, cos_t, axis_cos, end_lift, sin_
         for jj in range(n_live):
             j = live[jj]
             p = path_of[j]
+            h = x[j] * n0 + z[j] * n1                        # CG above the touchdown plane
+            ac = axis_cos[i, p]
+            d = (h + skid_depth_m + hub_height_m * ac) / ac
+            ge = 1.0
+            if radius_m > 0.0 and d < 8.0 * radius_m:
+                kk = radius_m / (4.0 * max(d, 0.5 * radius_m))
+                ge = 1.0 / (1.0 - kk * kk)
             if c >= 0:
                 ll = law_of[j]
                 thrust_n = _law(kind[ll], v1[ll], v2[ll], t_s[ll], c, dt, sin_null[c, p], w_null, tmax)
             else:
                 thrust_n = hist[held] if held >= 0 else first[j]
-            h, xj, zj, vxj, vzj = _advance(x[j], z[j], vx[j], vz[j], thrust_n, axis_cos[i, p], sin_t[i, p],
-                                           cos_t[i, p], n0, n1, skid_depth_m, hub_height_m, radius_m, dt, g, mass,
-                                           drag)
+            t_eff = max(thrust_n * ge, 0.0) / mass
+            vxj = drag * vx[j] - dt * t_eff * sin_t[i, p]
+            vzj = drag * vz[j] + dt * (g - t_eff * cos_t[i, p])
+            xj = x[j] + vxj * dt
+            zj = z[j] + vzj * dt
             vx[j], vz[j], x[j], z[j] = vxj, vzj, xj, zj
             hj = xj * n0 + zj * n1
             if hj + end_lift[i, p] <= 0.0 and h > 0.0:   # a skid end reaching the plate
                 t_c[j], th_c[j], q_c[j] = (i + 1) * dt, th[i, p], qs[i, p]
             elif not (reach_only and cos_min[i + 1, p] >= 0.0
-                      and _unreachable(hj, vxj, vzj, n0, n1, dt, left, lift_max_m, growth, g_closing_m_s2,
-                                       thrust_lo_n[j], cos_min[i + 1, p], mass)):
+                      and hj > (max(-(vxj * n0 + vzj * n1), 0.0) * dt * left + lift_max_m + 1e-6
+                                + growth * max(g_closing_m_s2 - thrust_lo_n[j] * cos_min[i + 1, p] / mass, 0.0))):
                 live[m] = j
                 m += 1
         n_live = m
+        if n_live == 0:
+            break
     x_c, v_c = np.empty((k, 2)), np.empty((k, 2))
     x_c[:, 0], x_c[:, 1], v_c[:, 0], v_c[:, 1] = x, z, vx, vz
     return x_c, v_c, t_c, th_c, q_c, first
