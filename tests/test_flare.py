@@ -274,3 +274,37 @@ def test_the_compiled_plan_is_its_parts(seed):
         assert got == _plan_from_parts(pos, vel, pitch, cmd, pad_pitch, rate, m, cmds, sent, target)
         feasible += got.feasible
     assert feasible >= 3                # the sample covers feasible plans, not only misses
+
+
+def test_the_law_table_leaves_out_only_laws_flown_already():
+    """law_table drops a law only where an earlier kept one commands the same thrust at every
+    step of the horizon (its contact would be the same, and the earlier one wins the tie); the
+    kept ones are all different."""
+    from gcs.control.flare import law_table
+    m = CFG.flare_model
+    steps = int(m.horizon_s / m.dt_s)
+    lv, const = np.linspace(0.0, m.thrust_max_n, m.n_step_levels), np.linspace(0.0, m.thrust_max_n, m.n_thrust)
+    grid = ([("c", v) for v in const] + [("n", k) for k in np.linspace(0.6, 1.6, m.n_thrust)]
+            + [("2", a, b, t) for a in lv for b in lv for t in m.step_times_s])
+
+    def commands(law):
+        if law[0] == "c":
+            return tuple([float(law[1])] * steps)
+        _, a, b, t = law
+        return tuple(float(a if (c + 1) * m.dt_s < t else b) for c in range(steps))
+
+    kind, v1, v2, t_s, keep = law_table(m.n_thrust, float(m.thrust_max_n), m.n_step_levels,
+                                        tuple(float(t) for t in m.step_times_s))
+    assert keep.size == len(grid) and int(keep.sum()) == kind.size
+    kept = {}
+    for i, law in enumerate(grid):
+        if law[0] == "n":
+            assert keep[i]                       # a null law depends on the path: always flown
+            continue
+        seq = commands(law)
+        if keep[i]:
+            assert seq not in kept
+            kept[seq] = i
+        else:
+            assert seq in kept and kept[seq] < i
+    assert kind.size < len(grid)                 # the shipped vehicle's grid has repeats

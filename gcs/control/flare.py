@@ -223,7 +223,8 @@ def thrust_laws(pitch_paths: np.ndarray, pad_pitch_rad: float, m: FlareModel) ->
     t1, t2, ts = t1.ravel(), t2.ravel(), ts.ravel()
     two = np.where(t[:, None] < ts[None, :], t1[None, :], t2[None, :])          # (steps, n_two)
     two = np.broadcast_to(two[:, None, :], th.shape[:2] + two.shape[1:])
-    return np.clip(np.concatenate([c, null, two], axis=2), 0.0, m.thrust_max_n)
+    keep = law_table(m.n_thrust, float(m.thrust_max_n), m.n_step_levels, tuple(float(t) for t in m.step_times_s))[4]
+    return np.clip(np.concatenate([c, null, two], axis=2), 0.0, m.thrust_max_n)[:, :, keep]
 
 
 def ground_effect_ratio(dist_m: np.ndarray, radius_m: float) -> np.ndarray:
@@ -241,7 +242,15 @@ def law_table(n_thrust: int, thrust_max_n: float, n_step_levels: int, step_times
     """:func:`thrust_laws` as parameters, one row per law in its order: (kind, v1, v2, t_s) with
     kind 0 a constant thrust v1, 1 a tangential-null law of gain v1, 2 a two-step law v1 until
     t_s then v2. The compiled integrator evaluates them step by step (:func:`_law`), in the
-    same arithmetic; they do not depend on the state, so they are made once per model."""
+    same arithmetic; they do not depend on the state, so they are made once per model.
+
+    A law that is an earlier one again is left out: a two-step law with v1 = v2 is a constant
+    thrust, the same for each t_s, and one of the constant levels wherever the two grids meet
+    bit for bit (13 and 5 levels share 0, 1/4, 1/2, 3/4 and 1 of T_max; whether linspace gives
+    the same bits depends on T_max). Flown, it would give the earlier law's contact to the bit
+    and lose every tie to it (the plan is the first cheapest), so the plan is the same without
+    it: for the shipped vehicle 86 laws instead of 101. The fifth element is the mask of the
+    laws kept, over the full grid (:func:`thrust_laws` applies it)."""
     const = np.linspace(0.0, thrust_max_n, n_thrust)
     kappa = np.linspace(0.6, 1.6, n_thrust)
     lv = np.linspace(0.0, thrust_max_n, n_step_levels)
@@ -251,14 +260,22 @@ def law_table(n_thrust: int, thrust_max_n: float, n_step_levels: int, step_times
     v1 = np.concatenate([const, kappa, t1.ravel()])
     v2 = np.concatenate([np.zeros(2 * n_thrust), t2.ravel()])
     t_s = np.concatenate([np.zeros(2 * n_thrust), ts.ravel()])
-    for arr in (kind, v1, v2, t_s):
+    seen, keep = set(), np.ones(kind.size, bool)
+    for i in range(kind.size):
+        if kind[i] == 1:
+            continue                                   # depends on the path: never another law's
+        key = (float(v1[i]),) if kind[i] == 0 or v1[i] == v2[i] else (float(v1[i]), float(v2[i]), float(t_s[i]))
+        keep[i] = key not in seen
+        seen.add(key)
+    kind, v1, v2, t_s = kind[keep], v1[keep], v2[keep], t_s[keep]
+    for arr in (kind, v1, v2, t_s, keep):
         arr.setflags(write=False)
-    return kind, v1, v2, t_s
+    return kind, v1, v2, t_s, keep
 
 
 def laws_of(m: FlareModel) -> tuple:
-    """The model's thrust laws (:func:`law_table`)."""
-    return law_table(m.n_thrust, float(m.thrust_max_n), m.n_step_levels, tuple(float(t) for t in m.step_times_s))
+    """The model's thrust laws (:func:`law_table`): (kind, v1, v2, t_s)."""
+    return law_table(m.n_thrust, float(m.thrust_max_n), m.n_step_levels, tuple(float(t) for t in m.step_times_s))[:4]
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
