@@ -186,3 +186,33 @@ def test_a_vehicle_on_the_pad_coasts_in_place():
     c = coasted(still, still.t_rx_s + 0.25, 0.015)
     np.testing.assert_allclose(c.pos_ned_m, still.pos_ned_m, atol=1e-12)
     np.testing.assert_allclose(c.vel_ned_m_s, still.vel_ned_m_s, atol=1e-12)
+
+
+def test_the_attitude_views_agree_and_the_rotation_is_made_when_asked():
+    """The estimate keeps the pose's quaternion; its matrix, Euler angles and (made on the
+    first ask) SciPy rotation are the same attitude; a dead-reckoned estimate resets them."""
+    from contract.frames import euler_from_rotation
+    from gcs.estimation.estimator import coasted
+    r0 = Rotation.from_euler("ZYX", [0.4, 0.1, -0.2])
+    e = run([sample(0.01 * k, [0.01 * k, 0.0, -1.0], r0 * Rotation.from_rotvec([0.0, 0.3 * 0.01 * k, 0.0]))
+             for k in range(10)])
+    assert e.rotation is None                   # not built for the pose
+    rot = e.rot
+    assert e.rot is rot                         # built once
+    np.testing.assert_allclose(rot.as_matrix(), e.dcm, atol=1e-15)
+    np.testing.assert_allclose(euler_from_rotation(rot), e.euler, atol=1e-12)
+    late = coasted(e, e.t_rx_s + 0.2, 0.015)
+    assert late.dcm_ned_from_frd is None and late.euler_rad is None and late.q_wxyz is None
+    np.testing.assert_allclose(late.dcm, (rot * Rotation.from_rotvec(e.omega_frd_rad_s * (late.age_s(e.t_rx_s + 0.2)))).as_matrix(),
+                               atol=1e-12)
+
+
+def test_the_pad_estimate_keeps_its_views_of_the_mean():
+    from contract.frames import dcm_from_q_wxyz, euler_from_q_wxyz
+    rot = Rotation.from_euler("ZYX", [0.3, 1.0, 0.0])
+    pad = None
+    for k in range(5):
+        pad = pad_step(pad, sample(0.01 * k, [5.0, 0.0, -1.0], rot, body="pad"))
+    np.testing.assert_array_equal(pad.dcm, dcm_from_q_wxyz(pad.q_wxyz))
+    assert pad.pitch_rad == euler_from_q_wxyz(pad.q_wxyz)[1]
+    np.testing.assert_allclose(pad.dcm, rot.as_matrix(), atol=1e-12)
