@@ -352,13 +352,15 @@ def _path_geometry(th, a, skid_depth_m, skid_half_length_m):   # pragma: no cove
 def _fly_kernel(x0, z0, vx0, vz0, th, qs, sin_t, cos_t, axis_cos, end_lift, sin_null, path_of, law_of, kind, v1, v2, t_s,
                 w_null, tmax, hist, nd, n0, n1, skid_depth_m, hub_height_m, radius_m, dt, g, mass, drag,
                 reach_only):   # pragma: no cover - compiled (tests/test_flare_shaping.py checks it against a step loop)
-    """A step of every live candidate at a time: h, the ground effect
-    (:func:`ground_effect_ratio`), the thrust (for the first ``nd`` steps the candidate's own
-    first command, then ``hist``, the last ``len(hist) <= nd`` sent; then its law's command
-    ``i - nd``: the delay), velocity then position, and the crossing from above. The
-    candidates are the inner loop: their steps are independent, so the processor overlaps
-    them (one candidate at a time, each step waits on the last one's two divisions, 2.5x
-    slower); the live ones are kept in a compacted index list. Contact: the CG within
+    """Pitch path by pitch path, a step of every live candidate of the path at a time: h, the
+    ground effect (:func:`ground_effect_ratio`), the thrust (for the first ``nd`` steps the
+    candidate's own first command, then ``hist``, the last ``len(hist) <= nd`` sent; then its
+    law's command ``i - nd``: the delay), velocity then position, and the crossing from above.
+    The path's values of the step are loaded once for its candidates (5 % faster than the steps
+    of all paths' candidates together, the same arithmetic). The candidates are the inner loop:
+    their steps are independent, so the processor overlaps them (one candidate at a time, each
+    step waits on the last one's two divisions, 2.5x slower); the live ones are kept in a
+    compacted index list. Contact: the CG within
     ``end_lift`` (<= 0: the leading skid end's height under the touchdown plane's) of the
     touchdown plane, from above it. ``th``, ``qs``, ``sin_t``, ``cos_t``, ``axis_cos``,
     ``end_lift``, ``sin_null``: (steps, n_paths), C order, no bounds checks.
@@ -407,47 +409,55 @@ def _fly_kernel(x0, z0, vx0, vz0, th, qs, sin_t, cos_t, axis_cos, end_lift, sin_
             else:
                 law_lo_n = min(v1[ll], v2[ll])
             thrust_lo_n[j] = max(min(min(max(law_lo_n, 0.0), tmax), first[j], sent_lo_n), 0.0)
-    live = np.arange(k)
-    n_live = k
     t_c, th_c, q_c = np.full(k, np.inf), np.zeros(k), np.zeros(k)
-    for i in range(steps):
-        c = i - nd
-        held = i - (nd - n_hist)                            # the sent thrust acting now, if >= 0
-        left = steps - 1 - i                                # steps after this one
-        growth = dt * dt * left * (left + 1) * 0.5
-        m = 0
-        for jj in range(n_live):
-            j = live[jj]
-            p = path_of[j]
-            h = x[j] * n0 + z[j] * n1                        # CG above the touchdown plane
-            ac = axis_cos[i, p]
-            d = (h + skid_depth_m + hub_height_m * ac) / ac
-            ge = 1.0
-            if radius_m > 0.0 and d < 8.0 * radius_m:
-                kk = radius_m / (4.0 * max(d, 0.5 * radius_m))
-                ge = 1.0 / (1.0 - kk * kk)
-            if c >= 0:
-                ll = law_of[j]
-                thrust_n = _law(kind[ll], v1[ll], v2[ll], t_s[ll], c, dt, sin_null[c, p], w_null, tmax)
-            else:
-                thrust_n = hist[held] if held >= 0 else first[j]
-            t_eff = max(thrust_n * ge, 0.0) / mass
-            vxj = drag * vx[j] - dt * t_eff * sin_t[i, p]
-            vzj = drag * vz[j] + dt * (g - t_eff * cos_t[i, p])
-            xj = x[j] + vxj * dt
-            zj = z[j] + vzj * dt
-            vx[j], vz[j], x[j], z[j] = vxj, vzj, xj, zj
-            hj = xj * n0 + zj * n1
-            if hj + end_lift[i, p] <= 0.0 and h > 0.0:   # a skid end reaching the plate
-                t_c[j], th_c[j], q_c[j] = (i + 1) * dt, th[i, p], qs[i, p]
-            elif not (reach_only and cos_min[i + 1, p] >= 0.0
-                      and hj > (max(-(vxj * n0 + vzj * n1), 0.0) * dt * left + lift_max_m + 1e-6
-                                + growth * max(g_closing_m_s2 - thrust_lo_n[j] * cos_min[i + 1, p] / mass, 0.0))):
-                live[m] = j
-                m += 1
-        n_live = m
-        if n_live == 0:
-            break
+    live = np.empty(k, np.int64)
+    for p in range(n_paths):            # path by path: its step's values are loaded once for all its candidates
+        n_live = 0
+        for j in range(k):
+            if path_of[j] == p:
+                live[n_live] = j
+                n_live += 1
+        for i in range(steps):
+            if n_live == 0:
+                break
+            c = i - nd
+            held = i - (nd - n_hist)                            # the sent thrust acting now, if >= 0
+            left = steps - 1 - i                                # steps after this one
+            growth = dt * dt * left * (left + 1) * 0.5
+            ac, st, ct, el = axis_cos[i, p], sin_t[i, p], cos_t[i, p], end_lift[i, p]
+            cm = cos_min[i + 1, p]
+            droppable = reach_only and cm >= 0.0
+            sn = sin_null[c, p] if c >= 0 else 1.0
+            held_n = hist[held] if c < 0 and held >= 0 else 0.0
+            m = 0
+            for jj in range(n_live):
+                j = live[jj]
+                h = x[j] * n0 + z[j] * n1                        # CG above the touchdown plane
+                d = (h + skid_depth_m + hub_height_m * ac) / ac
+                ge = 1.0
+                if radius_m > 0.0 and d < 8.0 * radius_m:
+                    kk = radius_m / (4.0 * max(d, 0.5 * radius_m))
+                    ge = 1.0 / (1.0 - kk * kk)
+                if c >= 0:
+                    ll = law_of[j]
+                    thrust_n = _law(kind[ll], v1[ll], v2[ll], t_s[ll], c, dt, sn, w_null, tmax)
+                else:
+                    thrust_n = held_n if held >= 0 else first[j]
+                t_eff = max(thrust_n * ge, 0.0) / mass
+                vxj = drag * vx[j] - dt * t_eff * st
+                vzj = drag * vz[j] + dt * (g - t_eff * ct)
+                xj = x[j] + vxj * dt
+                zj = z[j] + vzj * dt
+                vx[j], vz[j], x[j], z[j] = vxj, vzj, xj, zj
+                hj = xj * n0 + zj * n1
+                if hj + el <= 0.0 and h > 0.0:   # a skid end reaching the plate
+                    t_c[j], th_c[j], q_c[j] = (i + 1) * dt, th[i, p], qs[i, p]
+                elif not (droppable
+                          and hj > (max(-(vxj * n0 + vzj * n1), 0.0) * dt * left + lift_max_m + 1e-6
+                                    + growth * max(g_closing_m_s2 - thrust_lo_n[j] * cm / mass, 0.0))):
+                    live[m] = j
+                    m += 1
+            n_live = m
     x_c, v_c = np.empty((k, 2)), np.empty((k, 2))
     x_c[:, 0], x_c[:, 1], v_c[:, 0], v_c[:, 1] = x, z, vx, vz
     return x_c, v_c, t_c, th_c, q_c, first
