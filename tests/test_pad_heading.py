@@ -102,6 +102,7 @@ def test_the_forwarded_estimate_is_the_lab_ned_estimate():
     np.testing.assert_allclose(out.vel_ned_m_s, ned.vel_ned_m_s, atol=1e-9)
     np.testing.assert_allclose(out.euler, ned.euler, atol=1e-9)
     np.testing.assert_allclose(out.rot.as_matrix(), ned.rot.as_matrix(), atol=1e-12)
+    np.testing.assert_allclose(out.dcm, ned.dcm, atol=1e-12)
     np.testing.assert_allclose(app.omega_frd_rad_s, ned.omega_frd_rad_s, atol=1e-9)   # body rates: no frame
 
 

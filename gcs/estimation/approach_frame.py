@@ -86,6 +86,9 @@ class ApproachFrame:
         if self.identity or est is None:
             return est
         r, p, y = est.euler
+        if est.q_wxyz is not None:      # the attitude turned as its quaternion; the SciPy rotation when asked
+            turned = {"rotation": None, "q_wxyz": self.q_out(est.q_wxyz)}
+        else:
+            turned = {"rotation": Rotation.from_euler("z", self.yaw_rad) * est.rot, "q_wxyz": None}
         return replace(est, pos_ned_m=self.vec_out(est.pos_ned_m), vel_ned_m_s=self.vec_out(est.vel_ned_m_s),
-                       rotation=Rotation.from_euler("z", self.yaw_rad) * est.rot, history=(),
-                       euler_rad=(r, p, self.yaw_out(y)), dcm_ned_from_frd=None, q_wxyz=None)
+                       history=(), euler_rad=(r, p, self.yaw_out(y)), dcm_ned_from_frd=None, **turned)

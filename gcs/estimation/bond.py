@@ -90,5 +90,7 @@ def sliding(est: Estimate, normal_ned: np.ndarray, skid_depth_m: float = 0.0) ->
         return False
     n = np.asarray(normal_ned, float)
     w = m.omega_frd_rad_s
-    v = m.vel_ned_m_s + est.rot.apply([w[1] * skid_depth_m, -w[0] * skid_depth_m, 0.0])   # + R (w x (0, 0, d))
+    r = est.dcm                         # + R (w x (0, 0, d)), the lever's third component 0
+    l0, l1 = float(w[1]) * skid_depth_m, -float(w[0]) * skid_depth_m
+    v = m.vel_ned_m_s + np.array([r[0, 0] * l0 + r[0, 1] * l1, r[1, 0] * l0 + r[1, 1] * l1, r[2, 0] * l0 + r[2, 1] * l1])
     return along_plane(v, n) > SLIDE_SPEED_M_S
