@@ -1058,3 +1058,23 @@ def test_the_measured_pad_is_checked_against_its_survey_before_the_approach(offs
     else:
         assert s.phase is Phase.LAND and s.abort_reason is AbortReason.PAD_CHECK
         assert any(e.startswith("no approach: the measured pad") for e in out.events), out.events
+
+
+def test_the_sequencers_state_update_is_dataclasses_replace():
+    """_evolve (the sequencer's own replace, at half the cost) makes what dataclasses.replace
+    makes, field for field, and refuses a field SeqState does not have as replace does."""
+    from dataclasses import fields, replace
+    from gcs.mission.sequencer import _evolve
+    base = SeqState(phase=Phase.FLARE, t_phase_s=3.0, phases=(("PREFLIGHT", 0.0),), recoveries=1)
+    for f in fields(SeqState):
+        value = getattr(base, f.name)
+        other = {bool: lambda v: not v, int: lambda v: v + 1, float: lambda v: v + 0.5,
+                 tuple: lambda v: v + (("x", 1.0),)}.get(type(value), lambda v: v)(value)
+        got, want = _evolve(base, **{f.name: other}), replace(base, **{f.name: other})
+        assert got == want and type(got) is SeqState
+        assert all(getattr(got, g.name) is getattr(want, g.name) for g in fields(SeqState))
+    assert _evolve(base, phase=Phase.ABORT, t_phase_s=4.0) == replace(base, phase=Phase.ABORT, t_phase_s=4.0)
+    with pytest.raises(TypeError):
+        _evolve(base, no_such_field=1)
+    with pytest.raises(TypeError):
+        replace(base, no_such_field=1)

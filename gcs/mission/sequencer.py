@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields
 from types import MappingProxyType
 from typing import Callable
 
@@ -294,6 +294,25 @@ class SeqState:
     flare_model: FlareModel | None = None   # the planner's model for this flight (None: cfg.flare_model)
 
 
+_SEQ_FIELDS = tuple(f.name for f in fields(SeqState))
+_SEQ_FIELD_SET = frozenset(_SEQ_FIELDS)
+_set_slot = object.__setattr__
+
+
+def _evolve(st: SeqState, **changes) -> SeqState:
+    """``dataclasses._evolve(st, **changes)`` at half its cost, a control tick's cost: for the
+    34 fields of SeqState, 22 us against 10 here. The new state's slots are set from
+    ``changes`` or ``st``, without an ``__init__`` to run: SeqState has no ``__post_init__``
+    and no field without a value (tests/test_sequencer.py checks it against ``replace``)."""
+    unknown = changes.keys() - _SEQ_FIELD_SET
+    if unknown:
+        raise TypeError(f"SeqState has no field {', '.join(sorted(unknown))}")
+    new = object.__new__(SeqState)
+    for name in _SEQ_FIELDS:
+        _set_slot(new, name, changes[name] if name in changes else getattr(st, name))
+    return new
+
+
 @dataclass(frozen=True, slots=True)
 class Output:
     guidance: Guidance
@@ -316,7 +335,7 @@ LEVEL_FLIGHT = frozenset({Phase.HOVER, Phase.APPROACH, Phase.PROBE})
 
 
 def _go(st: SeqState, phase: Phase, t: float, **kw) -> SeqState:
-    return replace(st, phase=phase, t_phase_s=t, phases=st.phases + ((phase.value, round(t, 3)),),
+    return _evolve(st, phase=phase, t_phase_s=t, phases=st.phases + ((phase.value, round(t, 3)),),
                    **{"arrived_s": None, "still_since_s": None, "t_request_s": -1e9, "pull_since_s": None,
                       "at_plane_since_s": None, **kw})
 
@@ -337,15 +356,15 @@ def _retry(st: SeqState, t: float, cfg: SequencerConfig) -> bool:
 
 def _requested(st: SeqState, t: float, guidance: Guidance, *requests: Request) -> tuple[SeqState, Output]:
     """Issue ``requests`` now and remember when, for ``_retry``."""
-    return replace(st, t_request_s=t), Output(guidance, requests)
+    return _evolve(st, t_request_s=t), Output(guidance, requests)
 
 
 def _settling(st: SeqState, t: float, holds: bool) -> SeqState:
     """Start (or keep) the clock ``still_since_s`` of a condition that must hold for a while;
     stop it when the condition fails."""
     if not holds:
-        return replace(st, still_since_s=None)
-    return replace(st, still_since_s=st.still_since_s if st.still_since_s is not None else t)
+        return _evolve(st, still_since_s=None)
+    return _evolve(st, still_since_s=st.still_since_s if st.still_since_s is not None else t)
 
 
 def _idle(cfg: SequencerConfig) -> Idle:
@@ -558,7 +577,7 @@ def _arm(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tup
     if _retry(st, t, cfg):
         return _requested(st, t, idle, Request.INTERLOCK_LOW)
     if t - st.t_request_s >= cfg.interlock_settle_s and st.arm_requested_s < st.t_request_s:
-        return replace(st, arm_requested_s=t), Output(idle, (Request.ARM,))
+        return _evolve(st, arm_requested_s=t), Output(idle, (Request.ARM,))
     return st, Output(idle)
 
 
@@ -611,8 +630,8 @@ def _takeoff(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) ->
     if st.climb_z_m is None:
         if ground - z < cfg.liftoff_h_m:
             g = OpenLoopAttitude(0.0, 0.0, cfg.hover_yaw_rad, liftoff_collective(t - st.t_phase_s, cfg))
-            return replace(st, ground_z_m=ground), Output(g)
-        st = replace(st, ground_z_m=ground, climb_z_m=z)
+            return _evolve(st, ground_z_m=ground), Output(g)
+        st = _evolve(st, ground_z_m=ground, climb_z_m=z)
         return _climb(st, inp, cfg, events=(f"lift-off at {ground - z:.2f} m",))
     return _climb(st, inp, cfg)
 
@@ -623,7 +642,7 @@ def _climb(st: SeqState, inp: Inputs, cfg: SequencerConfig, events: tuple = ()) 
     z = st.climb_z_m
     z = max(hz, z - step_m) if z > hz else min(hz, z + step_m)
     target = np.array([cfg.hover_pos_ned_m[0], cfg.hover_pos_ned_m[1], z])
-    return replace(st, climb_z_m=z), Output(Hover(target, cfg.hover_yaw_rad), (), events)
+    return _evolve(st, climb_z_m=z), Output(Hover(target, cfg.hover_yaw_rad), (), events)
 
 
 def _hover(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
@@ -671,7 +690,7 @@ def _excite(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> 
         return st, Output(Hover(cfg.hover_pos_ned_m, cfg.hover_yaw_rad), (), (f"excitation stopped ({reason.value}): landing",))
     step_ = cfg.excitation[i]
     events = () if i == st.excite_step else (f"excite: {step_.name}",)
-    return replace(st, excite_step=i), Output(step_.guidance, (), events)
+    return _evolve(st, excite_step=i), Output(step_.guidance, (), events)
 
 
 def _probe(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> tuple[SeqState, Output]:
@@ -690,7 +709,7 @@ def _probe(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
         st = _go(st, Phase.LAND, t, abort_reason=reason, after_abort=True)
         return st, Output(hv, (), (f"probe stopped ({reason.value}): landing",))
     if not st.probe_start:
-        st = replace(st, probe_start=(float(est.euler[1]), pitch_rate(est)), probe_pitch_rad=(), probe_cmds_rad=(),
+        st = _evolve(st, probe_start=(float(est.euler[1]), pitch_rate(est)), probe_pitch_rad=(), probe_cmds_rad=(),
                      probe_sample_age_s=())
     cmd = probe_pitch_cmd_rad(t - st.t_phase_s, st.probe_start[0], p)
     if cmd is None:
@@ -715,7 +734,7 @@ def _probe(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
         return st, Output(hv, (), (f"probe: response delay {m.delay_s:.2f} s (the vehicle file's "
                                    f"{m0.delay_s:.2f} s {fit.extra_delay_s:+.2f} s), pitch rms "
                                    f"{math.degrees(fit.rms_rad):.1f} deg over {fit.samples} ticks",))
-    st = replace(st, probe_pitch_rad=st.probe_pitch_rad + (float(est.euler[1]),),
+    st = _evolve(st, probe_pitch_rad=st.probe_pitch_rad + (float(est.euler[1]),),
                  probe_cmds_rad=st.probe_cmds_rad + (cmd,), probe_sample_age_s=st.probe_sample_age_s + (t - est.t_s,))
     return st, Output(Flare(cmd, cfg.hover_yaw_rad, float(cfg.hover_pos_ned_m[1]), float(cfg.hover_pos_ned_m[2]), None))
 
@@ -752,7 +771,8 @@ def _approach(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -
     vx = min(vx_target, st.approach_vx_m_s + cfg.approach_accel_m_s2 * inp.dt_s)
     z_cmd = max(glide_z(float(est.pos_ned_m[0]), pad.touchdown_ned_m, gamma), -(cfg.corridor.ceiling_m - 0.15))
     g = Approach(float(pad.center_ned_m[1]), z_cmd, vx, vx * math.tan(gamma), 0.0)
-    st = replace(st, approach_vx_m_s=vx)
+    if vx != st.approach_vx_m_s:                     # ramping up (then it holds)
+        st = _evolve(st, approach_vx_m_s=vx)
     if inp.operator_abort or inp.battery_low or not inp.link_fresh:
         reason = AbortReason.OPERATOR if inp.operator_abort else (
             AbortReason.LOW_BATTERY if inp.battery_low else AbortReason.LINK_LOST)
@@ -840,7 +860,7 @@ def _flare(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
     g = Flare(theta_cmd, 0.0, float(pad.center_ned_m[1]), float(pad.touchdown_ned_m[2]), thrust)
     misses = (cfg.closed_loop_flare and plan is not None and sit.height_m > cfg.contact_h_m
               and not (math.isfinite(plan.t_contact_s) and abs(plan.offset_m) <= cfg.pad_half_size_m))
-    st = replace(st, pitch_cmd_rad=theta_cmd, flare_plan=plan, flare_cmds_rad=cmds,
+    st = _evolve(st, pitch_cmd_rad=theta_cmd, flare_plan=plan, flare_cmds_rad=cmds,
                  flare_off_plate_ticks=st.flare_off_plate_ticks + 1 if misses else 0,
                  flare_thrusts_n=(st.flare_thrusts_n + (0.0 if thrust is None else thrust,))[-20:])
     if st.flare_off_plate_ticks >= cfg.off_plate_ticks:
@@ -862,7 +882,7 @@ def _flare(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
             return st, Output(_stop_here(est, cfg), (), (f"missed: first contact {along:.2f} m/s along the plate, "
                                                           "faster than the Velcro holds: recovering",))
         # from the first tick at the plane, so that the slide's fit sees no approach motion
-        st = replace(st, at_plane_since_s=t if st.at_plane_since_s is None else st.at_plane_since_s)
+        st = _evolve(st, at_plane_since_s=t if st.at_plane_since_s is None else st.at_plane_since_s)
         if t - st.at_plane_since_s >= cfg.slide_check_after_s and sliding(est, pad.normal_ned, cfg.skid_depth_m):
             # Not held: an unbonded vehicle slides off a steep plate within half a second, so
             # no pull-off test (it would idle it there): thrust and fly away now.
@@ -899,7 +919,7 @@ def _abort(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> t
             return _to_recover(st, t), Output(_stop_here(est, cfg), (), (_braked_text(st.abort_reason),))
         if not at_pad:
             return st, Output(_stop_here(est, cfg))
-        st = replace(st, pull_since_s=t)
+        st = _evolve(st, pull_since_s=t)
     g, m = pull_off(est, pad, cfg), motion(est)
     pulled_s = t - st.pull_since_s
     slid = at_pad and sliding(est, pad.normal_ned, cfg.skid_depth_m)
@@ -943,11 +963,11 @@ def _recover(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) ->
             st = _go(st, Phase.BONDED, t)
             return st, Output(_idle(cfg), (Request.INTERLOCK_LOW,), ("held by the pad while recovering: rotor down",))
         return st, Output(pull_off(est, sit.pad, cfg))
-    st = replace(st, still_since_s=None)
+    st = _evolve(st, still_since_s=None)
     slow = float(np.linalg.norm(est.vel_ned_m_s[:2])) < 0.3
     braked = st.arrived_s is not None or slow
     if slow and st.arrived_s is None:
-        st = replace(st, arrived_s=t)
+        st = _evolve(st, arrived_s=t)
     g = Hover(cfg.recover_pos_ned_m, cfg.hover_yaw_rad, cfg.brake_tilt_rad) if braked else _stop_here(est, cfg)
     if np.linalg.norm(est.pos_ned_m - cfg.recover_pos_ned_m) < cfg.tolerance_m * 2:
         return _go(st, Phase.HOVER, t), Output(g, (), ("recovered",))
@@ -992,7 +1012,7 @@ def _disarm(st: SeqState, inp: Inputs, cfg: SequencerConfig, sit: Situation) -> 
     e = inp.est
     still = e is not None and inp.est_fresh and is_still(motion(e))
     if t - st.t_phase_s >= cfg.disarm_force_after_s and still and _retry(st, t, cfg):
-        return replace(st, t_request_s=t), Output(_idle(cfg), (Request.INTERLOCK_LOW, Request.FORCE_DISARM),
+        return _evolve(st, t_request_s=t), Output(_idle(cfg), (Request.INTERLOCK_LOW, Request.FORCE_DISARM),
                                                   ("vehicle still armed on the ground: forcing the disarm",))
     if _retry(st, t, cfg):
         return _requested(st, t, _idle(cfg), Request.INTERLOCK_LOW, Request.DISARM)
@@ -1078,12 +1098,12 @@ HANDLERS: MappingProxyType[Phase, Handler] = MappingProxyType({
 # ------------------------------------------------------------------ the step
 def step(st: SeqState, inp: Inputs, cfg: SequencerConfig) -> tuple[SeqState, Output]:
     if not st.phases:
-        st = replace(st, phases=((Phase.PREFLIGHT.value, round(inp.t_s, 3)),), t_phase_s=inp.t_s)
+        st = _evolve(st, phases=((Phase.PREFLIGHT.value, round(inp.t_s, 3)),), t_phase_s=inp.t_s)
     sit = situation(st.phase, inp, cfg)
     if st.phase is not Phase.DONE:                     # DONE is absorbing: nothing global leaves it
         if (sit.corridor_margin_m is not None and sit.corridor_margin_m < st.corridor_min_margin_m
                 and (st.phase in FLIGHT_PHASES or st.phase in FAILSAFE_PHASES and inp.est_fresh)):
-            st = replace(st, corridor_min_margin_m=sit.corridor_margin_m)
+            st = _evolve(st, corridor_min_margin_m=sit.corridor_margin_m)
         for transition in GLOBAL_TRANSITIONS:
             taken = transition(st, inp, cfg, sit)
             if taken is not None:
