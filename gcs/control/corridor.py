@@ -21,6 +21,6 @@ class Corridor:
     def margin_m(self, pos_ned_m: np.ndarray, ends: bool = True) -> float:
         """Distance to the nearest corridor wall, end or ceiling; negative outside.
         ``ends=False`` ignores the two ends (the approach heads for the far end on purpose)."""
-        x, y, z = (float(v) for v in pos_ned_m)
+        x, y, z = float(pos_ned_m[0]), float(pos_ned_m[1]), float(pos_ned_m[2])
         side = min(self.half_width_m(x) - abs(y), self.ceiling_m + z)
         return min(side, x - self.x_min_m, self.x_max_m - x) if ends else side
