@@ -51,7 +51,9 @@ class Estimate:
     euler_rad: tuple[float, float, float] | None = None
     # ``rot`` as its 3x3 matrix when computed with it (estimate_step: from the quaternion, in
     # floats, as ``rot.as_matrix()`` to the last bit or two); None: from ``rot`` when asked.
-    # Whoever replaces ``rotation`` must reset it, ``euler_rad`` and ``q_wxyz``.
+    # Shared by every reader of the tick, not to be written (not flagged read-only: numba
+    # compiles a read-only array as another type, which the kernels' warm-ups would then have
+    # to cover too). Whoever replaces ``rotation`` must reset it, ``euler_rad`` and ``q_wxyz``.
     dcm_ned_from_frd: np.ndarray | None = None
     q_wxyz: np.ndarray | None = None         # the unit quaternion ``rot`` is made from, if any
 
@@ -125,7 +127,7 @@ def estimate_step(est: Estimate | None, s: PoseSample, cfg: EstimatorConfig = Es
     q = q / math.sqrt(float(q @ q))
     if est is None:
         return Estimate(s.t_s, s.t_rx_s, pos, np.zeros(3), None, np.zeros(3), history=((s.t_s, pos, q),),
-                        euler_rad=euler_from_q_wxyz(q), dcm_ned_from_frd=_dcm(q), q_wxyz=q)
+                        euler_rad=euler_from_q_wxyz(q), dcm_ned_from_frd=dcm_from_q_wxyz(q), q_wxyz=q)
     dt = s.t_s - est.t_s
     if dt <= 1e-6:
         return replace(est, rejected=est.rejected + 1)
@@ -150,14 +152,8 @@ def estimate_step(est: Estimate | None, s: PoseSample, cfg: EstimatorConfig = Es
     vel = est.vel_ned_m_s + a * (vel_raw - est.vel_ned_m_s)
     omega = est.omega_frd_rad_s + a * (omega_raw - est.omega_frd_rad_s)
     return Estimate(s.t_s, s.t_rx_s, pos, vel, None, omega, est.n_samples + 1, est.rejected, history,
-                    euler_from_q_wxyz(q), _dcm(q), q)
+                    euler_from_q_wxyz(q), dcm_from_q_wxyz(q), q)
 
-
-def _dcm(q_wxyz: np.ndarray) -> np.ndarray:
-    """An estimate's attitude matrix, shared by every reader of the tick: not to be written.
-    (Not flagged read-only: numba compiles a read-only array as another type, which the
-    compiled readers' warm-ups would then have to cover too.)"""
-    return dcm_from_q_wxyz(q_wxyz)
 
 
 @dataclass(frozen=True, slots=True)
@@ -182,7 +178,7 @@ class PadEstimate:
     pitch_rad: float = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "dcm", _dcm(self.q_wxyz))
+        object.__setattr__(self, "dcm", dcm_from_q_wxyz(self.q_wxyz))
         object.__setattr__(self, "pitch_rad", euler_from_q_wxyz(self.q_wxyz)[1])
 
     @property

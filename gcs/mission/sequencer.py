@@ -300,7 +300,7 @@ _set_slot = object.__setattr__
 
 
 def _evolve(st: SeqState, **changes) -> SeqState:
-    """``dataclasses._evolve(st, **changes)`` at half its cost, a control tick's cost: for the
+    """``dataclasses.replace(st, **changes)`` at half its cost, a control tick's cost: for the
     34 fields of SeqState, 22 us against 10 here. The new state's slots are set from
     ``changes`` or ``st``, without an ``__init__`` to run: SeqState has no ``__post_init__``
     and no field without a value (tests/test_sequencer.py checks it against ``replace``)."""
