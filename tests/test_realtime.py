@@ -95,9 +95,17 @@ def test_realtime_section_overall_and_per_phase():
     assert hover["tick_p99_ms"] == pytest.approx(1.0)
 
 
+def test_realtime_section_times_the_log_write_apart():
+    """The log row's write after each tick (the runner's log_wall_s): its own figures, not the tick's."""
+    rt = report.realtime(_timings(), None, 0, [0.00002] * 99 + [0.0005])
+    assert rt["log_write_p50_ms"] == pytest.approx(0.02) and 0.02 < rt["log_write_p99_ms"] < 0.5
+    assert rt["tick_p50_ms"] == pytest.approx(1.0)
+
+
 def test_realtime_of_no_ticks_and_in_lockstep():
     rt = report.realtime([], None, 0)
     assert rt["ticks"] == 0 and rt["setpoint_rate_hz"] is None and rt["tick_p99_ms"] is None and rt["phases"] == {}
+    assert rt["log_write_p50_ms"] is None and rt["log_write_p99_ms"] is None
     assert "lockstep" in report.realtime_line(rt)
 
 

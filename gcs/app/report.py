@@ -109,14 +109,12 @@ def tick_row(now_s: float, phase: Phase, events: Sequence[str], est: Estimate | 
     if abort_reason not in ("", AbortReason.NONE.value):
         row["abort_reason"] = abort_reason
     if est is not None:
-        p, v, w = est.pos_ned_m, est.vel_ned_m_s, est.omega_frd_rad_s
-        roll, pitch, yaw = est.euler
-        row.update(x_m=float(p[0]), y_m=float(p[1]), z_m=float(p[2]),
-                   vx_m_s=float(v[0]), vy_m_s=float(v[1]), vz_m_s=float(v[2]),
-                   roll_rad=roll, pitch_rad=pitch, yaw_rad=yaw,
-                   p_rad_s=float(w[0]), q_rad_s=float(w[1]), r_rad_s=float(w[2]),
-                   corridor_margin_m=cfg.corridor.margin_m(p), mocap_age_s=est.age_s(now_s),
-                   mocap_t_s=f"{est.t_s:.6f}")      # to the microsecond: a source clock may be large
+        p = est.pos_ned_m
+        (row["x_m"], row["y_m"], row["z_m"]), (row["vx_m_s"], row["vy_m_s"], row["vz_m_s"]) = p.tolist(), est.vel_ned_m_s.tolist()
+        row["roll_rad"], row["pitch_rad"], row["yaw_rad"] = est.euler
+        row["p_rad_s"], row["q_rad_s"], row["r_rad_s"] = est.omega_frd_rad_s.tolist()
+        row["corridor_margin_m"], row["mocap_age_s"] = cfg.corridor.margin_m(p), est.age_s(now_s)
+        row["mocap_t_s"] = f"{est.t_s:.6f}"      # to the microsecond: a source clock may be large
         if pad is not None:
             row["pad_distance_m"] = pad_distance_m(est, pad, cfg)
     if target is not None:
@@ -160,15 +158,19 @@ def _rates(ticks: Sequence[TickTiming]) -> dict:
             "tick_max_ms": round(1e3 * max(compute), 3) if compute else None}
 
 
-def realtime(ticks: Sequence[TickTiming], deadline_s: float | None, bursts: int) -> dict:
+def realtime(ticks: Sequence[TickTiming], deadline_s: float | None, bursts: int,
+             log_write_s: Sequence[float] = ()) -> dict:
     """The summary's ``realtime`` section: the whole flight, then each phase entered (in the
     order first entered). ``deadline_s``: the pacer's (None in lockstep: simulated time has no
-    deadline); ``bursts``: runs of misses, each logged once (the runner's count)."""
+    deadline); ``bursts``: runs of misses, each logged once (the runner's count);
+    ``log_write_s``: each tick's log write after the tick (the runner's ``log_wall_s``)."""
     phases: dict[str, list[TickTiming]] = {}
     for t in ticks:
         phases.setdefault(t.phase, []).append(t)
+    ms = lambda q: round(1e3 * float(np.percentile(log_write_s, q)), 3) if len(log_write_s) else None  # noqa: E731
     return {"deadline_ms": None if deadline_s is None else round(1e3 * deadline_s, 3), "miss_bursts": bursts,
-            **_rates(ticks), "phases": {name: _rates(ts) for name, ts in phases.items()}}
+            **_rates(ticks), "log_write_p50_ms": ms(50), "log_write_p99_ms": ms(99),
+            "phases": {name: _rates(ts) for name, ts in phases.items()}}
 
 
 def realtime_line(rt: dict) -> str:

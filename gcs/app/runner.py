@@ -124,6 +124,7 @@ class Runner:
         self._rates = (0.0, 0.0, 0.0)
         self.tick_wall_s: list[float] = []      # wall time of each tick (performance figures)
         self.timing: list[report.TickTiming] = []   # every tick's real-time record
+        self.log_wall_s: list[float] = []       # wall time of each tick's log write, after the tick
         self.miss_bursts = 0
         self._last_miss_s: float | None = None
         self.max_sim_s = max_sim_s
@@ -318,9 +319,11 @@ class Runner:
             if due is not None:
                 tick(due.t_s, due.dt_s, due.gap_s, due.late)
                 self.pacer.ticked(due)
+                self._write_log()
                 self._progress(due.t_s)
             elif self.child_died and self.lockstep:
                 tick(now, 0.01, None, False)       # no more frames will come: tick on what we have
+                self._write_log()
             if done():
                 break
             if self.operator is not None and self.operator.quit_requested() and self.seq.phase is Phase.PREFLIGHT:
@@ -332,6 +335,15 @@ class Runner:
                 if not done():
                     self.out("ground station: SITL gone, stopping")
                 break
+
+    def _write_log(self) -> None:
+        """The tick's ``ticks.csv`` row, written after the tick (``Recorder.drain``): its text
+        and the file write are the logger's work, timed apart from the tick (``log_wall_s``,
+        the summary's ``realtime.log_write_*``)."""
+        if self.recorder is not None:
+            w0 = self.clock.wall()
+            self.recorder.drain()
+            self.log_wall_s.append(self.clock.wall() - w0)
 
     def _announce(self) -> None:
         if self._announced or self.vehicle.sysid is None:
@@ -389,7 +401,8 @@ class Runner:
             mocap_rejected=None if self.est is None else self.est.rejected, tick_wall_s=self.tick_wall_s,
             pad_rejected=None if self.pad is None else self.pad.rejected, mocap_gaps=self.mocap_gaps,
             sitl_truth=sitl_truth, lockstep=lock, commands=self.link.commands.summary(),
-            realtime=report.realtime(self.timing, getattr(self.pacer, "DEADLINE_S", None), self.miss_bursts))
+            realtime=report.realtime(self.timing, getattr(self.pacer, "DEADLINE_S", None), self.miss_bursts,
+                                     self.log_wall_s))
         health = getattr(self.mocap, "health", None)     # a lab system's client: what its stream did
         if health is not None:
             out["mocap"]["source"] = health()

@@ -40,6 +40,8 @@ class Recorder:
         self._csv.writerow(TICK_COLUMNS)
         self._epoch_us = epoch_us
         self._last_flush_s = -1e9
+        self._last_t_s = -1e9
+        self._rows: list[dict] = []
         self.messages_logged = 0
 
     def mavlink(self, msgbuf: bytes, t_s: float) -> None:
@@ -48,12 +50,32 @@ class Recorder:
         self.messages_logged += 1
 
     def tick(self, row: dict, t_s: float) -> None:
-        self._csv.writerow([_fmt(row.get(c, "")) for c in TICK_COLUMNS])
-        if t_s - self._last_flush_s >= self.FLUSH_S:
-            self.flush()
-            self._last_flush_s = t_s
+        """Queue one ``ticks.csv`` row (``TICK_COLUMNS`` by name; a missing one is empty) of the
+        tick at ``t_s``. :meth:`drain` writes it: the runner calls it after the tick, so the
+        row's text and its write are the logger's work, not the control tick's."""
+        self._rows.append(row)
+        self._last_t_s = t_s
+
+    def drain(self) -> None:
+        """Write the queued rows (floats to six significant digits, anything else as ``str``;
+        the csv module writes ``None`` empty), and flush both files once ``FLUSH_S`` of flight
+        has passed since the last flush."""
+        write, cols = self._csv.writerow, TICK_COLUMNS
+        for row in self._rows:
+            get = row.get
+            write([("%.6g" % v) if isinstance(v := get(c), float) else v for c in cols])
+        self._rows.clear()
+        if self._last_t_s - self._last_flush_s >= self.FLUSH_S:
+            self._last_flush_s = self._last_t_s
+            self._flush_files()
 
     def flush(self) -> None:
+        """Write the queued rows and flush both files to the OS."""
+        if self._rows:
+            self.drain()
+        self._flush_files()
+
+    def _flush_files(self) -> None:
         self._tlog.flush()
         self._csv_file.flush()
 
@@ -64,9 +86,3 @@ class Recorder:
         self.flush()
         self._tlog.close()
         self._csv_file.close()
-
-
-def _fmt(v) -> str:
-    if isinstance(v, float):
-        return f"{v:.6g}"
-    return str(v)
