@@ -67,8 +67,8 @@ def record(rec: FlightRecord, st: SeqState, est: Estimate | None, pad: PadEstima
         return rec
     if st.phase is Phase.HOVER and not st.after_abort:
         e = float(np.linalg.norm(est.pos_ned_m - cfg.hover_pos_ned_m))
-        rec = replace(rec, hover_n=rec.hover_n + 1, hover_sq_sum_m2=rec.hover_sq_sum_m2 + e * e,
-                      hover_max_m=max(rec.hover_max_m, e))
+        rec = FlightRecord(rec.hover_n + 1, rec.hover_sq_sum_m2 + e * e, max(rec.hover_max_m, e), rec.touchdown,
+                           rec.prev_est)
     if cfg.has_pad and st.phase in (Phase.FLARE, Phase.ABORT) and rec.touchdown is None and pad is not None:
         p_td, n = touchdown_point(pad.center_ned_m, pad.pitch_rad, cfg)
         if float((est.pos_ned_m - p_td) @ n) < TOUCHDOWN_H_M:
@@ -82,7 +82,7 @@ def record(rec: FlightRecord, st: SeqState, est: Estimate | None, pad: PadEstima
     if st.phase is Phase.BONDED and rec.touchdown is not None and pad is not None:
         _, n = touchdown_point(pad.center_ned_m, pad.pitch_rad, cfg)
         rec = replace(rec, touchdown=replace(rec.touchdown, att_err_deg=align_deg(est, n)))
-    return replace(rec, prev_est=est)
+    return FlightRecord(rec.hover_n, rec.hover_sq_sum_m2, rec.hover_max_m, rec.touchdown, est)   # every field
 
 
 def collective_saturated(collective: float) -> bool:

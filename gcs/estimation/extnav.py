@@ -34,8 +34,9 @@ position as a reset, not as an innovation of a metre.
 """
 from __future__ import annotations
 
+import functools
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 from gcs.estimation.estimator import RESTART_GAP_S, Estimate
 
@@ -102,6 +103,7 @@ class ForwardState:
     origin_confirmed: bool = False       # the vehicle reported its EKF origin (GPS_GLOBAL_ORIGIN)
 
 
+@functools.lru_cache(maxsize=8)
 def pose_covariance(position_sigma_m: float, attitude_sigma_rad: float) -> tuple[float, ...]:
     """The 6x6 pose covariance of independent errors, diag(sp^2, sp^2, sp^2, sa^2, sa^2, sa^2)
     over (x, y, z, roll, pitch, yaw), as MAVLink carries it: the upper-right triangle row by row
@@ -137,10 +139,10 @@ def forward_step(st: ForwardState, est: Estimate | None, cfg: ExtNavConfig
         out = (GlobalOrigin(cfg.origin_lat_deg, cfg.origin_lon_deg, cfg.origin_alt_m), pose)
     # after a reset the estimate's velocity is the jump's, not motion: predict the next from rest
     vel = (0.0, 0.0, 0.0) if reset else tuple(float(v) for v in est.vel_ned_m_s)
-    return replace(st, last_t_s=t, last_pos_ned_m=pos, last_vel_ned_m_s=vel,
-                   next_due_s=due, reset_counter=counter, sent=st.sent + 1,
-                   resets=st.resets + int(reset), origin_sent=True,
-                   origin_sent_s=t if origin_due else st.origin_sent_s), out
+    return ForwardState(last_t_s=t, last_pos_ned_m=pos, last_vel_ned_m_s=vel, next_due_s=due,
+                        reset_counter=counter, sent=st.sent + 1, resets=st.resets + int(reset), origin_sent=True,
+                        origin_sent_s=t if origin_due else st.origin_sent_s,
+                        origin_confirmed=st.origin_confirmed), out
 
 
 
