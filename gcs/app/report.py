@@ -67,8 +67,8 @@ def record(rec: FlightRecord, st: SeqState, est: Estimate | None, pad: PadEstima
         return rec
     if st.phase is Phase.HOVER and not st.after_abort:
         e = float(np.linalg.norm(est.pos_ned_m - cfg.hover_pos_ned_m))
-        rec = FlightRecord(rec.hover_n + 1, rec.hover_sq_sum_m2 + e * e, max(rec.hover_max_m, e), rec.touchdown,
-                           rec.prev_est)
+        rec = replace(rec, hover_n=rec.hover_n + 1, hover_sq_sum_m2=rec.hover_sq_sum_m2 + e * e,
+                      hover_max_m=max(rec.hover_max_m, e))
     if cfg.has_pad and st.phase in (Phase.FLARE, Phase.ABORT) and rec.touchdown is None and pad is not None:
         p_td, n = touchdown_point(pad.center_ned_m, pad.pitch_rad, cfg)
         if float((est.pos_ned_m - p_td) @ n) < TOUCHDOWN_H_M:
@@ -82,7 +82,7 @@ def record(rec: FlightRecord, st: SeqState, est: Estimate | None, pad: PadEstima
     if st.phase is Phase.BONDED and rec.touchdown is not None and pad is not None:
         _, n = touchdown_point(pad.center_ned_m, pad.pitch_rad, cfg)
         rec = replace(rec, touchdown=replace(rec.touchdown, att_err_deg=align_deg(est, n)))
-    return FlightRecord(rec.hover_n, rec.hover_sq_sum_m2, rec.hover_max_m, rec.touchdown, est)   # every field
+    return replace(rec, prev_est=est)
 
 
 def collective_saturated(collective: float) -> bool:
@@ -110,7 +110,8 @@ def tick_row(now_s: float, phase: Phase, events: Sequence[str], est: Estimate | 
         row["abort_reason"] = abort_reason
     if est is not None:
         p = est.pos_ned_m
-        (row["x_m"], row["y_m"], row["z_m"]), (row["vx_m_s"], row["vy_m_s"], row["vz_m_s"]) = p.tolist(), est.vel_ned_m_s.tolist()
+        row["x_m"], row["y_m"], row["z_m"] = p.tolist()
+        row["vx_m_s"], row["vy_m_s"], row["vz_m_s"] = est.vel_ned_m_s.tolist()
         row["roll_rad"], row["pitch_rad"], row["yaw_rad"] = est.euler
         row["p_rad_s"], row["q_rad_s"], row["r_rad_s"] = est.omega_frd_rad_s.tolist()
         row["corridor_margin_m"], row["mocap_age_s"] = cfg.corridor.margin_m(p), est.age_s(now_s)

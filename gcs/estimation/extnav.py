@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from gcs.estimation.estimator import RESTART_GAP_S, Estimate
 
@@ -139,10 +139,10 @@ def forward_step(st: ForwardState, est: Estimate | None, cfg: ExtNavConfig
         out = (GlobalOrigin(cfg.origin_lat_deg, cfg.origin_lon_deg, cfg.origin_alt_m), pose)
     # after a reset the estimate's velocity is the jump's, not motion: predict the next from rest
     vel = (0.0, 0.0, 0.0) if reset else tuple(float(v) for v in est.vel_ned_m_s)
-    return ForwardState(last_t_s=t, last_pos_ned_m=pos, last_vel_ned_m_s=vel, next_due_s=due,
-                        reset_counter=counter, sent=st.sent + 1, resets=st.resets + int(reset), origin_sent=True,
-                        origin_sent_s=t if origin_due else st.origin_sent_s,
-                        origin_confirmed=st.origin_confirmed), out
+    return replace(st, last_t_s=t, last_pos_ned_m=pos, last_vel_ned_m_s=vel,
+                   next_due_s=due, reset_counter=counter, sent=st.sent + 1,
+                   resets=st.resets + int(reset), origin_sent=True,
+                   origin_sent_s=t if origin_due else st.origin_sent_s), out
 
 
 
