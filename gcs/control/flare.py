@@ -172,7 +172,12 @@ def _pitch_paths_kernel(th, q, thc, tt, wt, targets, af, queue, steps, dt, k, qm
 
 def delay_steps(m: FlareModel) -> int:
     """The command delay in planner steps."""
-    return max(0, int(round(m.delay_s / m.dt_s)))
+    return _in_steps(m.delay_s, m.dt_s)
+
+
+def _in_steps(delay_s: float, dt_s: float) -> int:
+    """A delay in planner steps of ``dt_s``, to the nearest (the command and thrust delays both)."""
+    return max(0, int(round(delay_s / dt_s)))
 
 
 def _response_args(m: FlareModel) -> tuple:
@@ -322,7 +327,7 @@ def _fly(rel, vel_ned_m_s, th, qs, path_of, law_of, n, a, skid_depth_m, m: Flare
 def _thrust_delay(m: FlareModel, thrust_history_n) -> tuple[int, np.ndarray]:
     """The thrust delay in steps and the thrusts already sent that act within it (the last
     ``<= nd``, oldest first)."""
-    nd = max(0, int(round(m.thrust_delay_s / m.dt_s)))
+    nd = _in_steps(m.thrust_delay_s, m.dt_s)
     return nd, np.asarray([] if thrust_history_n is None or not nd else list(thrust_history_n)[-nd:], dtype=float)
 
 
