@@ -123,8 +123,8 @@ def tick_row(now_s: float, phase: Phase, events: Sequence[str], est: Estimate | 
                    collective=target.collective, collective_saturated=int(collective_saturated(target.collective)))
     row.update(i_u_m_s=cs.i_u, i_v_m_s=cs.i_v, i_vz_m_s=cs.i_vz)
     if pad is not None:
-        c = pad.center_ned_m
-        row.update(pad_x_m=float(c[0]), pad_y_m=float(c[1]), pad_z_m=float(c[2]), pad_pitch_rad=pad.pitch_rad)
+        row["pad_x_m"], row["pad_y_m"], row["pad_z_m"] = pad.center_ned_m.tolist()
+        row["pad_pitch_rad"] = pad.pitch_rad
     if ref is not None:
         for names, values in zip(REF_COLUMNS, (ref.pos_ned_m, ref.vel_ned_m_s)):
             for k, x in zip(names, values.tolist()):

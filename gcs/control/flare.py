@@ -228,7 +228,7 @@ def thrust_laws(pitch_paths: np.ndarray, pad_pitch_rad: float, m: FlareModel) ->
     t1, t2, ts = t1.ravel(), t2.ravel(), ts.ravel()
     two = np.where(t[:, None] < ts[None, :], t1[None, :], t2[None, :])          # (steps, n_two)
     two = np.broadcast_to(two[:, None, :], th.shape[:2] + two.shape[1:])
-    keep = law_table(m.n_thrust, float(m.thrust_max_n), m.n_step_levels, tuple(float(t) for t in m.step_times_s))[4]
+    keep = _law_table_of(m)[4]
     return np.clip(np.concatenate([c, null, two], axis=2), 0.0, m.thrust_max_n)[:, :, keep]
 
 
@@ -280,7 +280,12 @@ def law_table(n_thrust: int, thrust_max_n: float, n_step_levels: int, step_times
 
 def laws_of(m: FlareModel) -> tuple:
     """The model's thrust laws (:func:`law_table`): (kind, v1, v2, t_s)."""
-    return law_table(m.n_thrust, float(m.thrust_max_n), m.n_step_levels, tuple(float(t) for t in m.step_times_s))[:4]
+    return _law_table_of(m)[:4]
+
+
+def _law_table_of(m: FlareModel) -> tuple:
+    """:func:`law_table` of the model's grid (cached there)."""
+    return law_table(m.n_thrust, float(m.thrust_max_n), m.n_step_levels, tuple(float(t) for t in m.step_times_s))
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")

@@ -155,7 +155,6 @@ def estimate_step(est: Estimate | None, s: PoseSample, cfg: EstimatorConfig = Es
                     euler_from_q_wxyz(q), dcm_from_q_wxyz(q), q)
 
 
-
 @dataclass(frozen=True, slots=True)
 class PadEstimate:
     """Running mean of the pad's measured pose (the pad does not move). Its attitude is a unit
